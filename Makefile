@@ -1,0 +1,43 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+# The first target that needs the virtualenv creates it and installs the pinned dependencies
+# and the five packages (editable); later runs reuse it unless a requirement file changed.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+PKGS   := lower_body_msgs_py lower_body_description joint_slave lower_body_sim lower_body_master
+PKG_FILES := $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
+RUNS   ?= runs
+
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: install test demo demo-walk demo-turn analysis bench lint clean
+
+$(STAMP): requirements.txt constraints.txt $(PKG_FILES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -r requirements.txt
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+		$(foreach p,$(PKGS),-e src/$(p))
+	touch $@
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+demo: $(STAMP)
+	$(BIN)/lower_body_demo --out $(RUNS)
+
+analysis: $(STAMP)
+	$(BIN)/lower_body_analysis --out $(RUNS)/analysis
+
+bench: $(STAMP)
+	$(BIN)/python -m lower_body_master.bench --out $(RUNS)/bench
+
+lint: $(STAMP)
+	$(BIN)/ruff check src test
+
+clean:
+	rm -rf $(VENV) build install log

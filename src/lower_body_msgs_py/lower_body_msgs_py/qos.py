@@ -1,0 +1,27 @@
+"""The QoS profile of every topic, defined once.
+
+Lockstep needs every control message delivered, so control topics are RELIABLE; history
+depth covers bursts. ``/clock`` uses the profile rclpy's TimeSource subscribes with.
+"""
+from __future__ import annotations
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_clock)
+
+#: /joint_states, set-points, effort commands, servo states.
+CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+
+CLOCK = qos_profile_clock
+
+DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE)
+
+TRAJECTORY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+#: robot_description: latched like robot_state_publisher's.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)

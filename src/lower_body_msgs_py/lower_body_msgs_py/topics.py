@@ -1,0 +1,45 @@
+"""Every topic and service name of the stack, defined once.
+
+| name | type | publisher -> subscribers |
+| --- | --- | --- |
+| ``/joint_states`` | sensor_msgs/JointState | sim -> slaves, master, recorder |
+| ``/clock`` | rosgraph_msgs/Clock | sim -> every node with use_sim_time |
+| ``/lower_body/<joint>/setpoint`` | trajectory_msgs/JointTrajectory | master -> slave |
+| ``/lower_body/<joint>/effort_command`` | sensor_msgs/JointState | slave -> sim |
+| ``/lower_body/<joint>/state`` | std_msgs/Float64MultiArray | slave -> master |
+| ``/lower_body/joint_trajectory`` | trajectory_msgs/JointTrajectory | user -> master |
+| ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | every node -> anyone |
+"""
+from __future__ import annotations
+
+from .joints import check_joint
+
+JOINT_STATES = '/joint_states'
+CLOCK = '/clock'
+DIAGNOSTICS = '/diagnostics'
+JOINT_TRAJECTORY = '/lower_body/joint_trajectory'
+ROBOT_DESCRIPTION = '/robot_description'
+TF = '/tf'
+
+NAMESPACE = '/lower_body'
+
+#: Master services (std_srvs/Trigger), relative to the master node's name.
+MASTER_START = '/lower_body/master/start'
+MASTER_STOP = '/lower_body/master/stop'
+MASTER_HOLD = '/lower_body/master/hold'
+MASTER_ENABLE = '/lower_body/master/enable'
+
+
+def setpoint(joint: str) -> str:
+    """Set-point topic of one joint (master -> slave)."""
+    return f'{NAMESPACE}/{check_joint(joint)}/setpoint'
+
+
+def effort_command(joint: str) -> str:
+    """Effort command topic of one joint (slave -> sim / hardware)."""
+    return f'{NAMESPACE}/{check_joint(joint)}/effort_command'
+
+
+def state(joint: str) -> str:
+    """Servo state report of one joint (slave -> master)."""
+    return f'{NAMESPACE}/{check_joint(joint)}/state'
