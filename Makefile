@@ -10,6 +10,11 @@ PKGS   := lower_body_msgs_py lower_body_description joint_slave lower_body_sim l
 PKG_FILES := $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
 RUNS   ?= runs
 
+SHELL := bash
+.SHELLFLAGS := -eo pipefail -c
+# pip prints one warning per package for this machine's missing local indexes: hide them.
+QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
+
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
@@ -17,9 +22,9 @@ export PYTHONDONTWRITEBYTECODE := 1
 
 $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -r requirements.txt
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -r requirements.txt $(QUIET_PIP)
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
-		$(foreach p,$(PKGS),-e src/$(p))
+		$(foreach p,$(PKGS),-e src/$(p)) $(QUIET_PIP)
 	touch $@
 
 install: $(STAMP)
