@@ -1,0 +1,60 @@
+"""The slave's parameters: declared once, validated, handed to the servo as frozen values."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.node import Node
+
+from lower_body_msgs_py import params
+from lower_body_msgs_py.errors import ConfigError
+from lower_body_msgs_py.joints import ALL_JOINTS
+
+from .servo import servo_config
+
+MODES = ('ppd', 'ctc')
+CLOCK_MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True, slots=True)
+class SlaveSettings:
+    """Validated settings of one slave node."""
+
+    servo: ServoConfig
+    mode: str
+    clock_mode: str
+    lockstep_wait_timeout_s: float
+
+
+def declare_and_load(node: Node) -> SlaveSettings:
+    """Declare every slave parameter and build the validated settings."""
+    joint = params.text(node, 'joint', '', 'Joint this slave servos, e.g. right_knee_pitch.',
+                        required=True)
+    if joint not in ALL_JOINTS:
+        raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}', 'joint',
+                          f'one of {list(ALL_JOINTS)}', joint)
+    mode = params.choice(node, 'mode', 'ppd', MODES,
+                         'Control law: ppd (independent joint) or ctc (with the feed-forward '
+                         'share of the master computed-torque model).')
+    clock_mode = params.choice(node, 'clock_mode', 'lockstep', CLOCK_MODES,
+                               'lockstep: answer every sim step; realtime: wall clock.')
+    omega_n = params.number(node, 'natural_frequency_rad_s', 0.0,
+                            'Servo natural frequency ω_n [rad/s]; 0 = designed from the '
+                            'structural resonance (Eq. 36-37).', minimum=0.0)
+    zeta = params.number(node, 'damping_ratio', 1.0, 'Servo damping ratio ζ (1 = critical).',
+                         strictly_positive=True)
+    hold = params.number(node, 'hold_timeout_s', 0.1,
+                         'Set-point older than this [s] -> hold position.', strictly_positive=True)
+    brake = params.number(node, 'brake_timeout_s', 0.3,
+                          'Set-point older than this [s] -> damped brake.', strictly_positive=True)
+    margin = params.number(node, 'position_margin_rad', 0.02,
+                           'Soft margin inside the URDF position limits [rad].', minimum=0.0)
+    wait = params.number(node, 'lockstep_wait_timeout_s', 0.5,
+                         'Lockstep: wall time to wait for a due set-point before treating the '
+                         'master as lost [s].', strictly_positive=True)
+    if brake < hold:
+        raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}',
+                          'brake_timeout_s', f'>= hold_timeout_s ({hold})', brake)
+    servo = servo_config(joint, mode, omega_n, zeta, hold_timeout_s=hold,
+                         brake_timeout_s=brake, position_margin_rad=margin)
+    return SlaveSettings(servo=servo, mode=mode, clock_mode=clock_mode,
+                         lockstep_wait_timeout_s=wait)

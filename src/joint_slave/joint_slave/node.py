@@ -1,0 +1,192 @@
+"""The joint slave node: a thin shell around :class:`~joint_slave.servo.JointServo`.
+
+Subscribes ``/joint_states`` (its joint's reading) and its set-point topic; publishes its
+effort command, its servo state and ``/diagnostics``. In lockstep it answers every sim step
+exactly once, after the set-point that step needs has arrived.
+
+Run: ``ros2 run joint_slave slave --ros-args -p joint:=right_knee_pitch`` (or the ``slave``
+console script of the pip install).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py.conversions import (effort_command_msg, servo_state_msg,
+                                            setpoint_from_msg, stamp_ns)
+from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.values import JointReading, Setpoint
+
+from .config import declare_and_load
+from .servo import JointServo, ServoMode
+
+
+class SlaveNode(Node):
+    """One joint's servo on the ROS graph."""
+
+    def __init__(self, name: str = 'joint_slave', **kwargs):
+        super().__init__(name, **kwargs)
+        self.settings = declare_and_load(self)
+        self.joint = self.settings.servo.joint
+        self.servo = JointServo(self.settings.servo)
+        self.lockstep = self.settings.clock_mode == 'lockstep'
+        self._index: int | None = None
+        self._names: list[str] = []
+        self._reading: JointReading | None = None
+        self._setpoints: list[Setpoint] = []
+        self._last_stamp = -1
+        self._last_command = None
+        self._last_output = None
+        self._waiting_since: float | None = None
+        self._master_lost = False
+        self.rejected = 0
+        self.ticks = 0
+        self.saturated_ticks = 0
+        self._last_reject_log = 0.0
+
+        self.pub_effort = self.create_publisher(
+            JointState, topics.effort_command(self.joint), qos.CONTROL)
+        self.pub_state = self.create_publisher(
+            Float64MultiArray, topics.state(self.joint), qos.CONTROL)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                              qos.DIAGNOSTICS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
+                                 qos.CONTROL)
+        self.create_subscription(JointTrajectory, topics.setpoint(self.joint),
+                                 self._on_setpoint, qos.CONTROL)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._on_watchdog, clock=wall)
+        self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        g = self.settings.servo.gains
+        self.get_logger().info(
+            f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
+            f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}')
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        if msg.name != self._names:
+            self._names = list(msg.name)
+            self._index = self._names.index(self.joint) if self.joint in self._names else None
+        i = self._index
+        if i is None or i >= len(msg.position) or i >= len(msg.velocity):
+            self._reject(f'/joint_states without a usable entry for {self.joint}')
+            return
+        t = stamp_ns(msg.header.stamp)
+        if t == self._last_stamp and self._last_command is not None:
+            self.pub_effort.publish(self._last_command)  # the sim asked again: same answer
+            return
+        if t < self._last_stamp:
+            return  # stale or duplicated older sample
+        effort = msg.effort[i] if i < len(msg.effort) else 0.0
+        self._reading = JointReading(t, msg.position[i], msg.velocity[i], effort)
+        self._try_tick()
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        try:
+            sp = setpoint_from_msg(msg, self.joint)
+        except InvalidInputError as err:
+            self._reject(f'set-point rejected: {err}')
+            return
+        if self._setpoints and sp.stamp_ns <= self._setpoints[-1].stamp_ns:
+            if sp.stamp_ns < self._setpoints[-1].stamp_ns:
+                self._reject('stale set-point (older stamp than the last one) ignored')
+            return
+        self._setpoints.append(sp)
+        del self._setpoints[:-8]
+        self._master_lost = False
+        self._try_tick()
+
+    # --- the tick --------------------------------------------------------------------------
+
+    def _setpoint_for(self, t_ns: int) -> Setpoint | None:
+        for sp in reversed(self._setpoints):
+            if sp.stamp_ns <= t_ns:
+                return sp
+        return None
+
+    def _try_tick(self) -> None:
+        reading = self._reading
+        if reading is None or reading.stamp_ns == self._last_stamp:
+            return
+        sp = self._setpoint_for(reading.stamp_ns)
+        due = sp is None or reading.stamp_ns >= sp.expires_ns
+        if self.lockstep and due and not self._master_lost:
+            if self._waiting_since is None:
+                self._waiting_since = time.monotonic()
+            return  # lockstep: the master's set-point for this step is on its way
+        self._waiting_since = None
+        out = self.servo.update(reading, sp)
+        self._last_stamp = reading.stamp_ns
+        self._last_output = out
+        self._last_command = effort_command_msg(self.joint, out.command)
+        self.pub_effort.publish(self._last_command)
+        self.pub_state.publish(servo_state_msg(out.state))
+        self.ticks += 1
+        self.saturated_ticks += out.state.saturated
+
+    def _on_watchdog(self) -> None:
+        """Lockstep: a set-point that never comes must not freeze the robot."""
+        if self._waiting_since is None:
+            return
+        if time.monotonic() - self._waiting_since > self.settings.lockstep_wait_timeout_s:
+            self.get_logger().error(
+                f'{self.joint}: no set-point from the master for '
+                f'{self.settings.lockstep_wait_timeout_s:.2f} s wall: hold, then brake')
+            self._master_lost = True
+            self._try_tick()
+
+    # --- reporting -------------------------------------------------------------------------
+
+    def _reject(self, why: str) -> None:
+        self.rejected += 1
+        now = time.monotonic()
+        if now - self._last_reject_log > 1.0:
+            self._last_reject_log = now
+            self.get_logger().warning(f'{self.joint}: {why} (rejected so far: {self.rejected})')
+
+    def _publish_diagnostics(self) -> None:
+        out = self._last_output
+        mode = out.mode if out else ServoMode.HOLD
+        level = DiagnosticStatus.OK if mode is ServoMode.TRACK else DiagnosticStatus.WARN
+        if self._master_lost:
+            level = DiagnosticStatus.ERROR
+        values = {
+            'mode': mode.name, 'ticks': self.ticks, 'rejected_inputs': self.rejected,
+            'saturated_ticks': self.saturated_ticks, 'master_lost': self._master_lost,
+            'error_rad': out.state.error_rad if out else 0.0,
+            'current_a': out.state.current_a if out else 0.0,
+        }
+        status = DiagnosticStatus(
+            level=level, name=f'joint_slave: {self.joint}', hardware_id=self.joint,
+            message=mode.name.lower(),
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run joint_slave slave``)."""
+    rclpy.init(args=args)
+    try:
+        node = SlaveNode()
+    except LowerBodyError as err:
+        print(f'slave: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    from lower_body_msgs_py.runtime import spin_until_shutdown
+    return spin_until_shutdown(node)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""The master's parameters: declared once, validated, turned into frozen settings."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.node import Node
+
+from joint_slave.servo import servo_config
+from lower_body_description.limits import JointLimits, load_joint_limits
+from lower_body_msgs_py import params
+from lower_body_msgs_py.errors import ConfigError
+from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+
+from .planner import ServoModel
+
+TASKS = ('paper', 'hold', 'none')
+
+
+@dataclass(frozen=True)
+class MasterSettings:
+    """Validated settings of the master node."""
+
+    joints: tuple[str, ...]
+    mode: str
+    clock_mode: str
+    task: str
+    task_period_ns: int
+    autostart: bool
+    exit_when_done: bool
+    settle_s: float
+    duration_s: float
+    limits: dict[str, JointLimits]
+    servo_model: ServoModel
+    dynamics: object | None
+
+
+def servo_model_for(joints: tuple[str, ...], mode: str, omega_n: float = 0.0,
+                    zeta: float = 1.0) -> ServoModel:
+    """The slaves' gains and nominal inertias, from the same design the slaves use."""
+    configs = [servo_config(j, mode, omega_n, zeta) for j in joints]
+    return ServoModel(kp=np.array([c.gains.kp for c in configs]),
+                      kd=np.array([c.gains.kd for c in configs]),
+                      nominal_inertia_kg_m2=np.array(
+                          [c.actuator.link_inertia_nominal_kg_m2 for c in configs]))
+
+
+def declare_and_load(node: Node) -> MasterSettings:
+    """Declare every master parameter and build the validated settings."""
+    src = f'parameters of node {node.get_fully_qualified_name()}'
+    joints = tuple(params.string_list(node, 'joints', list(leg_joints('right')),
+                                      'Joints driven by slaves.'))
+    bad = [j for j in joints if j not in ALL_JOINTS]
+    if bad or not joints or len(set(joints)) != len(joints):
+        raise ConfigError(src, 'joints', f'distinct names from {list(ALL_JOINTS)}', list(joints))
+    mode = params.choice(node, 'mode', 'ppd', ('ppd', 'ctc'),
+                         'ppd: independent joints; ctc: computed-torque feed-forward shares.')
+    clock_mode = params.choice(node, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
+                               'Must match the sim and the slaves.')
+    task = params.choice(node, 'task', 'paper', TASKS,
+                         'paper: the 5-s experiment; hold: stay; none: wait for a trajectory.')
+    rate = params.number(node, 'task_rate_hz', 200.0, 'Set-point rate [Hz].',
+                         strictly_positive=True)
+    period_ns = round(1e9 / rate)
+    if period_ns % 1_000_000 and clock_mode == 'lockstep':
+        raise ConfigError(src, 'task_rate_hz', 'a rate whose period is a whole number of '
+                          'milliseconds (lockstep ticks on the 1 ms sim grid)', rate)
+    autostart = params.flag(node, 'autostart', True, 'Start the task at the first joint state.')
+    exit_when_done = params.flag(node, 'exit_when_done', False,
+                                 'Shut down once the task is done and settled.')
+    settle = params.number(node, 'settle_s', 0.2, 'Hold time after the task ends [s].',
+                           minimum=0.0)
+    duration = params.number(node, 'duration_s', 5.0, 'Duration of the paper experiment [s].',
+                             strictly_positive=True)
+    omega_n = params.number(node, 'natural_frequency_rad_s', 0.0,
+                            'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
+    zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
+    dynamics = None
+    if mode == 'ctc':
+        from .dynamics import RigidBodyDynamics
+        dynamics = RigidBodyDynamics.from_urdf()
+    return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
+                          task_period_ns=period_ns, autostart=autostart,
+                          exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
+                          limits=load_joint_limits(),
+                          servo_model=servo_model_for(joints, mode, omega_n, zeta),
+                          dynamics=dynamics)

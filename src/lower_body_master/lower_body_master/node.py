@@ -1,0 +1,205 @@
+"""The master node: plans the task and sends every driven joint its set-points.
+
+A thin shell around :class:`~lower_body_master.planner.Planner`: on ``/joint_states`` at each
+task tick it publishes one set-point per joint; it serves start/stop/hold (std_srvs/Trigger),
+accepts ``trajectory_msgs/JointTrajectory`` on ``/lower_body/joint_trajectory`` and watches
+every slave's state reports.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py.conversions import setpoint_msg, stamp_ns
+from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.joints import ALL_JOINTS
+
+from .config import declare_and_load
+from .planner import Planner
+from .tasks import make_task, trajectory_from_msg
+
+
+class MasterNode(Node):
+    """Task planning and synchronisation of the joint slaves."""
+
+    def __init__(self, name: str = 'master', **kwargs):
+        super().__init__(name, **kwargs)
+        self.settings = s = declare_and_load(self)
+        self.planner = Planner(s.joints, s.mode, s.task_period_ns, s.servo_model, s.dynamics)
+        self.exit_code = 0
+        self._next_tick_ns: int | None = None
+        self._last_tick_ns = -1
+        self._cached: list = []
+        self._q = self._v = None
+        self._done_since_ns: int | None = None
+        self._pending_trajectory = None
+        self.rejected = 0
+        self.ticks = 0
+        self.slave_seen = {j: 0.0 for j in s.joints}
+
+        self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), qos.CONTROL)
+                     for j in s.joints]
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                              qos.DIAGNOSTICS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
+                                 qos.CONTROL)
+        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
+                                 qos.TRAJECTORY)
+        for j in s.joints:
+            self.create_subscription(Float64MultiArray, topics.state(j),
+                                     lambda m, j=j: self._on_slave_state(j), qos.CONTROL)
+        self.create_service(Trigger, topics.MASTER_START, self._srv_start)
+        self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
+        self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '
+                               f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}')
+
+    # --- the task tick ---------------------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        t = stamp_ns(msg.header.stamp)
+        if t == self._last_tick_ns:
+            for pub, m in zip(self.pubs, self._cached):  # the sim re-sent this step
+                pub.publish(m)
+            return
+        if self._next_tick_ns is not None and t < self._next_tick_ns:
+            return
+        if list(msg.name) != list(ALL_JOINTS) or len(msg.position) != len(ALL_JOINTS) \
+                or len(msg.velocity) != len(ALL_JOINTS):
+            self._reject('/joint_states does not carry every joint of the table')
+            return
+        q, v = np.array(msg.position), np.array(msg.velocity)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            self._reject('/joint_states with non-finite values')
+            return
+        self._q, self._v = q, v
+        if self._next_tick_ns is None:
+            self._next_tick_ns = t
+            if self.settings.autostart:
+                self._start_task(t)
+        self._tick(t, q, v)
+        self._next_tick_ns += self.settings.task_period_ns
+        while self._next_tick_ns <= t:
+            self._next_tick_ns += self.settings.task_period_ns
+
+    def _tick(self, t: int, q: np.ndarray, v: np.ndarray) -> None:
+        if self._pending_trajectory is not None:
+            traj, self._pending_trajectory = self._pending_trajectory, None
+            self.planner.run(traj, t, 'trajectory')
+        sps = self.planner.setpoints(t, q, v)
+        self._cached = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
+        for pub, m in zip(self.pubs, self._cached):
+            pub.publish(m)
+        self._last_tick_ns = t
+        self.ticks += 1
+        self._check_done(t)
+
+    def _check_done(self, t: int) -> None:
+        if self.planner.task_name in ('idle', 'hold') or not self.planner.task_done(t):
+            return
+        if self._done_since_ns is None:
+            self._done_since_ns = t
+            self.get_logger().info(f'master: task {self.planner.task_name!r} finished at '
+                                   f'{t * 1e-9:.3f} s')
+        if self.settings.exit_when_done and \
+                (t - self._done_since_ns) * 1e-9 >= self.settings.settle_s:
+            self.get_logger().info('master: done, shutting down')
+            rclpy.try_shutdown()
+
+    def _start_task(self, t: int) -> None:
+        task = make_task(self.settings.task, self.settings, self._q)
+        if task is not None:
+            self.planner.run(task, t, self.settings.task)
+            self._done_since_ns = None
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        if self.planner.last_desired is None:
+            self._reject('trajectory received before the first joint state: ignored')
+            return
+        try:
+            self._pending_trajectory = trajectory_from_msg(
+                msg, self.settings.joints, self.planner.last_desired, self.settings.limits)
+        except InvalidInputError as err:
+            self._reject(f'trajectory rejected: {err}')
+            return
+        self._done_since_ns = None
+        self.get_logger().info(f'master: trajectory of {len(msg.points)} points accepted')
+
+    def _on_slave_state(self, joint: str) -> None:
+        self.slave_seen[joint] = time.monotonic()
+
+    def _srv_start(self, _req, res):
+        if self._q is None:
+            res.success, res.message = False, 'no joint state received yet'
+            return res
+        self._start_task(self._last_tick_ns)
+        res.success, res.message = True, f'task {self.settings.task!r} started'
+        return res
+
+    def _srv_hold(self, _req, res):
+        if self.planner.last_desired is None:
+            res.success, res.message = False, 'nothing to hold yet'
+            return res
+        self.planner.hold(self.planner.last_desired, self._last_tick_ns)
+        res.success, res.message = True, 'holding the current desired positions'
+        return res
+
+    def _srv_stop(self, _req, res):
+        if self._q is None:
+            res.success, res.message = False, 'no joint state received yet'
+            return res
+        self.planner.hold(self._q[self.planner.index], self._last_tick_ns)
+        res.success, res.message = True, 'stopped: holding the measured positions'
+        return res
+
+    # --- reporting -------------------------------------------------------------------------
+
+    def _reject(self, why: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f'master: {why} (rejected so far: {self.rejected})',
+                                  throttle_duration_sec=1.0)
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        silent = [j for j, seen in self.slave_seen.items() if now - seen > 1.0]
+        values = {'task': self.planner.task_name, 'ticks': self.ticks,
+                  'rejected_inputs': self.rejected, 'silent_slaves': ','.join(silent)}
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if silent else DiagnosticStatus.OK,
+            name='lower_body_master', message=self.planner.task_name,
+            values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run lower_body_master master``)."""
+    rclpy.init(args=args)
+    try:
+        node = MasterNode()
+    except LowerBodyError as err:
+        print(f'master: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    from lower_body_msgs_py.runtime import spin_until_shutdown
+    return spin_until_shutdown(node)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

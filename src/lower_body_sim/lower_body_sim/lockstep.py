@@ -1,0 +1,49 @@
+"""The lockstep barrier: the sim advances only when every driven joint answered this step."""
+from __future__ import annotations
+
+import numpy as np
+
+
+class StepBarrier:
+    """Collects the effort commands of the step at ``stamp_ns`` from the expected joints.
+
+    Commands for another step are ignored (counted), so a late or duplicated answer can
+    never be applied to the wrong step: this is what makes lockstep runs bit-identical.
+    """
+
+    def __init__(self, joints: tuple[str, ...], all_joints: tuple[str, ...]):
+        self.joints = joints
+        self._slot = {name: all_joints.index(name) for name in joints}
+        self._efforts = np.zeros(len(all_joints))
+        self._have: set[str] = set()
+        self.stamp_ns = 0
+        self.ignored = 0
+
+    def open(self, stamp_ns: int) -> None:
+        """Start collecting for the step at ``stamp_ns``."""
+        self.stamp_ns = stamp_ns
+        self._have.clear()
+        self._efforts[:] = 0.0
+
+    def offer(self, joint: str, stamp_ns: int, effort_nm: float) -> bool:
+        """Record one answer; True when the step is complete."""
+        if stamp_ns != self.stamp_ns or joint not in self._slot:
+            self.ignored += 1
+            return False
+        self._efforts[self._slot[joint]] = effort_nm
+        self._have.add(joint)
+        return self.complete
+
+    @property
+    def complete(self) -> bool:
+        """Every expected joint has answered."""
+        return len(self._have) == len(self.joints)
+
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """Joints that have not answered this step."""
+        return tuple(j for j in self.joints if j not in self._have)
+
+    def efforts(self) -> np.ndarray:
+        """Efforts for all joints (0 for joints nobody drives), in joint-table order."""
+        return self._efforts.copy()

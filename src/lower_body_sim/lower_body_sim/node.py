@@ -1,0 +1,223 @@
+"""The sim node: pybullet standing in for the hardware (the only node that knows it is a sim).
+
+Lockstep: publish ``/joint_states`` and ``/clock`` for step k, wait for every driven joint's
+effort command stamped k, apply them for one physics step, repeat. Real-time: a wall-clock
+timer steps physics with the newest commands and counts late ones as deadline misses.
+Joints nobody drives are held still by pybullet's own position motors.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from lower_body_description.actuators import load_actuators
+from lower_body_description.paths import urdf_path
+from lower_body_msgs_py import params, qos, topics
+from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
+from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
+from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+
+from .lockstep import StepBarrier
+from .physics import PybulletLowerBody
+from .sensor import Sensor, SensorModel
+
+
+class SimNode(Node):
+    """pybullet behind ROS topics."""
+
+    def __init__(self, name: str = 'lower_body_sim', **kwargs):
+        super().__init__(name, **kwargs)
+        src = f'parameters of node {self.get_fully_qualified_name()}'
+        driven = params.string_list(self, 'joints', list(leg_joints('right')),
+                                    'Joints driven by slaves; the others are held still.')
+        unknown = [j for j in driven if j not in ALL_JOINTS]
+        if unknown or not driven:
+            raise ConfigError(src, 'joints', f'a non-empty subset of {list(ALL_JOINTS)}', driven)
+        self.clock_mode = params.choice(self, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
+                                        'lockstep: step when all slaves answered; realtime: '
+                                        'wall clock.')
+        dt = params.number(self, 'dt_s', 1e-3, 'Physics step [s].', strictly_positive=True)
+        initial = params.number_list(self, 'initial_positions', [0.0] * len(ALL_JOINTS),
+                                     f'Initial joint positions [rad] in the order {ALL_JOINTS}.')
+        if len(initial) != len(ALL_JOINTS):
+            raise ConfigError(src, 'initial_positions', f'{len(ALL_JOINTS)} numbers', initial)
+        gui = params.flag(self, 'gui', False, 'Open a pybullet window.')
+        rotor = params.flag(self, 'rotor_model', True,
+                            'Model the reflected rotor inertia η²I_a and damping (Eq. 14).')
+        quantise = params.flag(self, 'quantise_encoders', True,
+                               'Quantise positions to the motor encoder resolution.')
+        pos_noise = params.number(self, 'position_noise_rad', 0.0, 'Position noise σ [rad].',
+                                  minimum=0.0)
+        vel_noise = params.number(self, 'velocity_noise_rad_s', 0.0,
+                                  'Velocity noise σ [rad/s].', minimum=0.0)
+        seed = int(params.number(self, 'noise_seed', 0.0, 'Seed of the sensor noise.'))
+        self.resend_s = params.number(self, 'resend_period_s', 0.05,
+                                      'Lockstep: re-send the current step if nobody answered '
+                                      'within this wall time [s].', strictly_positive=True)
+        self.max_steps = int(params.number(self, 'max_steps', 0.0,
+                                           'Stop after this many steps (0 = run until stopped).',
+                                           minimum=0.0))
+        self.command_timeout_s = params.number(
+            self, 'command_timeout_s', 0.1,
+            'No fresh command for a joint for this long [s] -> damped brake on that joint.',
+            strictly_positive=True)
+        self.brake_damping = params.number(self, 'brake_damping_nm_s_rad', 20.0,
+                                           'Damped brake of the sim watchdog [N·m·s/rad].',
+                                           minimum=0.0)
+
+        actuators = load_actuators()
+        self.dt_ns = round(dt * 1e9)
+        self.physics = PybulletLowerBody(str(urdf_path()), actuators, dt_s=dt, gui=gui,
+                                         rotor_model=rotor,
+                                         initial_positions=dict(zip(ALL_JOINTS, initial)))
+        held = [j for j in ALL_JOINTS if j not in driven]
+        if held:
+            self.physics.hold_passive(held, [initial[ALL_JOINTS.index(j)] for j in held])
+        self.sensor = Sensor(SensorModel.from_encoders(
+            np.array([actuators[j].encoder_counts_per_rev for j in ALL_JOINTS]),
+            np.array([actuators[j].gear_ratio for j in ALL_JOINTS]),
+            quantise=quantise, position_noise_rad=pos_noise, velocity_noise_rad_s=vel_noise,
+            seed=seed))
+        self.driven = tuple(driven)
+        self.barrier = StepBarrier(self.driven, ALL_JOINTS)
+        self.step = 0
+        self.applied = np.zeros(len(ALL_JOINTS))
+        self.deadline_misses = 0
+        self.rejected = 0
+        self.braked = np.zeros(len(ALL_JOINTS), bool)
+        self._latest = np.zeros(len(ALL_JOINTS))
+        self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
+        self._last_progress = time.monotonic()
+
+        self.pub_states = self.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                              qos.DIAGNOSTICS)
+        self._msg = JointState()
+        self._msg.name = list(ALL_JOINTS)
+        self._clock = ClockMsg()
+        for joint in self.driven:
+            self.create_subscription(JointState, topics.effort_command(joint),
+                                     lambda m, j=joint: self._on_command(j, m), qos.CONTROL)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.clock_mode == 'lockstep':
+            self.create_timer(self.resend_s, self._on_resend, clock=wall)
+        else:
+            self.create_timer(dt, self._on_realtime_tick, clock=wall)
+        self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
+                               f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}')
+        self.barrier.open(0)
+        self._publish_state()
+
+    # --- stepping --------------------------------------------------------------------------
+
+    @property
+    def stamp_ns(self) -> int:
+        """Sim time of the current step."""
+        return self.step * self.dt_ns
+
+    def _on_command(self, joint: str, msg: JointState) -> None:
+        try:
+            cmd = effort_command_from_msg(msg, joint)
+        except InvalidInputError as err:
+            self.rejected += 1
+            self.get_logger().warning(f'effort command rejected: {err}',
+                                      throttle_duration_sec=1.0)
+            return
+        i = ALL_JOINTS.index(joint)
+        self._latest[i] = cmd.effort_nm
+        self._latest_stamp[i] = cmd.stamp_ns
+        if self.clock_mode == 'lockstep' and self.barrier.offer(joint, cmd.stamp_ns,
+                                                                 cmd.effort_nm):
+            self._advance(self.barrier.efforts())
+
+    def _advance(self, efforts: np.ndarray) -> None:
+        result = self.physics.step(efforts)
+        self.applied = np.asarray(result.applied_nm)
+        self.step += 1
+        self._last_progress = time.monotonic()
+        if self.max_steps and self.step >= self.max_steps:
+            self.get_logger().info(f'sim: {self.step} steps done')
+            self.exit_code = 0
+            rclpy.try_shutdown()
+            return
+        self.barrier.open(self.stamp_ns)
+        self._publish_state()
+
+    def _on_resend(self) -> None:
+        if time.monotonic() - self._last_progress > self.resend_s:
+            self._publish_state()
+
+    def _on_realtime_tick(self) -> None:
+        """Wall-clock step: newest commands; late or missing ones are deadline misses."""
+        efforts = np.zeros(len(ALL_JOINTS))
+        expected = self.stamp_ns
+        for joint in self.driven:
+            i = ALL_JOINTS.index(joint)
+            age_s = (expected - self._latest_stamp[i]) * 1e-9
+            if self._latest_stamp[i] != expected:
+                self.deadline_misses += 1
+            if self._latest_stamp[i] < 0 or age_s > self.command_timeout_s:
+                self.braked[i] = True
+                efforts[i] = -self.brake_damping * self._true_v[i]
+            else:
+                self.braked[i] = False
+                efforts[i] = self._latest[i]
+        self._advance(efforts)
+
+    def _publish_state(self) -> None:
+        q, v = self.physics.read()
+        self._true_v = v
+        q_m, v_m = self.sensor.read(q, v)
+        stamp = time_msg(self.stamp_ns)
+        msg = self._msg
+        msg.header.stamp = stamp
+        msg.position = q_m.tolist()
+        msg.velocity = v_m.tolist()
+        msg.effort = self.applied.tolist()
+        self._clock.clock = stamp
+        self.pub_clock.publish(self._clock)
+        self.pub_states.publish(msg)
+
+    def _publish_diagnostics(self) -> None:
+        values = {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
+                  'deadline_misses': self.deadline_misses, 'rejected_commands': self.rejected,
+                  'ignored_answers': self.barrier.ignored,
+                  'waiting_for': ','.join(self.barrier.missing),
+                  'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b)}
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='lower_body_sim',
+                                  hardware_id='pybullet', message=self.clock_mode,
+                                  values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = time_msg(self.stamp_ns)
+        self.pub_diag.publish(arr)
+
+    def destroy_node(self):
+        self.physics.close()
+        return super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run lower_body_sim sim``)."""
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except LowerBodyError as err:
+        print(f'sim: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    from lower_body_msgs_py.runtime import spin_until_shutdown
+    return spin_until_shutdown(node)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
