@@ -1,0 +1,1 @@
+"""Master: trajectory planning, gait, synchronisation and computed-torque model terms."""
