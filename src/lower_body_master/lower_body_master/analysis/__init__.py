@@ -1,0 +1,1 @@
+"""Offline analysis: gain tables, the paper's Table 1, step-response and gear-ratio studies."""
