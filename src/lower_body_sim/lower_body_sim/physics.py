@@ -1,0 +1,315 @@
+"""The pybullet "hardware" of the lower body: actuator torques in, joint state out (no rclpy).
+
+Drive train (paper Eq. 14) — "armature by torque shaping"
+--------------------------------------------------------
+A geared joint's actuator adds the reflected rotor inertia η² I_a and the damping
+B + η² B_a to the link dynamics:
+
+    (M(q) + A) q̈ + D q̇ + b(q, q̇) = τ_cmd,   A = diag(η² I_a),  D = diag(B + η² B_a),
+
+with b the Coriolis, centrifugal and gravity terms. pybullet has no armature field (bullet3
+issue #2249), so each step this module
+
+1. reads q, q̇ and evaluates pybullet's own M(q) (``calculateMassMatrix``) and
+   b(q, q̇) = ``calculateInverseDynamics(q, q̇, 0)``;
+2. solves the accelerations the real drive train would give,
+   q̈ = (M + A)⁻¹ (τ_cmd − D q̇ − b);
+3. applies τ_applied = M q̈ + b, so that pybullet's forward dynamics, M q̈ + b = τ_applied,
+   produce exactly that q̈ and its semi-implicit Euler integrator advances the state with it.
+
+For the fixed base this is exact: it equals Pinocchio with ``model.armature = η² I_a`` and the
+damping torque −D q̇ (tested in ``test/test_description_fidelity.py`` and
+``test_physics.py``). ``rotor_model=False`` applies τ_cmd unchanged (bare links, no drive
+train), for comparison. A joint held by :meth:`PybulletLowerBody.hold_passive` is taken out
+of the shaping (its row and column): the others then see the exact dynamics as long as the
+held joints stay still, which their position motors ensure up to their compliance.
+
+Every |τ_cmd| is first clamped to the actuator's peak link torque η K_T i_max (the hardware's
+own limit); :class:`StepResult` says which joints were clamped.
+
+Times in s, angles in rad, torques at the link in N·m. Arrays are in the order of
+:data:`~lower_body_msgs_py.joints.ALL_JOINTS` (``joint_names``).
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import sys
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lower_body_description.actuators import ActuatorParams
+from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
+from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout (pybullet prints its banner and URDF merge log there)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        with contextlib.suppress(Exception):
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers, before fd 1 is restored
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _pybullet() -> Any:
+    try:
+        with _quiet_stdout():
+            import pybullet
+    except ImportError as exc:
+        raise ConfigError('python environment', 'pybullet', 'the pybullet package',
+                          str(exc)) from exc
+    return pybullet
+
+
+class PhysicsError(LowerBodyError):
+    """pybullet could not start or load the robot."""
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult:
+    """What the actuators did during one step (arrays in ``joint_names`` order).
+
+    ``applied_nm`` is the link torque each actuator produced: the command clamped to the peak
+    torque (0 for joints held passive). ``clamped`` is True where the command was limited.
+    """
+
+    applied_nm: np.ndarray
+    clamped: np.ndarray
+
+
+class PybulletLowerBody:
+    """The fixed-base lower body in its own pybullet client (see the module docstring).
+
+    ``actuators`` must hold a record for every joint of :data:`ALL_JOINTS`.
+    ``initial_positions`` (rad, by joint name; others 0) is the state after construction.
+    """
+
+    def __init__(self, urdf_path: str | Path, actuators: Mapping[str, ActuatorParams], *,
+                 dt_s: float = 1e-3, gravity_m_s2: float = 9.81, gui: bool = False,
+                 rotor_model: bool = True,
+                 initial_positions: Mapping[str, float] | None = None) -> None:
+        missing = [j for j in ALL_JOINTS if j not in actuators]
+        if missing:
+            raise ConfigError('actuators', f'actuators.{missing[0]}', 'a record for every joint')
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ConfigError('PybulletLowerBody', 'dt_s', 'a positive time step (s)', dt_s)
+        self._p = _pybullet()
+        self.dt_s = float(dt_s)
+        self.rotor_model = bool(rotor_model)
+        self.joint_names: tuple[str, ...] = ALL_JOINTS
+        records = [actuators[j] for j in ALL_JOINTS]
+        self.peak_torque_nm = np.array([a.peak_torque_nm for a in records])
+        self.reflected_inertia_kg_m2 = np.array([a.reflected_inertia_kg_m2 for a in records])
+        self.damping_nm_s_rad = np.array([a.reflected_damping_nm_s_rad for a in records])
+        self._client = -1
+        self._connect(gui)
+        try:
+            self._load(Path(urdf_path), gravity_m_s2)
+        except BaseException:
+            self.close()
+            raise
+        self._driven = np.ones(len(ALL_JOINTS), dtype=bool)
+        self._zeros = [0.0] * len(ALL_JOINTS)
+        self.reset(dict(initial_positions or {}))
+
+    # --- set-up ---------------------------------------------------------------------------
+
+    def _connect(self, gui: bool) -> None:
+        p = self._p
+        self._client = p.connect(p.GUI if gui else p.DIRECT)
+        if self._client < 0:
+            raise PhysicsError('pybullet could not connect (GUI without a display?)')
+
+    def _load(self, urdf: Path, gravity_m_s2: float) -> None:
+        p, cid = self._p, self._client
+        if not urdf.is_file():
+            raise ConfigError(str(urdf), 'robot', 'an existing URDF file')
+        p.setTimeStep(self.dt_s, physicsClientId=cid)
+        p.setGravity(0.0, 0.0, -float(gravity_m_s2), physicsClientId=cid)
+        p.setRealTimeSimulation(0, physicsClientId=cid)
+        flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS
+        try:
+            with _quiet_stdout():
+                self._body = p.loadURDF(str(urdf), useFixedBase=True, flags=flags,
+                                        physicsClientId=cid)
+        except p.error as exc:
+            raise ConfigError(str(urdf), 'robot', 'a URDF that pybullet can load',
+                              str(exc)) from exc
+        self._map_joints(str(urdf))
+        for link in range(-1, p.getNumJoints(self._body, physicsClientId=cid)):
+            p.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0,
+                             jointDamping=0.0, physicsClientId=cid)
+        self._motors_off(np.arange(len(ALL_JOINTS)))
+
+    def _map_joints(self, source: str) -> None:
+        p, cid = self._p, self._client
+        by_name: dict[str, int] = {}
+        movable = []
+        for i in range(p.getNumJoints(self._body, physicsClientId=cid)):
+            info = p.getJointInfo(self._body, i, physicsClientId=cid)
+            if info[2] != p.JOINT_FIXED:
+                by_name[info[1].decode()] = i
+                movable.append(i)
+        if sorted(by_name) != sorted(ALL_JOINTS):
+            raise ConfigError(source, 'joints', f'the movable joints {ALL_JOINTS}',
+                              sorted(by_name))
+        #: pybullet joint index of each of our joints.
+        self._index = [by_name[j] for j in ALL_JOINTS]
+        # pybullet orders the degrees of freedom of calculateMassMatrix / -InverseDynamics
+        # by joint index: _dof[i] is the position of our joint i in that order.
+        self._dof = np.array([sorted(movable).index(k) for k in self._index])
+
+    def _motors_off(self, joints: np.ndarray) -> None:
+        """Disable pybullet's default velocity motors, so only our torques act."""
+        idx = [self._index[i] for i in joints]
+        self._p.setJointMotorControlArray(self._body, idx, self._p.VELOCITY_CONTROL,
+                                          forces=[0.0] * len(idx),
+                                          physicsClientId=self._client)
+
+    # --- state ----------------------------------------------------------------------------
+
+    def _vector(self, values: Mapping[str, float] | np.ndarray | Iterable[float] | None,
+                what: str) -> np.ndarray:
+        out = np.zeros(len(ALL_JOINTS))
+        if values is None:
+            return out
+        if isinstance(values, Mapping):
+            for name, value in values.items():
+                out[ALL_JOINTS.index(check_joint(name))] = float(value)
+        else:
+            arr = np.asarray(values, dtype=float)
+            if arr.shape != out.shape:
+                raise InvalidInputError(f'{what} has shape {arr.shape}, expected {out.shape}')
+            out[:] = arr
+        if not np.all(np.isfinite(out)):
+            raise InvalidInputError(f'{what} contains a non-finite value')
+        return out
+
+    def reset(self, positions: Mapping[str, float] | np.ndarray | Iterable[float],
+              velocities: Mapping[str, float] | np.ndarray | Iterable[float] | None = None
+              ) -> None:
+        """Put the robot at ``positions`` (rad) with ``velocities`` (rad/s).
+
+        A mapping names some joints (the others get 0); an array gives all in order.
+        """
+        q = self._vector(positions, 'positions')
+        v = self._vector(velocities, 'velocities')
+        for i, k in enumerate(self._index):
+            self._p.resetJointState(self._body, k, q[i], v[i], physicsClientId=self._client)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions (rad) and velocities (rad/s), ``joint_names`` order."""
+        states = self._p.getJointStates(self._body, self._index, physicsClientId=self._client)
+        q = np.fromiter((s[0] for s in states), float, len(states))
+        v = np.fromiter((s[1] for s in states), float, len(states))
+        return q, v
+
+    # --- actuation ------------------------------------------------------------------------
+
+    def _shaped(self, torque: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """τ_applied = M q̈ + b with q̈ = (M + A)⁻¹ (τ − D v − b), on the driven joints."""
+        p, cid, dof = self._p, self._client, self._dof
+        q_pb = np.empty_like(q)
+        v_pb = np.empty_like(v)
+        q_pb[dof], v_pb[dof] = q, v
+        q_list = q_pb.tolist()
+        mass = np.asarray(p.calculateMassMatrix(self._body, q_list, physicsClientId=cid))
+        bias = np.asarray(p.calculateInverseDynamics(self._body, q_list, v_pb.tolist(),
+                                                     self._zeros, physicsClientId=cid))
+        d = dof[self._driven]
+        m_dd = mass[np.ix_(d, d)]
+        b_d = bias[d]
+        rhs = torque[self._driven] - self.damping_nm_s_rad[self._driven] * v[self._driven] - b_d
+        qdd = np.linalg.solve(m_dd + np.diag(self.reflected_inertia_kg_m2[self._driven]), rhs)
+        return m_dd @ qdd + b_d
+
+    def step(self, torque_link_nm: np.ndarray | Iterable[float]) -> StepResult:
+        """Apply the actuators' link torques (N·m, ``joint_names`` order) for one step.
+
+        Commands beyond the peak torque are clamped; entries of joints held passive are
+        ignored. Raises :class:`InvalidInputError` on a wrong shape or a non-finite value.
+        """
+        tau = self._vector(torque_link_nm, 'torque_link_nm')
+        limited = np.clip(tau, -self.peak_torque_nm, self.peak_torque_nm)
+        clamped = (limited != tau) & self._driven
+        limited[~self._driven] = 0.0
+        if np.any(self._driven):
+            if self.rotor_model:
+                q, v = self.read()
+                applied = self._shaped(limited, q, v)
+            else:
+                applied = limited[self._driven]
+            idx = [k for k, on in zip(self._index, self._driven, strict=True) if on]
+            self._p.setJointMotorControlArray(self._body, idx, self._p.TORQUE_CONTROL,
+                                              forces=applied.tolist(),
+                                              physicsClientId=self._client)
+        self._p.stepSimulation(physicsClientId=self._client)
+        return StepResult(limited, clamped)
+
+    def hold_passive(self, joints: Iterable[str], positions: Mapping[str, float] | None = None,
+                     max_force_nm: float | None = None) -> None:
+        """Hold ``joints`` (driven by no one) with pybullet position motors.
+
+        ``positions`` (rad) default to the current ones; the motor force is limited to
+        ``max_force_nm`` (default: each actuator's peak torque). Their :meth:`step` entries
+        are then ignored until :meth:`release`.
+        """
+        names = [check_joint(j) for j in joints]
+        if not names:
+            return
+        q, _ = self.read()
+        rows = [ALL_JOINTS.index(j) for j in names]
+        targets = [float((positions or {}).get(j, q[i])) for j, i in zip(names, rows, strict=True)]
+        forces = ([float(max_force_nm)] * len(rows) if max_force_nm is not None
+                  else [float(self.peak_torque_nm[i]) for i in rows])
+        if not all(map(math.isfinite, targets + forces)):
+            raise InvalidInputError('hold_passive: non-finite position or force')
+        self._p.setJointMotorControlArray(self._body, [self._index[i] for i in rows],
+                                          self._p.POSITION_CONTROL, targetPositions=targets,
+                                          forces=forces, physicsClientId=self._client)
+        self._driven[rows] = False
+
+    def release(self, joints: Iterable[str]) -> None:
+        """Hand ``joints`` back to torque control (their position motors off)."""
+        rows = np.array([ALL_JOINTS.index(check_joint(j)) for j in joints], dtype=int)
+        if rows.size:
+            self._motors_off(rows)
+            self._driven[rows] = True
+
+    @property
+    def passive(self) -> tuple[str, ...]:
+        """Joints currently held by position motors."""
+        return tuple(j for j, on in zip(ALL_JOINTS, self._driven, strict=True) if not on)
+
+    # --- lifetime -------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Disconnect this client (idempotent)."""
+        if self._client >= 0:
+            with contextlib.suppress(Exception):
+                self._p.disconnect(physicsClientId=self._client)
+            self._client = -1
+
+    def __enter__(self) -> PybulletLowerBody:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close()
