@@ -117,7 +117,7 @@ class MasterNode(Node):
         if self.settings.exit_when_done and \
                 (t - self._done_since_ns) * 1e-9 >= self.settings.settle_s:
             self.get_logger().info('master: done, shutting down')
-            rclpy.try_shutdown()
+            self.context.try_shutdown()
 
     def _start_task(self, t: int) -> None:
         task = make_task(self.settings.task, self.settings, self._q)

@@ -26,7 +26,7 @@ from lower_body_msgs_py.values import Setpoint
 class Task(Protocol):
     """Desired motion of the driven joints as a function of task time."""
 
-    duration_s: float
+    end_time: float  # task time [s] at which the task is complete
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired (q, q̇, q̈) of the driven joints at task time ``t_s``."""
@@ -37,7 +37,7 @@ class HoldTask:
     """Stay at fixed positions."""
 
     positions_rad: np.ndarray
-    duration_s: float = float('inf')
+    end_time: float = float('inf')
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         zeros = np.zeros_like(self.positions_rad)
@@ -92,7 +92,7 @@ class Planner:
 
     def task_done(self, t_ns: int) -> bool:
         """The active task has reached its end."""
-        return self.task is not None and self.task_time_s(t_ns) >= self.task.duration_s
+        return self.task is not None and self.task_time_s(t_ns) >= self.task.end_time
 
     # --- the tick --------------------------------------------------------------------------
 

@@ -11,7 +11,7 @@ from lower_body_description.limits import JointLimits
 from lower_body_msgs_py.conversions import stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 
-from .trajectory import from_waypoints, paper_experiment
+from .trajectory import JointSpaceTrajectory, paper_experiment
 
 
 def make_task(name: str, settings, q_all: np.ndarray | None):
@@ -67,7 +67,7 @@ def trajectory_from_msg(msg: JointTrajectory, driven: Sequence[str], current: np
         if a_given:
             accelerations.append(_expand(p.accelerations, cols, len(driven), k, 'accelerations'))
     zeros = np.zeros(len(driven))
-    return from_waypoints(list(driven), np.array(times), np.array(positions),
+    return JointSpaceTrajectory.from_waypoints(list(driven), np.array(times), np.array(positions),
                           np.array([zeros] + velocities) if v_given else None,
                           np.array([zeros] + accelerations) if a_given else None)
 

@@ -10,15 +10,24 @@ import math
 from typing import Any, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 
 from .errors import ConfigError
 
 
 def declare(node: Node, name: str, default: Any, description: str) -> Any:
-    """Declare ``name`` with ``default`` and return its value (from args or YAML)."""
+    """Declare ``name`` with ``default`` and return its value (from args or YAML).
+
+    Declared with dynamic typing, so that ``1`` for a float parameter is accepted; the
+    validators below check the type themselves and fail with a clear :class:`ConfigError`.
+    """
     if not node.has_parameter(name):
-        node.declare_parameter(name, default, ParameterDescriptor(description=description))
+        try:
+            node.declare_parameter(name, default, ParameterDescriptor(
+                description=description, dynamic_typing=True))
+        except (ParameterException, InvalidParameterTypeException) as err:
+            raise ConfigError(_source(node), name, description, str(err)) from None
     return node.get_parameter(name).value
 
 
@@ -45,6 +54,14 @@ def number(node: Node, name: str, default: float, description: str, *, minimum: 
     if value < minimum:
         raise ConfigError(_source(node), name, f'a number >= {minimum}', value)
     return float(value)
+
+
+def integer(node: Node, name: str, default: int, description: str, *, minimum: int = 0) -> int:
+    """An integer parameter with a lower bound."""
+    value = declare(node, name, int(default), description)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(_source(node), name, f'an integer >= {minimum}', value)
+    return value
 
 
 def text(node: Node, name: str, default: str, description: str, *, required: bool = False) -> str:

@@ -6,14 +6,14 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 
-def make_executor():
-    """The executor every process uses: rclpy's EventsExecutor (lower per-message overhead
-    than the wait-set based executors), falling back to SingleThreadedExecutor."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        return rclpy.executors.SingleThreadedExecutor()
+def make_executor(context=None):
+    """The executor every process uses.
+
+    SingleThreadedExecutor: rclpy 7.1's experimental EventsExecutor never fires timers here
+    (measured: 0 callbacks of a 20 Hz timer in 1 s, and spin() does not return on shutdown),
+    and every node relies on wall-clock timers for its watchdogs.
+    """
+    return rclpy.executors.SingleThreadedExecutor(context=context)
 
 
 def spin_until_shutdown(*nodes: Node) -> int:

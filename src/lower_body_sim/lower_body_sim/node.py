@@ -58,13 +58,12 @@ class SimNode(Node):
                                   minimum=0.0)
         vel_noise = params.number(self, 'velocity_noise_rad_s', 0.0,
                                   'Velocity noise σ [rad/s].', minimum=0.0)
-        seed = int(params.number(self, 'noise_seed', 0.0, 'Seed of the sensor noise.'))
+        seed = params.integer(self, 'noise_seed', 0, 'Seed of the sensor noise.')
         self.resend_s = params.number(self, 'resend_period_s', 0.05,
                                       'Lockstep: re-send the current step if nobody answered '
                                       'within this wall time [s].', strictly_positive=True)
-        self.max_steps = int(params.number(self, 'max_steps', 0.0,
-                                           'Stop after this many steps (0 = run until stopped).',
-                                           minimum=0.0))
+        self.max_steps = params.integer(self, 'max_steps', 0,
+                                        'Stop after this many steps (0 = run until stopped).')
         self.command_timeout_s = params.number(
             self, 'command_timeout_s', 0.1,
             'No fresh command for a joint for this long [s] -> damped brake on that joint.',
@@ -73,6 +72,13 @@ class SimNode(Node):
                                            'Damped brake of the sim watchdog [N·m·s/rad].',
                                            minimum=0.0)
 
+        self.wait_for = params.integer(
+            self, 'wait_for_subscribers', 0,
+            'Lockstep: publish step 0 only once /joint_states has this many subscribers '
+            '(slaves + master + recorder), so nobody misses the start.')
+        self._started = self.wait_for == 0
+        self._matched_at: float | None = None
+
         actuators = load_actuators()
         self.dt_ns = round(dt * 1e9)
         self.physics = PybulletLowerBody(str(urdf_path()), actuators, dt_s=dt, gui=gui,
@@ -80,7 +86,7 @@ class SimNode(Node):
                                          initial_positions=dict(zip(ALL_JOINTS, initial)))
         held = [j for j in ALL_JOINTS if j not in driven]
         if held:
-            self.physics.hold_passive(held, [initial[ALL_JOINTS.index(j)] for j in held])
+            self.physics.hold_passive(held, {j: initial[ALL_JOINTS.index(j)] for j in held})
         self.sensor = Sensor(SensorModel.from_encoders(
             np.array([actuators[j].encoder_counts_per_rev for j in ALL_JOINTS]),
             np.array([actuators[j].gear_ratio for j in ALL_JOINTS]),
@@ -108,15 +114,15 @@ class SimNode(Node):
             self.create_subscription(JointState, topics.effort_command(joint),
                                      lambda m, j=joint: self._on_command(j, m), qos.CONTROL)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.clock_mode == 'lockstep':
-            self.create_timer(self.resend_s, self._on_resend, clock=wall)
-        else:
+        self.create_timer(self.resend_s, self._on_resend, clock=wall)
+        if self.clock_mode == 'realtime':
             self.create_timer(dt, self._on_realtime_tick, clock=wall)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
                                f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}')
         self.barrier.open(0)
-        self._publish_state()
+        if self._started:
+            self._publish_state()
 
     # --- stepping --------------------------------------------------------------------------
 
@@ -148,17 +154,29 @@ class SimNode(Node):
         if self.max_steps and self.step >= self.max_steps:
             self.get_logger().info(f'sim: {self.step} steps done')
             self.exit_code = 0
-            rclpy.try_shutdown()
+            self.context.try_shutdown()
             return
         self.barrier.open(self.stamp_ns)
         self._publish_state()
 
     def _on_resend(self) -> None:
-        if time.monotonic() - self._last_progress > self.resend_s:
+        if not self._started:
+            if self.pub_states.get_subscription_count() < self.wait_for:
+                return
+            now = time.monotonic()
+            self._matched_at = self._matched_at or now
+            if now - self._matched_at < 0.3:  # let the other topics' discovery finish too
+                return
+            self._started = True
+            self.get_logger().info('sim: every subscriber is here, starting')
+        if self.clock_mode == 'lockstep' and \
+                time.monotonic() - self._last_progress > self.resend_s:
             self._publish_state()
 
     def _on_realtime_tick(self) -> None:
         """Wall-clock step: newest commands; late or missing ones are deadline misses."""
+        if not self._started:
+            return
         efforts = np.zeros(len(ALL_JOINTS))
         expected = self.stamp_ns
         for joint in self.driven:

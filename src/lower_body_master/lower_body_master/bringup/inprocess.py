@@ -1,0 +1,57 @@
+"""All nodes of a run in one process and one executor (for tests, and for users who want
+one process). Same nodes, same parameters as the launcher (:mod:`.stack`)."""
+from __future__ import annotations
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
+
+from lower_body_msgs_py.runtime import make_executor
+
+from .stack import StackSpec
+
+
+def _node_class(role: str):
+    if role == 'sim':
+        from lower_body_sim.node import SimNode
+        return SimNode
+    if role == 'master':
+        from ..node import MasterNode
+        return MasterNode
+    if role == 'slave':
+        from joint_slave.node import SlaveNode
+        return SlaveNode
+    from .recorder import RecorderNode
+    return RecorderNode
+
+
+def run_inprocess(spec: StackSpec, timeout_s: float = 600.0) -> dict:
+    """Run ``spec`` in this process until the master finishes (or ``timeout_s`` of wall
+    time); return the nodes by name (destroyed, but their counters readable).
+
+    Uses its own rclpy context, so it can run inside a test process.
+    """
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = {}
+    executor = make_executor(context)
+    try:
+        for ns in spec.nodes():
+            overrides = [Parameter(k, value=v) for k, v in ns.parameters.items()]
+            node = _node_class(ns.role)(ns.name, context=context, parameter_overrides=overrides)
+            nodes[ns.name] = node
+            executor.add_node(node)
+        watchdog = next(iter(nodes.values()))
+        watchdog.create_timer(timeout_s, context.try_shutdown,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        for node in reversed(list(nodes.values())):
+            node.destroy_node()
+        executor.shutdown()
+        context.try_shutdown()
+    return nodes

@@ -1,0 +1,221 @@
+"""Run reports: tracking metrics, the paper's figures, and ``report.md`` from recordings.
+
+Everything is computed from the MCAP recording alone: each slave's state report
+(``/lower_body/<joint>/state``, one per servo step) carries the measured position, the
+tracking error e = q_d − q it servoed on, the effort, current and saturation flag; the run's
+parameters are the recording's ``lower_body_run`` metadata.
+
+    lower_body_report runs/2026-12-13T04-50-00/ppd/recording.mcap [more.mcap ...] --out DIR
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
+
+from lower_body_msgs_py import topics
+from lower_body_msgs_py.joints import paper_number
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS
+
+from ..trajectory import PAPER_REPORTED_FINAL_ERROR_RAD
+
+RUN_METADATA = 'lower_body_run'
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """One joint's servo reports over a run, as arrays (SI units)."""
+
+    t_s: np.ndarray
+    position_rad: np.ndarray
+    error_rad: np.ndarray
+    effort_nm: np.ndarray
+    current_a: np.ndarray
+    voltage_v: np.ndarray
+    saturated: np.ndarray
+
+    @property
+    def desired_rad(self) -> np.ndarray:
+        """q_d = q + e."""
+        return self.position_rad + self.error_rad
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What a report needs from one recording."""
+
+    run: dict
+    joints: dict[str, JointSeries]
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Load the run metadata and every joint's state series from an MCAP file."""
+    rows: dict[str, list] = {}
+    run: dict = {}
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        for meta in reader.iter_metadata():
+            if meta.name == RUN_METADATA:
+                run = json.loads(meta.metadata.get('json', '{}'))
+    prefix, suffix = topics.NAMESPACE + '/', '/state'
+    with open(path, 'rb') as f:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic.startswith(prefix) and channel.topic.endswith(suffix):
+                joint = channel.topic[len(prefix):-len(suffix)]
+                msg = deserialize_message(message.data, Float64MultiArray)
+                rows.setdefault(joint, []).append(msg.data)
+    series = {}
+    for joint, data in rows.items():
+        a = np.array(data, dtype=float)
+        a = a[np.argsort(a[:, 0], kind='stable')]
+        _, first = np.unique(a[:, 0], return_index=True)  # re-sent steps appear once
+        a = a[first]
+        col = {name: a[:, k] for k, name in enumerate(SERVO_STATE_FIELDS)}
+        series[joint] = JointSeries(col['stamp_s'], col['position_rad'], col['error_rad'],
+                                    col['effort_nm'], col['current_a'], col['voltage_v'],
+                                    col['saturated'] > 0.5)
+    return Recording(run, series)
+
+
+@dataclass(frozen=True)
+class JointMetrics:
+    """Tracking figures of one joint in one run."""
+
+    joint: str
+    final_error_rad: float
+    rms_error_rad: float
+    max_error_rad: float
+    peak_torque_nm: float
+    peak_current_a: float
+    saturation_time_s: float
+
+
+def joint_metrics(joint: str, s: JointSeries, t_end_s: float) -> JointMetrics:
+    """Final error at ``t_end_s`` (the trajectory's end), RMS and max over [0, t_end]."""
+    window = s.t_s <= t_end_s + 1e-9
+    k_end = int(np.argmin(np.abs(s.t_s - t_end_s)))
+    e = s.error_rad[window]
+    dt = float(np.median(np.diff(s.t_s))) if len(s.t_s) > 1 else 0.0
+    return JointMetrics(joint, abs(float(s.error_rad[k_end])), float(np.sqrt(np.mean(e ** 2))),
+                        float(np.max(np.abs(e))), float(np.max(np.abs(s.effort_nm))),
+                        float(np.max(np.abs(s.current_a))), float(np.sum(s.saturated) * dt))
+
+
+def metrics(rec: Recording) -> list[JointMetrics]:
+    """Metrics of every joint of a recording, in the run's joint order."""
+    t_end = float(rec.run.get('duration_s', 5.0))
+    order = rec.run.get('joints') or sorted(rec.joints)
+    return [joint_metrics(j, rec.joints[j], t_end) for j in order if j in rec.joints]
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+def _table(runs: dict[str, Recording]) -> str:
+    lines = ['| joint | paper no. | mode | final error [rad] | paper final error [rad] | '
+             'RMS error [rad] | max error [rad] | peak torque [N·m] | peak current [A] | '
+             'saturated [s] |', '|' + ' --- |' * 10]
+    for mode, rec in runs.items():
+        for m in metrics(rec):
+            n = paper_number(m.joint)
+            paper = PAPER_REPORTED_FINAL_ERROR_RAD.get(n)
+            lines.append(f'| {m.joint} | {n} | {mode} | {m.final_error_rad:.2e} | '
+                         f'{paper if paper is not None else "–"} | {m.rms_error_rad:.2e} | '
+                         f'{m.max_error_rad:.2e} | {m.peak_torque_nm:.1f} | '
+                         f'{m.peak_current_a:.2f} | {m.saturation_time_s:.3f} |')
+    return '\n'.join(lines)
+
+
+def write_plots(runs: dict[str, Recording], out: Path) -> list[Path]:
+    """The paper's Figures 12-17 (desired vs actual), tracking errors and torques."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    first = next(iter(runs.values()))
+    joints = [j for j in (first.run.get('joints') or sorted(first.joints)) if j in first.joints]
+    files = []
+    for name, title, ylabel in (('positions', 'Desired vs actual joint position '
+                                 '(paper Figs. 12-17)', 'position [rad]'),
+                                ('errors', 'Tracking error e = q_d − q', 'error [rad]'),
+                                ('torques', 'Commanded link torque', 'torque [N·m]')):
+        fig, axes = plt.subplots(len(joints), 1, figsize=(9, 2.2 * len(joints)), sharex=True,
+                                 squeeze=False)
+        for ax, joint in zip(axes[:, 0], joints):
+            for k, (mode, rec) in enumerate(runs.items()):
+                s = rec.joints[joint]
+                if name == 'positions':
+                    if k == 0:
+                        ax.plot(s.t_s, s.desired_rad, 'k--', lw=1.2, label='desired')
+                    ax.plot(s.t_s, s.position_rad, lw=1.0, label=f'actual ({mode})')
+                elif name == 'errors':
+                    ax.plot(s.t_s, s.error_rad, lw=1.0, label=mode)
+                    ax.set_yscale('symlog', linthresh=1e-5)
+                else:
+                    ax.plot(s.t_s, s.effort_nm, lw=1.0, label=mode)
+            ax.set_ylabel(ylabel, fontsize=8)
+            ax.set_title(f'joint {paper_number(joint)}: {joint}', fontsize=9)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, loc='best')
+        axes[-1, 0].set_xlabel('time [s]')
+        fig.suptitle(title)
+        fig.tight_layout()
+        path = out / f'{name}.png'
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path:
+    """``report.md`` and the plots for one or more recordings (keyed by mode)."""
+    out.mkdir(parents=True, exist_ok=True)
+    plots = write_plots(runs, out)
+    params = '\n'.join(f'- **{mode}**: `{json.dumps(rec.run, sort_keys=True)}`'
+                       for mode, rec in runs.items())
+    text = f"""# Paper experiment: tracking report
+
+Final error: |q_d − q| at the end of the trajectory (t = {next(iter(runs.values())).run.get(
+        'duration_s', 5.0)} s), as the paper reports it (Section 5); RMS and max over the whole
+trajectory. Errors are those each slave servoed on (measured through its encoder). The paper
+gives no final error for joint 1 beyond "reached without oscillation" (recorded as 0).
+
+{_table(runs)}
+
+{extra}
+
+## Plots
+
+""" + '\n'.join(f'![{p.stem}]({p.name})' for p in plots) + f"""
+
+## Run parameters
+
+{params}
+"""
+    path = out / 'report.md'
+    path.write_text(text)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``lower_body_report``: report and plots from recordings."""
+    p = argparse.ArgumentParser(prog='lower_body_report', description=__doc__.split('\n')[0])
+    p.add_argument('recordings', nargs='+', help='MCAP files written by the recorder')
+    p.add_argument('--out', default='.', help='folder for report.md and the PNGs')
+    a = p.parse_args(argv)
+    runs = {}
+    for path in a.recordings:
+        rec = read_recording(path)
+        runs[rec.run.get('mode', Path(path).stem)] = rec
+    print(write_report(runs, Path(a.out)))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""What a run of the stack is: which nodes, with which parameters.
+
+One description (:class:`StackSpec`) feeds both the launcher (one process per node, the
+parameters as ``--ros-args -p`` arguments) and the in-process runner (one executor), so the
+two start exactly the same graph.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from lower_body_msgs_py.joints import ALL_JOINTS, joints_for
+
+from ..trajectory import paper_experiment
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node: its role (sim/master/slave/recorder), ROS name, module and parameters."""
+
+    role: str
+    name: str
+    module: str
+    parameters: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class StackSpec:
+    """A run: the driven legs, the control mode, clock mode and task."""
+
+    legs: str = 'right'
+    mode: str = 'ppd'
+    clock_mode: str = 'lockstep'
+    task: str = 'paper'
+    paper_start: bool = False
+    duration_s: float = 5.0
+    settle_s: float = 0.2
+    record: str | None = None
+    exit_when_done: bool = True
+    extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The driven joints."""
+        return joints_for(self.legs)
+
+    def initial_positions(self) -> list[float]:
+        """Where the sim starts: at the task's first desired posture, or at 0
+        (``paper_start``: the paper's scenario of joints at 0 while the trajectory starts
+        elsewhere)."""
+        q0 = [0.0] * len(ALL_JOINTS)
+        if self.task == 'paper' and not self.paper_start:
+            start = paper_experiment(joints=self.joints, duration_s=self.duration_s).sample(0.0)[0]
+            for joint, value in zip(self.joints, start):
+                q0[ALL_JOINTS.index(joint)] = float(value)
+        return q0
+
+    def run_info(self) -> dict[str, Any]:
+        """What the recording remembers of this run."""
+        return {'legs': self.legs, 'joints': list(self.joints), 'mode': self.mode,
+                'clock_mode': self.clock_mode, 'task': self.task,
+                'paper_start': self.paper_start, 'duration_s': self.duration_s}
+
+    def nodes(self) -> list[NodeSpec]:
+        """Every node of the run, sim first."""
+        lockstep = self.clock_mode == 'lockstep'
+        joints = list(self.joints)
+        n_subscribers = len(joints) + 1 + (1 if self.record else 0)
+        common = {'use_sim_time': lockstep}
+        specs = [NodeSpec('sim', 'lower_body_sim', 'lower_body_sim.node', {
+            'joints': joints, 'clock_mode': self.clock_mode,
+            'initial_positions': self.initial_positions(),
+            'wait_for_subscribers': n_subscribers, **self.extra.get('sim', {})})]
+        specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
+            **common, 'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
+            'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
+            'exit_when_done': self.exit_when_done, **self.extra.get('master', {})}))
+        for j in joints:
+            specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {
+                **common, 'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
+                **self.extra.get('slave', {})}))
+        if self.record:
+            specs.append(NodeSpec('recorder', 'recorder', 'lower_body_master.bringup.recorder',
+                                  {**common, 'output': self.record, 'joints': joints,
+                                   'run_info': json.dumps(self.run_info())}))
+        return specs
+
+
+def ros_arg(value: Any) -> str:
+    """A parameter value as ``-p name:=VALUE`` text (YAML)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(ros_arg(v) for v in value) + ']'
+    return str(value)
