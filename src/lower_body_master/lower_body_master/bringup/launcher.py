@@ -17,10 +17,14 @@ import signal
 import subprocess
 import sys
 import threading
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
-from .stack import NodeSpec, StackSpec, ros_arg
+import yaml
+
+from .stack import NodeSpec, StackSpec
 
 _PR_SET_PDEATHSIG = 1
 
@@ -32,13 +36,19 @@ def _die_with_parent() -> None:  # runs in the child before exec
         pass
 
 
-def command(spec: NodeSpec, params_file: str | None = None) -> list[str]:
-    """The command line that starts one node (``python -m module --ros-args ...``)."""
+def write_params_file(spec: NodeSpec, folder: Path) -> Path:
+    """The node's parameters as a ROS parameter YAML (``node: ros__parameters: ...``)."""
+    path = folder / f'{spec.name}.yaml'
+    path.write_text(yaml.safe_dump({spec.name: {'ros__parameters': spec.parameters}}))
+    return path
+
+
+def command(spec: NodeSpec, params_files: list[Path | str]) -> list[str]:
+    """The command line that starts one node (``python -m module --ros-args ...``); later
+    parameter files override earlier ones."""
     cmd = [sys.executable, '-m', spec.module, '--ros-args', '-r', f'__node:={spec.name}']
-    if params_file:
-        cmd += ['--params-file', params_file]
-    for key, value in spec.parameters.items():
-        cmd += ['-p', f'{key}:={ros_arg(value)}']
+    for path in params_files:
+        cmd += ['--params-file', str(path)]
     return cmd
 
 
@@ -78,8 +88,12 @@ class Launcher:
     def start(self) -> None:
         """Start every node."""
         env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+        self._tmp = tempfile.TemporaryDirectory(prefix='lower_body_launch_')
         for ns in self.spec.nodes():
-            proc = subprocess.Popen(command(ns, self.params_file), stdout=subprocess.PIPE,
+            files = [write_params_file(ns, Path(self._tmp.name))]
+            if self.params_file:  # the user's file has the last word
+                files.append(self.params_file)
+            proc = subprocess.Popen(command(ns, files), stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, env=env,
                                     preexec_fn=_die_with_parent)
             reader = threading.Thread(target=self._pump, args=(ns.name, proc.stdout),
@@ -129,6 +143,9 @@ class Launcher:
         for c in self.children:
             c.process.wait()
             c.reader.join(timeout=2.0)
+        if getattr(self, '_tmp', None) is not None:
+            self._tmp.cleanup()
+            self._tmp = None
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -85,14 +85,3 @@ class StackSpec:
                                   {**common, 'output': self.record, 'joints': joints,
                                    'run_info': json.dumps(self.run_info())}))
         return specs
-
-
-def ros_arg(value: Any) -> str:
-    """A parameter value as ``-p name:=VALUE`` text (YAML)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(ros_arg(v) for v in value) + ']'
-    return str(value)

@@ -1,0 +1,72 @@
+"""``make demo``: the paper's 5-second experiment on the right leg, through the full
+distributed stack (sim, master, five slave processes, recorder), in lockstep, once in
+``ppd`` and once in ``ctc``; then the report.
+
+Writes ``<out>/<timestamp>-paper[-paper-start]/`` with ``report.md``, the PNG plots and
+``ppd/recording.mcap``, ``ctc/recording.mcap``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from .launcher import Launcher
+from .report import metrics, read_recording, write_report
+from .stack import StackSpec
+
+
+def run_mode(mode: str, folder: Path, args: argparse.Namespace) -> float:
+    """One lockstep run of the paper experiment in ``mode``; returns its wall time [s]."""
+    folder.mkdir(parents=True, exist_ok=True)
+    spec = StackSpec(legs=args.legs, mode=mode, clock_mode=args.clock_mode, task='paper',
+                     paper_start=args.paper_start, duration_s=args.duration,
+                     record=str(folder / 'recording.mcap'))
+    print(f'demo: {mode}: starting sim, master, {len(spec.joints)} slaves and the recorder '
+          'as separate processes', flush=True)
+    t0 = time.monotonic()
+    launcher = Launcher(spec, quiet=not args.verbose)
+    launcher.start()
+    code = launcher.wait(timeout_s=args.timeout)
+    wall = time.monotonic() - t0
+    if code != 0:
+        raise SystemExit(f'demo: the {mode} run failed (exit code {code})')
+    print(f'demo: {mode}: done in {wall:.1f} s wall', flush=True)
+    return wall
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``lower_body_demo``."""
+    p = argparse.ArgumentParser(prog='lower_body_demo', description=__doc__.split('\n\n')[0])
+    p.add_argument('--out', default='runs', help='parent folder of the run folder')
+    p.add_argument('--paper-start', action='store_true',
+                   help="the paper's scenario: joints start at 0, the trajectory elsewhere")
+    p.add_argument('--legs', choices=('right', 'left', 'both'), default='right')
+    p.add_argument('--clock-mode', choices=('lockstep', 'realtime'), default='lockstep')
+    p.add_argument('--duration', type=float, default=5.0, help='trajectory duration [s]')
+    p.add_argument('--modes', nargs='+', choices=('ppd', 'ctc'), default=['ppd', 'ctc'])
+    p.add_argument('--timeout', type=float, default=900.0, help='wall limit per run [s]')
+    p.add_argument('--verbose', action='store_true', help='show every node log line')
+    args = p.parse_args(argv)
+    stamp = datetime.now().strftime('%Y-%m-%dT%H-%M-%S')
+    name = f'{stamp}-paper' + ('-paper-start' if args.paper_start else '')
+    run = Path(args.out) / name
+    walls = {mode: run_mode(mode, run / mode, args) for mode in args.modes}
+    recs = {mode: read_recording(run / mode / 'recording.mcap') for mode in args.modes}
+    rms = {mode: {m.joint: m.rms_error_rad for m in metrics(r)} for mode, r in recs.items()}
+    extra = '## Run time\n\n' + '\n'.join(
+        f'- {mode}: {wall:.1f} s wall for {args.duration:.1f} s of sim time '
+        '(process start-up included)' for mode, wall in walls.items())
+    if 'ppd' in rms and 'ctc' in rms:
+        extra += '\n\n## ctc vs ppd\n\nRMS error ratio ppd/ctc per joint: ' + ', '.join(
+            f'{j}: {rms["ppd"][j] / max(rms["ctc"][j], 1e-15):.0f}×' for j in rms['ppd'])
+    report = write_report(recs, run, extra)
+    print(report.read_text())
+    print(f'demo: run folder {run.resolve()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
