@@ -18,13 +18,16 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-walk demo-turn analysis bench lint clean
+.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench lint clean
 
 $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -r requirements.txt $(QUIET_PIP)
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 		$(foreach p,$(PKGS),-e src/$(p)) $(QUIET_PIP)
+	@# setup.cfg puts console scripts in lib/<pkg>/ (the ament layout `ros2 run` expects);
+	@# link them into the venv's bin/ too, so an activated venv finds them on PATH.
+	for f in $(VENV)/lib/*/*; do case "$$f" in */python3*) ;; *) [ -f "$$f" ] && [ -x "$$f" ] && ln -sf "$$(realpath $$f)" $(BIN)/; esac; done; true
 	touch $@
 
 install: $(STAMP)
@@ -34,6 +37,9 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS)
+
+demo-paper-start: $(STAMP)
+	$(BIN)/lower_body_demo --out $(RUNS) --paper-start
 
 analysis: $(STAMP)
 	$(BIN)/lower_body_analysis --out $(RUNS)/analysis
