@@ -27,6 +27,7 @@ from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 
 from .lockstep import StepBarrier
 from .physics import PybulletLowerBody
+from .probe import StepProbe
 from .sensor import Sensor, SensorModel
 
 
@@ -77,6 +78,9 @@ class SimNode(Node):
             'Lockstep: publish step 0 only once /joint_states has this many subscribers '
             '(slaves + master + recorder), so nobody misses the start.')
         self._started = self.wait_for == 0
+        self.probe_output = params.text(self, 'probe_output', '',
+                                        'Write the loop-timing samples (.npz) here at exit '
+                                        '(benchmark); empty = do not.')
         self._matched_at: float | None = None
 
         actuators = load_actuators()
@@ -102,6 +106,8 @@ class SimNode(Node):
         self._latest = np.zeros(len(ALL_JOINTS))
         self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
         self._last_progress = time.monotonic()
+        self.probe = StepProbe(len(self.driven), self.dt_ns)
+        self._true_v = self.physics.read()[1]  # the real-time brake may act before a publish
 
         self.pub_states = self.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
@@ -139,6 +145,7 @@ class SimNode(Node):
             self.get_logger().warning(f'effort command rejected: {err}',
                                       throttle_duration_sec=1.0)
             return
+        self.probe.answered(cmd.stamp_ns)
         i = ALL_JOINTS.index(joint)
         self._latest[i] = cmd.effort_nm
         self._latest_stamp[i] = cmd.stamp_ns
@@ -205,13 +212,15 @@ class SimNode(Node):
         self._clock.clock = stamp
         self.pub_clock.publish(self._clock)
         self.pub_states.publish(msg)
+        self.probe.published(self.step)
 
     def _publish_diagnostics(self) -> None:
         values = {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
                   'deadline_misses': self.deadline_misses, 'rejected_commands': self.rejected,
                   'ignored_answers': self.barrier.ignored,
                   'waiting_for': ','.join(self.barrier.missing),
-                  'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b)}
+                  'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
+                  **self.probe.values()}
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name='lower_body_sim',
                                   hardware_id='pybullet', message=self.clock_mode,
                                   values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
@@ -220,6 +229,8 @@ class SimNode(Node):
         self.pub_diag.publish(arr)
 
     def destroy_node(self):
+        if self.probe_output:
+            self.probe.save(self.probe_output)
         self.physics.close()
         return super().destroy_node()
 

@@ -1,0 +1,248 @@
+"""``python -m lower_body_master.bench --out runs/bench [--quick] [--repeat N]``.
+
+Runs, in this order and in one process tree: the compute costs (timeit), the monolithic
+baseline, the tracking comparison with pybullet's position motors, the distributed stack in
+lockstep (N = 5, 10; ppd, ctc), in real time (1 kHz, 500 Hz) and the synthetic scaling stack
+(N = 5, 10, 20). Every timed figure is repeated; the JSON keeps every sample, the table shows
+the median and the spread (min-max). Ratios are taken between figures of the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from .conditions import conditions
+
+SCHEMA = 'lower_body_bench/1'
+
+
+def summary(samples: list[float]) -> dict[str, object]:
+    """Median, min, max and the samples."""
+    return {'median': statistics.median(samples), 'min': min(samples), 'max': max(samples),
+            'samples': list(samples)}
+
+
+def _log(text: str) -> None:
+    print(f'bench: {text}', file=sys.stderr, flush=True)
+
+
+def bench_compute(number: int, repeat: int) -> dict[str, dict]:
+    """µs per call of the pure cores."""
+    from .compute import compute_costs
+    return {k: summary(v) for k, v in compute_costs(number, repeat).items()}
+
+
+def bench_monolithic(steps: int | None, repeat: int, legs_list=('right', 'both'),
+                     modes=('ppd', 'ctc')) -> dict[str, dict]:
+    """Steps/s of the one-process loop per (N, mode)."""
+    from .monolithic import run_monolithic
+    out = {}
+    for legs in legs_list:
+        for mode in modes:
+            runs = [run_monolithic(mode, legs, steps=steps) for _ in range(repeat)]
+            n = 5 if legs == 'right' else 10
+            out[f'N{n}-{mode}'] = {'steps_per_s': summary([r.steps_per_s for r in runs]),
+                                   'steps': runs[0].steps}
+    return out
+
+
+def bench_tracking() -> dict[str, object]:
+    """RMS error per joint: pybullet POSITION_CONTROL vs ours (monolithic loop) ppd/ctc."""
+    from .monolithic import run_monolithic
+    from .peer import run_peer
+    peer = run_peer()
+    ours = {m: run_monolithic(m) for m in ('ppd', 'ctc')}
+    return {'runner': 'monolithic loop (same objects as the nodes, no DDS), paper experiment '
+                      '5 s, right leg, error = q_d(t) - q_measured(t) at 1 kHz over [0, 5 s]',
+            'rms_error_rad': {'pybullet_position_control': peer['rms_error_rad'],
+                              'ppd': ours['ppd'].rms_error_rad, 'ctc': ours['ctc'].rms_error_rad},
+            'max_error_rad': {'pybullet_position_control': peer['max_error_rad'],
+                              'ppd': ours['ppd'].max_error_rad, 'ctc': ours['ctc'].max_error_rad},
+            'peer_gains': {k: peer[k] for k in ('position_gain', 'velocity_gain',
+                                                'omega_n_rad_s', 'force_limit_nm')}}
+
+
+def _stack_summary(runs) -> dict[str, object]:
+    lat = {k: summary([r.latency_us[k] for r in runs if r.latency_us])
+           for k in ('p50', 'p99', 'max') if any(r.latency_us for r in runs)}
+    nodes = runs[0].cpu_percent.keys()
+    return {'steps_per_s': summary([r.steps_per_s for r in runs]),
+            'real_time_factor': summary([r.steps_per_s * r.dt_s for r in runs]),
+            'deadline_miss_rate': summary([r.deadline_miss_rate for r in runs]),
+            'latency_us': lat,
+            'window_s': runs[0].window_s,
+            'cpu_percent': {n: summary([r.cpu_percent[n] for r in runs]) for n in nodes},
+            'peak_rss_mb': {n: max(r.peak_rss_mb[n] for r in runs) for n in nodes},
+            'errors': sorted({e for r in runs for e in r.errors})}
+
+
+def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
+    """The distributed stack for each (legs, mode, clock_mode, dt_s)."""
+    from .distributed import run_stack
+    out = {}
+    for legs, mode, clock_mode, dt in configs:
+        n = 5 if legs == 'right' else 10
+        key = f'N{n}-{mode}' if clock_mode == 'lockstep' else f'N{n}-{mode}-{round(1 / dt)}Hz'
+        runs = []
+        for _ in range(repeat):
+            _log(f'{clock_mode} {key} ...')
+            runs.append(run_stack(legs, mode, clock_mode, dt, window_s=window_s))
+        out[key] = _stack_summary(runs)
+    return out
+
+
+def bench_scaling(ns, repeat: int, window_s: float) -> dict[str, dict]:
+    """The synthetic N-joint stack."""
+    from .distributed import run_synthetic
+    out = {}
+    for n in ns:
+        runs = []
+        for _ in range(repeat):
+            _log(f'synthetic N={n} ...')
+            runs.append(run_synthetic(n, window_s=window_s))
+        out[f'N{n}'] = _stack_summary(runs)
+        med = out[f'N{n}']['steps_per_s']['median']
+        out[f'N{n}']['us_per_step'] = 1e6 / med if med else None
+    return out
+
+
+def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = False,
+            monolithic_steps: int | None = None) -> dict[str, object]:
+    """Every figure of the bench as one JSON-able dict (``pure_only``: no DDS parts)."""
+    repeat = repeat or (1 if quick else 3)
+    window = 3.0 if quick else 5.0
+    t0 = time.monotonic()
+    res: dict[str, object] = {'schema': SCHEMA, 'conditions': conditions(),
+                              'settings': {'quick': quick, 'repeat': repeat, 'window_s': window,
+                                           'pure_only': pure_only}}
+    _log('compute costs ...')
+    res['compute_us'] = bench_compute(300 if quick else 3000, repeat if quick else 5)
+    _log('monolithic baseline ...')
+    steps = monolithic_steps or (500 if quick else None)
+    res['monolithic'] = bench_monolithic(steps, repeat,
+                                         ('right',) if quick else ('right', 'both'),
+                                         ('ppd',) if quick else ('ppd', 'ctc'))
+    if not quick:
+        _log('tracking vs pybullet position motors ...')
+        res['tracking'] = bench_tracking()
+    if not pure_only:
+        lock = ([('right', 'ppd', 'lockstep', 1e-3)] if quick else
+                [(legs, mode, 'lockstep', 1e-3) for legs in ('right', 'both')
+                 for mode in ('ppd', 'ctc')])
+        res['lockstep'] = bench_stack(lock, repeat, window)
+        rt = ([('right', 'ppd', 'realtime', 1e-3)] if quick else
+              [('right', 'ppd', 'realtime', 1e-3), ('right', 'ppd', 'realtime', 2e-3)])
+        res['realtime'] = bench_stack(rt, repeat, window)
+        res['scaling'] = bench_scaling((5,) if quick else (5, 10, 20), repeat, window)
+        res['ratios'] = {k: v['steps_per_s']['median'] / res['monolithic'][k]['steps_per_s']
+                         ['median'] for k, v in res['lockstep'].items() if k in res['monolithic']}
+    res['bench_wall_s'] = time.monotonic() - t0
+    return res
+
+
+# --- output ------------------------------------------------------------------------------
+
+def _ms(s: dict) -> str:
+    return f"{s['median']:.4g} [{s['min']:.4g}–{s['max']:.4g}]"
+
+
+def tables(res: dict) -> str:
+    """The Markdown tables of a result."""
+    c = res['conditions']
+    out = [f"Machine: `{c['uname']}`; CPU {c['cpu_model']} × {c['nproc']}; Python "
+           f"{c['python']}, rclpy {c['rclpy']}, {c['rmw']}; commit `{c['git_commit'][:12]}`"
+           f"{' (dirty tree)' if c['git_dirty'] else ''}; {c['date_utc']}. Median "
+           f"[min–max] of {res['settings']['repeat']} runs; windows of "
+           f"{res['settings']['window_s']} s after 1 s warm-up.", '']
+    if 'lockstep' in res:
+        out += ['### Lockstep throughput (distributed: sim + master + N slaves, separate '
+                'processes via the launcher, no recorder)', '',
+                '| config | steps/s | RTF @1 kHz | monolithic steps/s | distributed/monolithic '
+                '| latency p50/p99/max [µs] |', '|---|---|---|---|---|---|']
+        for k, v in res['lockstep'].items():
+            mono = res['monolithic'].get(k)
+            lat = v['latency_us']
+            out.append(f"| {k} | {_ms(v['steps_per_s'])} | "
+                       f"{v['real_time_factor']['median']:.3f} | "
+                       f"{_ms(mono['steps_per_s']) if mono else '–'} | "
+                       f"{res['ratios'].get(k, float('nan')):.3f} | "
+                       f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
+                       f"{lat['max']['median']:.0f} |")
+        out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
+                '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
+                '|---|---|---|']
+        for k, v in res['realtime'].items():
+            lat = v['latency_us']
+            out.append(f"| {k} | {_ms(v['deadline_miss_rate'])} | "
+                       + (f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
+                          f"{lat['max']['median']:.0f} |" if lat else '– |'))
+        out += ['', '### Scaling (synthetic N-joint lockstep stack, mock plant; see '
+                '`bench/synthetic.py`)', '', '| N | steps/s | µs per step | latency p50 [µs] |',
+                '|---|---|---|---|']
+        for k, v in res['scaling'].items():
+            lat = v['latency_us']
+            out.append(f"| {k[1:]} | {_ms(v['steps_per_s'])} | "
+                       f"{v['us_per_step'] or float('nan'):.0f} | "
+                       f"{lat['p50']['median']:.0f} |" if lat else f"| {k[1:]} | 0 | – | – |")
+        out += ['', '### Cost per node (lockstep; CPU % of one core over the window, peak RSS)',
+                '', '| config | node | CPU % | peak RSS [MB] |', '|---|---|---|---|']
+        for group in ('lockstep', 'realtime', 'scaling'):
+            for k, v in res[group].items():
+                for node, cpu in v['cpu_percent'].items():
+                    out.append(f"| {group} {k} | {node} | {cpu['median']:.0f} | "
+                               f"{v['peak_rss_mb'][node]:.0f} |")
+    else:
+        out += ['### Monolithic baseline', '', '| config | steps/s |', '|---|---|']
+        out += [f"| {k} | {_ms(v['steps_per_s'])} |" for k, v in res['monolithic'].items()]
+    out += ['', '### Compute (µs per call, from Python, timeit)', '', '| function | µs |',
+            '|---|---|']
+    out += [f'| {k} | {_ms(v)} |' for k, v in res['compute_us'].items()]
+    if 'tracking' in res:
+        t = res['tracking']
+        rms = t['rms_error_rad']
+        out += ['', f"### Tracking, RMS error [rad] ({t['runner']})", '',
+                '| joint | pybullet POSITION_CONTROL | ppd | ctc |', '|---|---|---|---|']
+        for j in rms['ppd']:
+            out.append(f"| {j} | {rms['pybullet_position_control'][j]:.2e} | "
+                       f"{rms['ppd'][j]:.2e} | {rms['ctc'][j]:.2e} |")
+        g = t['peer_gains']
+        out += ['', 'Peer gains: positionGain = ω_n·dt (ω_n the designed servo frequency of '
+                'the joint), velocityGain = 1, force = peak link torque: ' + ', '.join(
+                    f"{j} {g['position_gain'][j]:.3f}" for j in g['position_gain'])]
+    return '\n'.join(out) + '\n'
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point."""
+    p = argparse.ArgumentParser(prog='python -m lower_body_master.bench',
+                                description=__doc__.split('\n\n')[0])
+    p.add_argument('--out', default='runs/bench', help='folder for bench.json and bench.md')
+    p.add_argument('--quick', action='store_true', help='~1-minute smoke run')
+    p.add_argument('--repeat', type=int, default=None, help='runs per timed figure')
+    p.add_argument('--pure-only', action='store_true', help='skip the DDS parts')
+    args = p.parse_args(argv)
+    res = collect(args.quick, args.repeat, args.pure_only)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'bench.json').write_text(json.dumps(res, indent=1, default=_json_default))
+    md = tables(res)
+    (out / 'bench.md').write_text('# Benchmark\n\n' + md)
+    print(md)
+    print(f'bench: wrote {out / "bench.json"} and {out / "bench.md"} '
+          f'({res["bench_wall_s"]:.0f} s)')
+    return 0
+
+
+def _json_default(x):
+    if dataclasses.is_dataclass(x):
+        return dataclasses.asdict(x)
+    return float(x)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

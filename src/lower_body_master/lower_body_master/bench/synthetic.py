@@ -1,0 +1,217 @@
+"""A synthetic N-joint lockstep stack for the scaling figure (N = 5, 10, 20).
+
+The joint table of the contract has ten joints, so 20 slaves of the real stack cannot exist.
+This stack keeps everything that costs per message and drops only the physics: a sim
+process with a mock backend (the joints stay where they are: only the messages matter),
+publishing one ``sensor_msgs/JointState`` of all N joints and ``/clock`` per step and waiting
+for every joint's effort command (the same barrier); a master that sends every joint a
+one-point ``JointTrajectory`` set-point every 5th step and listens to every servo state; and
+N slave processes that each run a real :class:`~joint_slave.servo.JointServo` (joint i uses
+the actuator of table joint i mod 10), wait for their set-point as the real slave does and
+answer with a ``JointState`` effort and a ``Float64MultiArray`` state. Same message types,
+QoS, conversions and executor as the real nodes; topics under ``/bench_synth``.
+
+    python -m lower_body_master.bench.synthetic sim|master|slave N [index] [probe.npz]
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from joint_slave.servo import JointServo, servo_config
+from lower_body_msgs_py.conversions import (
+    effort_command_from_msg,
+    effort_command_msg,
+    servo_state_msg,
+    setpoint_from_msg,
+    setpoint_msg,
+    stamp_ns,
+    time_msg,
+)
+from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.runtime import spin_until_shutdown
+from lower_body_msgs_py.values import JointReading, Setpoint
+from lower_body_sim.probe import StepProbe
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from lower_body_msgs_py import qos
+
+NS = '/bench_synth'
+DT_NS = 1_000_000
+TASK_STEPS = 5
+STATES = f'{NS}/joint_states'
+
+
+def _names(n: int) -> list[str]:
+    return [f'j{i:02d}' for i in range(n)]
+
+
+class SynthSim(Node):
+    """Mock plant (still), lockstep barrier over N effort topics, timing probe."""
+
+    def __init__(self, n: int, probe_path: str):
+        super().__init__('synth_sim')
+        self.names = _names(n)
+        self.q = np.zeros(n)
+        self.v = np.zeros(n)
+        self.tau = np.zeros(n)
+        self.have: set[int] = set()
+        self.step = 0
+        self.probe = StepProbe(n, DT_NS)
+        self.probe_path = probe_path
+        self.pub = self.create_publisher(JointState, STATES, qos.CONTROL)
+        self.pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
+        self.msg = JointState()
+        self.msg.name = self.names
+        self.clock = ClockMsg()
+        for i, name in enumerate(self.names):
+            self.create_subscription(JointState, f'{NS}/{name}/effort_command',
+                                     lambda m, i=i, j=name: self._on_command(i, j, m),
+                                     qos.CONTROL)
+        self.started = False
+        self.matched = 0
+        self.seen = 0
+        self.create_timer(0.05, self._on_timer)
+
+    def _on_timer(self) -> None:
+        if not self.started:
+            if self.pub.get_subscription_count() >= len(self.names) + 1:
+                self.matched += 1   # then 0.5 s more for the other topics' discovery
+            if self.matched <= 10:
+                return
+            self.started = True
+            self.get_logger().info('synthetic sim: every subscriber is here, starting')
+        if self.step == self.seen:
+            self._publish()  # start, or re-send: nobody answered for 50 ms
+        self.seen = self.step
+
+    def _on_command(self, i: int, joint: str, msg: JointState) -> None:
+        cmd = effort_command_from_msg(msg, joint)
+        self.probe.answered(cmd.stamp_ns)
+        if cmd.stamp_ns != self.step * DT_NS:
+            return
+        self.tau[i] = cmd.effort_nm
+        self.have.add(i)
+        if len(self.have) == len(self.names):
+            self.have.clear()
+            self.step += 1
+            self._publish()
+
+    def _publish(self) -> None:
+        stamp = time_msg(self.step * DT_NS)
+        self.msg.header.stamp = stamp
+        self.msg.position = self.q.tolist()
+        self.msg.velocity = self.v.tolist()
+        self.msg.effort = self.tau.tolist()
+        self.clock.clock = stamp
+        self.pub_clock.publish(self.clock)
+        self.pub.publish(self.msg)
+        self.probe.published(self.step)
+
+    def destroy_node(self):
+        self.probe.save(self.probe_path)
+        return super().destroy_node()
+
+
+class SynthMaster(Node):
+    """Hold set-points for every joint every TASK_STEPS steps; listens to every state."""
+
+    def __init__(self, n: int):
+        super().__init__('synth_master',
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.names = _names(n)
+        self.pubs = [self.create_publisher(JointTrajectory, f'{NS}/{j}/setpoint', qos.CONTROL)
+                     for j in self.names]
+        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL)
+        for j in self.names:
+            self.create_subscription(Float64MultiArray, f'{NS}/{j}/state', lambda m: None,
+                                     qos.CONTROL)
+        self.last = -1
+
+    def _on_states(self, msg: JointState) -> None:
+        t = stamp_ns(msg.header.stamp)
+        if t == self.last:
+            for pub, m in zip(self.pubs, self.cached, strict=True):  # the sim re-sent this step
+                pub.publish(m)
+            return
+        if t % (TASK_STEPS * DT_NS):
+            return
+        self.last = t
+        q = np.array(msg.position)
+        self.cached = [setpoint_msg(j, Setpoint(t, float(q[k]), 0.0, 0.0, 0.0,
+                                                TASK_STEPS * DT_NS))
+                       for k, j in enumerate(self.names)]
+        for pub, m in zip(self.pubs, self.cached, strict=True):
+            pub.publish(m)
+
+
+class SynthSlave(Node):
+    """A real JointServo behind synthetic topics, lockstep like the real slave."""
+
+    def __init__(self, n: int, index: int):
+        super().__init__(f'synth_slave_{index}',
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.joint = _names(n)[index]
+        self.index = index
+        self.servo = JointServo(servo_config(ALL_JOINTS[index % len(ALL_JOINTS)]))
+        self.sps: list[Setpoint] = []
+        self.reading: JointReading | None = None
+        self.last = -1
+        self.pub_effort = self.create_publisher(JointState, f'{NS}/{self.joint}/effort_command',
+                                                qos.CONTROL)
+        self.pub_state = self.create_publisher(Float64MultiArray, f'{NS}/{self.joint}/state',
+                                               qos.CONTROL)
+        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL)
+        self.create_subscription(JointTrajectory, f'{NS}/{self.joint}/setpoint',
+                                 self._on_setpoint, qos.CONTROL)
+
+    def _on_states(self, msg: JointState) -> None:
+        i = self.index
+        t = stamp_ns(msg.header.stamp)
+        if t == self.last:
+            self.pub_effort.publish(self.cmd)
+            return
+        self.reading = JointReading(t, msg.position[i], msg.velocity[i], msg.effort[i])
+        self._try()
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        self.sps.append(setpoint_from_msg(msg, self.joint))
+        del self.sps[:-8]
+        self._try()
+
+    def _try(self) -> None:
+        r = self.reading
+        if r is None or r.stamp_ns == self.last:
+            return
+        sp = next((s for s in reversed(self.sps) if s.stamp_ns <= r.stamp_ns), None)
+        if sp is None or r.stamp_ns >= sp.expires_ns:
+            return
+        out = self.servo.update(r, sp)
+        self.last = r.stamp_ns
+        self.cmd = effort_command_msg(self.joint, out.command)
+        self.pub_effort.publish(self.cmd)
+        self.pub_state.publish(servo_state_msg(out.state))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``synthetic sim N probe.npz`` | ``synthetic master N`` | ``synthetic slave N i``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    role, n = argv[0], int(argv[1])
+    rclpy.init()
+    if role == 'sim':
+        node = SynthSim(n, argv[2])
+    elif role == 'master':
+        node = SynthMaster(n)
+    else:
+        node = SynthSlave(n, int(argv[2]))
+    return spin_until_shutdown(node)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""The benchmark's pure parts run and write the documented JSON schema (no timing asserted).
+
+The DDS parts (the distributed stack, real time, scaling) are exercised by ``make bench``
+only; here the compute costs and a few hundred steps of the monolithic baseline.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+from lower_body_master.bench.__main__ import SCHEMA, collect, main, tables
+
+
+def _is_summary(s) -> bool:
+    return (set(s) == {'median', 'min', 'max', 'samples'} and len(s['samples']) >= 1
+            and s['min'] <= s['median'] <= s['max']
+            and all(math.isfinite(x) and x >= 0 for x in s['samples']))
+
+
+def test_pure_parts_schema():
+    res = collect(quick=True, repeat=1, pure_only=True, monolithic_steps=200)
+    assert res['schema'] == SCHEMA
+    for key in ('uname', 'cpu_model', 'nproc', 'python', 'rclpy', 'git_commit'):
+        assert res['conditions'][key]
+    for name in ('ppd_law', 'motor_model', 'servo_tick', 'ctc_terms_rnea', 'ctc_terms_mhg',
+                 'physics_step'):
+        assert _is_summary(res['compute_us'][name]), name
+    mono = res['monolithic']['N5-ppd']
+    assert mono['steps'] == 200 and _is_summary(mono['steps_per_s'])
+    assert 'Compute' in tables(res)
+
+
+def test_main_writes_json_and_markdown(tmp_path, monkeypatch):
+    import lower_body_master.bench.__main__ as bench
+    real = bench.collect
+    monkeypatch.setattr(bench, 'collect', lambda quick, repeat, pure_only: real(
+        quick=True, repeat=1, pure_only=True, monolithic_steps=50))
+    assert main(['--out', str(tmp_path), '--quick', '--pure-only']) == 0
+    data = json.loads((tmp_path / 'bench.json').read_text())
+    assert data['schema'] == SCHEMA and 'compute_us' in data
+    assert (tmp_path / 'bench.md').read_text().startswith('# Benchmark')
