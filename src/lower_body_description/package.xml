@@ -7,6 +7,13 @@
   <maintainer email="team@lower-body.invalid">Lower-body control team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>lower_body_msgs_py</exec_depend>
+  <!-- state_publisher (robot_state_publisher's interface); tf2_msgs is optional at run time -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

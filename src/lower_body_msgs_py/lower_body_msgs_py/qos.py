@@ -25,3 +25,15 @@ TRAJECTORY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: /tf: what tf2_ros's TransformBroadcaster offers (reliable, volatile, depth 100).
+TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def tf_static(depth: int = 1) -> QoSProfile:
+    """/tf_static: latched like tf2_ros's StaticTransformBroadcaster (depth 1 for one
+    TFMessage; the TransformStamped fallback needs one slot per static frame)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1, depth),
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -9,6 +9,8 @@
 | ``/lower_body/<joint>/state`` | std_msgs/Float64MultiArray | slave -> master |
 | ``/lower_body/joint_trajectory`` | trajectory_msgs/JointTrajectory | user -> master |
 | ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | every node -> anyone |
+| ``/robot_description`` | std_msgs/String (transient local) | state_publisher -> anyone |
+| ``/tf``, ``/tf_static`` | tf2_msgs/TFMessage | state_publisher -> anyone |
 """
 from __future__ import annotations
 
@@ -20,6 +22,12 @@ DIAGNOSTICS = '/diagnostics'
 JOINT_TRAJECTORY = '/lower_body/joint_trajectory'
 ROBOT_DESCRIPTION = '/robot_description'
 TF = '/tf'
+TF_STATIC = '/tf_static'
+#: Where the state publisher puts transforms when tf2_msgs is not installed (the PyPI wheels
+#: have no tf2_msgs): one geometry_msgs/TransformStamped per message, on our own names so
+#: that no tf2 node ever sees a wrong type on /tf.
+TF_FALLBACK = '/lower_body/tf'
+TF_STATIC_FALLBACK = '/lower_body/tf_static'
 
 NAMESPACE = '/lower_body'
 

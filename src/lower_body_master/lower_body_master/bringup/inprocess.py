@@ -22,15 +22,24 @@ def _node_class(role: str):
     if role == 'slave':
         from joint_slave.node import SlaveNode
         return SlaveNode
+    if role == 'state_publisher':
+        from lower_body_description.state_publisher import StatePublisherNode
+        return StatePublisherNode
+    if role == 'foxglove':
+        from .live_view import LiveViewNode
+        return LiveViewNode
     from .recorder import RecorderNode
     return RecorderNode
 
 
-def run_inprocess(spec: StackSpec, timeout_s: float = 600.0) -> dict:
+def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None) -> dict:
     """Run ``spec`` in this process until the master finishes (or ``timeout_s`` of wall
     time); return the nodes by name (destroyed, but their counters readable).
 
-    Uses its own rclpy context, so it can run inside a test process.
+    Uses its own rclpy context, so it can run inside a test process. ``started(context,
+    nodes)``, if given, is called once every node exists, before spinning (a test running
+    this in a thread uses it to watch the nodes and to stop the run with
+    ``context.try_shutdown()``).
     """
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -45,6 +54,8 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0) -> dict:
         watchdog = next(iter(nodes.values()))
         watchdog.create_timer(timeout_s, context.try_shutdown,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if started is not None:
+            started(context, nodes)
         try:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):

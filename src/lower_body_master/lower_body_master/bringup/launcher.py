@@ -162,6 +162,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--keep-running', action='store_true',
                    help='do not stop when the task is done (Ctrl-C to stop)')
     p.add_argument('--timeout', type=float, default=None, help='wall-time limit [s]')
+    p.add_argument('--tf', action='store_true',
+                   help='also run state_publisher: /robot_description and /tf (Pinocchio FK)')
+    p.add_argument('--foxglove', action='store_true',
+                   help='also serve the run live to Foxglove (WebSocket, see --foxglove-port)')
+    p.add_argument('--foxglove-port', type=int, default=8765)
     return p.parse_args(argv)
 
 
@@ -169,7 +174,8 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
     """The run described by the command line."""
     return StackSpec(legs=a.legs, mode=a.mode, clock_mode=a.clock_mode, task=a.task,
                      paper_start=a.paper_start, record=a.record,
-                     exit_when_done=not a.keep_running)
+                     exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
+                     foxglove_port=a.foxglove_port)
 
 
 def main(argv: list[str] | None = None) -> int:

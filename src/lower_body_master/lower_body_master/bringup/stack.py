@@ -38,6 +38,9 @@ class StackSpec:
     settle_s: float = 0.2
     record: str | None = None
     exit_when_done: bool = True
+    tf: bool = False  # state_publisher: /robot_description, /tf from joint states
+    foxglove: bool = False  # live view: Foxglove WebSocket server
+    foxglove_port: int = 8765
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
 
     @property
@@ -66,7 +69,7 @@ class StackSpec:
         """Every node of the run, sim first."""
         lockstep = self.clock_mode == 'lockstep'
         joints = list(self.joints)
-        n_subscribers = len(joints) + 1 + (1 if self.record else 0)
+        n_subscribers = len(joints) + 1 + sum(map(bool, (self.record, self.tf, self.foxglove)))
         common = {'use_sim_time': lockstep}
         specs = [NodeSpec('sim', 'lower_body_sim', 'lower_body_sim.node', {
             'joints': joints, 'clock_mode': self.clock_mode,
@@ -84,4 +87,13 @@ class StackSpec:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_master.bringup.recorder',
                                   {**common, 'output': self.record, 'joints': joints,
                                    'run_info': json.dumps(self.run_info())}))
+        if self.tf:
+            specs.append(NodeSpec('state_publisher', 'robot_state_publisher',
+                                  'lower_body_description.state_publisher',
+                                  {**common, **self.extra.get('state_publisher', {})}))
+        if self.foxglove:
+            specs.append(NodeSpec('foxglove', 'foxglove_bridge',
+                                  'lower_body_master.bringup.live_view',
+                                  {**common, 'joints': joints, 'port': self.foxglove_port,
+                                   **self.extra.get('foxglove', {})}))
         return specs
