@@ -9,12 +9,13 @@ from rclpy.node import Node
 from joint_slave.servo import servo_config
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import params
-from lower_body_msgs_py.errors import ConfigError
+from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 
+from .gait import GaitParams, GaitTask
 from .planner import ServoModel
 
-TASKS = ('paper', 'hold', 'none')
+TASKS = ('paper', 'walk', 'turn', 'hold', 'none')
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,8 @@ class MasterSettings:
     limits: dict[str, JointLimits]
     servo_model: ServoModel
     dynamics: object | None
+    gait: GaitParams = GaitParams()
+    turn_time_s: float = 1.6
 
 
 def servo_model_for(joints: tuple[str, ...], mode: str, omega_n: float = 0.0,
@@ -58,7 +61,8 @@ def declare_and_load(node: Node) -> MasterSettings:
     clock_mode = params.choice(node, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
                                'Must match the sim and the slaves.')
     task = params.choice(node, 'task', 'paper', TASKS,
-                         'paper: the 5-s experiment; hold: stay; none: wait for a trajectory.')
+                         'paper: the 5-s experiment; walk: the gait; turn: walk with a '
+                         'sudden turn at turn_time_s; hold: stay; none: wait for a trajectory.')
     rate = params.number(node, 'task_rate_hz', 200.0, 'Set-point rate [Hz].',
                          strictly_positive=True)
     period_ns = round(1e9 / rate)
@@ -75,6 +79,7 @@ def declare_and_load(node: Node) -> MasterSettings:
     omega_n = params.number(node, 'natural_frequency_rad_s', 0.0,
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
+    gait, turn_time = _declare_gait(node, joints)
     dynamics = None
     if mode == 'ctc':
         from .dynamics import RigidBodyDynamics
@@ -84,4 +89,47 @@ def declare_and_load(node: Node) -> MasterSettings:
                           exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
                           limits=load_joint_limits(),
                           servo_model=servo_model_for(joints, mode, omega_n, zeta),
-                          dynamics=dynamics)
+                          dynamics=dynamics, gait=gait, turn_time_s=turn_time)
+
+
+def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:
+    """The walk's parameters (tasks 'walk' and 'turn'); ``gait_period_s`` may change at run
+    time (the CPG blends to it)."""
+    period = params.number(node, 'gait_period_s', 0.8, 'Gait period [s] (paper: 0.8 s); '
+                           'may be changed while walking.', strictly_positive=True)
+    cycles = params.integer(node, 'walk_cycles', 6, 'Gait cycles of a walk (ramps included), '
+                            'used when walk_duration_s is 0.', minimum=2)
+    duration = params.number(node, 'walk_duration_s', 0.0, 'Walk duration [s] (0: '
+                             'walk_cycles periods).', minimum=0.0)
+    ramp = params.number(node, 'gait_ramp_s', 0.0, 'Start and stop blend from/to standing '
+                         '[s] (0: one gait period).', minimum=0.0)
+    g = GaitParams(
+        period_s=period, duration_s=duration or cycles * period, ramp_s=ramp or period,
+        step_amplitude=params.number(node, 'step_amplitude', GaitParams.step_amplitude,
+                                     'Scale of the human gait angles (1 = Perry & Burnfield).',
+                                     minimum=0.0),
+        coupling_rad_s=params.number(node, 'cpg_coupling_rad_s', GaitParams.coupling_rad_s,
+                                     'CPG anti-phase coupling K [rad/s].', minimum=0.0),
+        period_blend_s=params.number(node, 'period_blend_s', GaitParams.period_blend_s,
+                                     'Blend time of a gait period change [s].',
+                                     strictly_positive=True),
+        turn_amplitude_rad=params.number(node, 'turn_amplitude_rad',
+                                         GaitParams.turn_amplitude_rad,
+                                         'Hip-yaw excursion of a sudden turn [rad].'),
+        turn_duration_s=params.number(node, 'turn_duration_s', GaitParams.turn_duration_s,
+                                      'Sudden turn: rise + hold + fall [s].',
+                                      strictly_positive=True),
+        turn_leg=params.choice(node, 'turn_leg', GaitParams.turn_leg, ('right', 'left', 'both'),
+                               'Leg(s) whose hip yaw turns.'))
+    src = f'parameters of node {node.get_fully_qualified_name()}'
+    if g.duration_s < 2 * g.ramp_s:
+        raise ConfigError(src, 'walk_duration_s', f'at least two ramps ({2 * g.ramp_s} s)',
+                          g.duration_s)
+    turn_time = params.number(node, 'turn_time_s', 1.6, "Task 'turn': when the turn starts "
+                              '[s after the walk starts].', minimum=0.0)
+    try:
+        GaitTask(joints, g, limits=load_joint_limits())
+    except InvalidInputError as err:
+        raise ConfigError(src, 'step_amplitude/gait_period_s/turn_amplitude_rad',
+                          'a gait within the joint limits', str(err)) from None
+    return g, turn_time

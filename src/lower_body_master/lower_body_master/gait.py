@@ -166,7 +166,7 @@ class GaitParams:
     """Parameters of a walk (SI units)."""
 
     period_s: float = 0.8               # gait (stride) period, paper Section 4
-    step_amplitude: float = 0.6          # scale of the human joint amplitudes
+    step_amplitude: float = 0.5          # scale of the human joint amplitudes (see below)
     duration_s: float = 4.0              # whole walk, start and stop ramps included
     ramp_s: float = 0.8                  # start / stop blend from / to standing
     coupling_rad_s: float = 4.0          # CPG coupling K
@@ -229,8 +229,14 @@ class GaitTask:
 
     def set_period(self, t_s: float, period_s: float) -> None:
         """Blend the gait period to ``period_s`` from ``t_s`` (rejected if too fast)."""
-        self._check_limits(period_s)
+        self.check_period(period_s)
         self.cpg.command_period(t_s, period_s)
+
+    def check_period(self, period_s: float) -> None:
+        """Raise InvalidInputError unless the gait can run at ``period_s`` within limits."""
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise InvalidInputError(f'gait period must be finite and > 0 s, got {period_s}')
+        self._check_limits(period_s)
 
     def stop(self, t_s: float) -> None:
         """Ramp down to standing from ``t_s`` on (not before the start ramp has ended); the

@@ -13,6 +13,7 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -26,6 +27,7 @@ from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
 from lower_body_msgs_py.joints import ALL_JOINTS
 
 from .config import declare_and_load
+from .gait import GaitTask
 from .planner import Planner
 from .tasks import make_task, trajectory_from_msg
 
@@ -62,6 +64,9 @@ class MasterNode(Node):
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
+        self.create_service(Trigger, topics.MASTER_TURN, self._srv_turn)
+        self._pending_period_s: float | None = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '
@@ -99,6 +104,9 @@ class MasterNode(Node):
         if self._pending_trajectory is not None:
             traj, self._pending_trajectory = self._pending_trajectory, None
             self.planner.run(traj, t, 'trajectory')
+        if self._pending_period_s is not None and isinstance(self.planner.task, GaitTask):
+            self.planner.task.set_period(self.planner.task_time_s(t), self._pending_period_s)
+        self._pending_period_s = None
         sps = self.planner.setpoints(t, q, v)
         self._cached = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
         for pub, m in zip(self.pubs, self._cached):
@@ -150,6 +158,37 @@ class MasterNode(Node):
         self._start_task(self._last_tick_ns)
         res.success, res.message = True, f'task {self.settings.task!r} started'
         return res
+
+    def _srv_turn(self, _req, res):
+        task = self.planner.task
+        if not isinstance(task, GaitTask) or self.planner.task_done(self._last_tick_ns):
+            res.success, res.message = False, 'not walking: no turn'
+            return res
+        try:
+            bump = task.trigger_turn(self.planner.task_time_s(self._last_tick_ns))
+        except InvalidInputError as err:
+            res.success, res.message = False, str(err)
+            return res
+        res.success, res.message = True, (f'turn: hip yaw {bump.amplitude_rad:+.3f} rad for '
+                                          f'{bump.duration_s:.2f} s')
+        return res
+
+    def _on_set_parameters(self, parameters):
+        """Run-time change of ``gait_period_s``: the CPG blends to it at the next tick."""
+        for p in parameters:
+            if p.name != 'gait_period_s':
+                continue
+            value = p.value
+            task = self.planner.task
+            try:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InvalidInputError(f'gait_period_s must be a number, got {value!r}')
+                if isinstance(task, GaitTask):
+                    task.check_period(float(value))
+            except InvalidInputError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+            self._pending_period_s = float(value)
+        return SetParametersResult(successful=True)
 
     def _srv_hold(self, _req, res):
         if self.planner.last_desired is None:

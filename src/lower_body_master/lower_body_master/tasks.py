@@ -11,6 +11,7 @@ from lower_body_description.limits import JointLimits
 from lower_body_msgs_py.conversions import stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 
+from .gait import GaitTask
 from .trajectory import JointSpaceTrajectory, paper_experiment
 
 
@@ -18,6 +19,10 @@ def make_task(name: str, settings, q_all: np.ndarray | None):
     """The task called ``name`` for the driven joints, or None for 'hold'/'none'."""
     if name == 'paper':
         return paper_experiment(joints=settings.joints, duration_s=settings.duration_s)
+    if name in ('walk', 'turn'):
+        turns = (settings.turn_time_s,) if name == 'turn' else ()
+        return GaitTask(settings.joints, settings.gait, limits=settings.limits,
+                        turn_times_s=turns)
     return None
 
 

@@ -36,6 +36,8 @@ MASTER_START = '/lower_body/master/start'
 MASTER_STOP = '/lower_body/master/stop'
 MASTER_HOLD = '/lower_body/master/hold'
 MASTER_ENABLE = '/lower_body/master/enable'
+#: Sudden turn while walking (tasks 'walk'/'turn'): hip yaw moves momentarily.
+MASTER_TURN = '/lower_body/master/turn'
 
 
 def setpoint(joint: str) -> str:

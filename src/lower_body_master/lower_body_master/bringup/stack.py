@@ -12,7 +12,11 @@ from typing import Any
 
 from lower_body_msgs_py.joints import ALL_JOINTS, joints_for
 
+from ..gait import start_posture
 from ..trajectory import paper_experiment
+
+#: Tasks whose duration_s is the walk's duration (ramps included).
+GAIT_TASKS = ('walk', 'turn')
 
 
 @dataclass(frozen=True)
@@ -27,7 +31,8 @@ class NodeSpec:
 
 @dataclass(frozen=True)
 class StackSpec:
-    """A run: the driven legs, the control mode, clock mode and task."""
+    """A run: the driven legs, the control mode, clock mode and task (``duration_s``: the
+    paper trajectory's or the walk's duration)."""
 
     legs: str = 'right'
     mode: str = 'ppd'
@@ -53,6 +58,9 @@ class StackSpec:
         (``paper_start``: the paper's scenario of joints at 0 while the trajectory starts
         elsewhere)."""
         q0 = [0.0] * len(ALL_JOINTS)
+        if self.task in GAIT_TASKS:  # a walk starts (and ends) standing
+            for joint, value in zip(self.joints, start_posture(self.joints)):
+                q0[ALL_JOINTS.index(joint)] = value
         if self.task == 'paper' and not self.paper_start:
             start = paper_experiment(joints=self.joints, duration_s=self.duration_s).sample(0.0)[0]
             for joint, value in zip(self.joints, start):
@@ -78,7 +86,9 @@ class StackSpec:
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             **common, 'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
-            'exit_when_done': self.exit_when_done, **self.extra.get('master', {})}))
+            'exit_when_done': self.exit_when_done,
+            **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
+            **self.extra.get('master', {})}))
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {
                 **common, 'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
