@@ -22,7 +22,7 @@ setup(
     maintainer_email='team@lower-body.invalid',
     description=open('package.xml').read().split('<description>')[1].split('</description>')[0],
     license='Apache-2.0',
-    entry_points={'console_scripts': ['master = lower_body_master.node:main', 
+    entry_points={'console_scripts': ['master = lower_body_master.node:main',
         'lower_body_analysis = lower_body_master.analysis.cli:main',
         'lower_body_launch = lower_body_master.bringup.launcher:main',
         'lower_body_demo = lower_body_master.bringup.demo:main',

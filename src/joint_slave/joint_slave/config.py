@@ -3,13 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rclpy.node import Node
-
-from lower_body_msgs_py import params
 from lower_body_msgs_py.errors import ConfigError
 from lower_body_msgs_py.joints import ALL_JOINTS
+from rclpy.node import Node
 
-from .servo import servo_config
+from lower_body_msgs_py import params, qos
+
+from .servo import ServoConfig, servo_config
 
 MODES = ('ppd', 'ctc')
 CLOCK_MODES = ('lockstep', 'realtime')
@@ -23,6 +23,8 @@ class SlaveSettings:
     mode: str
     clock_mode: str
     lockstep_wait_timeout_s: float
+    lease_s: float
+    autostart: bool
 
 
 def declare_and_load(node: Node) -> SlaveSettings:
@@ -48,13 +50,20 @@ def declare_and_load(node: Node) -> SlaveSettings:
                           'Set-point older than this [s] -> damped brake.', strictly_positive=True)
     margin = params.number(node, 'position_margin_rad', 0.02,
                            'Soft margin inside the URDF position limits [rad].', minimum=0.0)
-    wait = params.number(node, 'lockstep_wait_timeout_s', 0.5,
+    wait = params.number(node, 'lockstep_wait_timeout_s', 5.0,
                          'Lockstep: wall time to wait for a due set-point before treating the '
-                         'master as lost [s].', strictly_positive=True)
+                         'master as lost [s]. Sim time does not advance while the slave waits, '
+                         'so waiting is safe; a shorter value trades determinism under heavy '
+                         'load for faster fault detection.', strictly_positive=True)
+    lease = params.number(node, 'liveliness_lease_s', qos.LEASE_S,
+                          'Liveliness lease of this slave\'s topics and of the master\'s '
+                          'set-points [s].', strictly_positive=True)
+    autostart = params.flag(node, 'autostart', True,
+                            'Configure and activate (energise) at start-up.')
     if brake < hold:
         raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}',
                           'brake_timeout_s', f'>= hold_timeout_s ({hold})', brake)
     servo = servo_config(joint, mode, omega_n, zeta, hold_timeout_s=hold,
                          brake_timeout_s=brake, position_margin_rad=margin)
     return SlaveSettings(servo=servo, mode=mode, clock_mode=clock_mode,
-                         lockstep_wait_timeout_s=wait)
+                         lockstep_wait_timeout_s=wait, lease_s=lease, autostart=autostart)

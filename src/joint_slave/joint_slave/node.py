@@ -4,6 +4,12 @@ Subscribes ``/joint_states`` (its joint's reading) and its set-point topic; publ
 effort command, its servo state and ``/diagnostics``. In lockstep it answers every sim step
 exactly once, after the set-point that step needs has arrived.
 
+It is a lifecycle node: the joint is energised only once configured and activated
+(``autostart`` does both at start-up, like a lifecycle manager would); deactivation latches
+the damped brake. Its effort-command and state publishers carry MANUAL_BY_TOPIC liveliness,
+asserted from the control loop, so the sim and the master notice within one lease when it
+dies, freezes or hangs; it watches the master's liveliness the same way.
+
 Run: ``ros2 run joint_slave slave --ros-args -p joint:=right_knee_pitch`` (or the ``slave``
 console script of the pip install).
 """
@@ -14,23 +20,28 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lower_body_msgs_py.conversions import (
+    effort_command_msg,
+    servo_state_msg,
+    setpoint_from_msg,
+    stamp_ns,
+)
+from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.values import JointReading, Setpoint
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.conversions import (effort_command_msg, servo_state_msg,
-                                            setpoint_from_msg, stamp_ns)
-from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
-from lower_body_msgs_py.values import JointReading, Setpoint
 
 from .config import declare_and_load
 from .servo import JointServo, ServoMode
 
 
-class SlaveNode(Node):
+class SlaveNode(LifecycleNode):
     """One joint's servo on the ROS graph."""
 
     def __init__(self, name: str = 'joint_slave', **kwargs):
@@ -38,6 +49,7 @@ class SlaveNode(Node):
         self.settings = declare_and_load(self)
         self.joint = self.settings.servo.joint
         self.servo = JointServo(self.settings.servo)
+        self.servo.energised = False  # until the lifecycle activates it
         self.lockstep = self.settings.clock_mode == 'lockstep'
         self._index: int | None = None
         self._names: list[str] = []
@@ -53,23 +65,65 @@ class SlaveNode(Node):
         self.saturated_ticks = 0
         self._last_reject_log = 0.0
 
+        supervised = qos.supervised(self.settings.lease_s)
         self.pub_effort = self.create_publisher(
-            JointState, topics.effort_command(self.joint), qos.CONTROL)
+            JointState, topics.effort_command(self.joint), supervised)
         self.pub_state = self.create_publisher(
-            Float64MultiArray, topics.state(self.joint), qos.CONTROL)
+            Float64MultiArray, topics.state(self.joint), supervised)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
                                  qos.CONTROL)
-        self.create_subscription(JointTrajectory, topics.setpoint(self.joint),
-                                 self._on_setpoint, qos.CONTROL)
+        self.create_subscription(
+            JointTrajectory, topics.setpoint(self.joint), self._on_setpoint, supervised,
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
+        self.create_timer(self.settings.lease_s / 3, self._assert_alive, clock=wall)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        if self.settings.autostart:
+            self.trigger_configure()
+            self.trigger_activate()
         g = self.settings.servo.gains
         self.get_logger().info(
             f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
             f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}')
+
+    # --- lifecycle -------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Settings were validated at construction; nothing is energised yet."""
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Energise the joint and clear a latched brake."""
+        self.servo.enable()
+        self._master_lost = False
+        self.get_logger().info(f'{self.joint}: active (energised)')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Latch the damped brake (the joint stays powered, IEC 60204-1 stop category 2)."""
+        self.servo.brake('deactivated')
+        self.get_logger().warning(f'{self.joint}: deactivated: damped brake latched')
+        return super().on_deactivate(state)
+
+    def _assert_alive(self) -> None:
+        """Liveliness from the control loop: this timer only runs while no callback hangs."""
+        self.pub_effort.assert_liveliness()
+        self.pub_state.assert_liveliness()
+
+    def _on_master_liveliness(self, info) -> None:
+        # In lockstep the set-point wait timeout decides (sim time stands still meanwhile):
+        # acting on a lapsed lease there would make runs on a loaded machine differ.
+        if self.lockstep:
+            return
+        if info.alive_count == 0 and self._setpoints:
+            self._master_lost = True
+            self.get_logger().error(f'{self.joint}: master lost (liveliness): hold, then brake')
+            self._try_tick()
+        elif info.alive_count > 0 and info.alive_count_change > 0:
+            self.get_logger().info(f'{self.joint}: master alive')
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -121,7 +175,7 @@ class SlaveNode(Node):
         sp = self._setpoint_for(reading.stamp_ns)
         due = sp is None or reading.stamp_ns >= sp.expires_ns
         if self.lockstep and due and not self._master_lost:
-            if self._waiting_since is None:
+            if self._waiting_since is None and self._setpoints:  # not before the first one
                 self._waiting_since = time.monotonic()
             return  # lockstep: the master's set-point for this step is on its way
         self._waiting_since = None
@@ -160,8 +214,11 @@ class SlaveNode(Node):
         level = DiagnosticStatus.OK if mode is ServoMode.TRACK else DiagnosticStatus.WARN
         if self._master_lost:
             level = DiagnosticStatus.ERROR
+        if self.servo.latched:
+            level = DiagnosticStatus.ERROR
         values = {
-            'mode': mode.name, 'ticks': self.ticks, 'rejected_inputs': self.rejected,
+            'mode': mode.name, 'latched_reason': self.servo.latch_reason,
+            'ticks': self.ticks, 'rejected_inputs': self.rejected,
             'saturated_ticks': self.saturated_ticks, 'master_lost': self._master_lost,
             'error_rad': out.state.error_rad if out else 0.0,
             'current_a': out.state.current_a if out else 0.0,
@@ -184,6 +241,9 @@ def main(args: list[str] | None = None) -> int:
         print(f'slave: {err}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
     from lower_body_msgs_py.runtime import spin_until_shutdown
     return spin_until_shutdown(node)
 

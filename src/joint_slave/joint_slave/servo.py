@@ -33,10 +33,11 @@ from .ppd import ServoGains, ppd_torque
 class ServoMode(enum.IntEnum):
     """What the servo is doing; reported in :class:`ServoState.servo_mode`."""
 
-    OFF = 0      # not energised (lifecycle not active): zero torque
+    OFF = 0      # not energised (lifecycle not configured/activated): zero torque
     TRACK = 1    # following fresh set-points
     HOLD = 2     # holding the last valid position (no set-point yet, or set-points stale)
-    BRAKE = 3    # damped stop: torque opposes velocity only
+    BRAKE = 3    # damped stop: torque opposes velocity only (over-speed: until back in range)
+    LATCHED = 4  # damped stop after a watchdog or deactivation, until enable()
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,6 +104,20 @@ class JointServo:
         self._v_max = lim.velocity_rad_s
         self._hold_position: float | None = None
         self.energised = True
+        self.latched = False
+        self.latch_reason = ''
+
+    # --- lifecycle -------------------------------------------------------------------------
+
+    def enable(self) -> None:
+        """Energise and clear a latched brake (lifecycle activate)."""
+        self.energised, self.latched, self.latch_reason = True, False, ''
+        self._hold_position = None
+
+    def brake(self, reason: str) -> None:
+        """Latch the damped brake until :meth:`enable` (lifecycle deactivate, watchdog)."""
+        if not self.latched:
+            self.latched, self.latch_reason = True, reason
 
     # --- the tick --------------------------------------------------------------------------
 
@@ -114,12 +129,12 @@ class JointServo:
         t = reading.stamp_ns
         q, v = reading.position_rad, reading.velocity_rad_s
         if not (math.isfinite(q) and math.isfinite(v)):
-            return self._output(t, q, v, 0.0, 0.0, ServoMode.BRAKE)  # sensor fault
+            return self._output(t, q, v, 0.0, 0.0, ServoMode.BRAKE)  # sensor fault: no torque
         mode = self._mode_for(t, setpoint, v)
         if mode is ServoMode.OFF:
             return self._output(t, q, v, 0.0, 0.0, mode)
-        if mode is ServoMode.BRAKE:
-            return self._brake(t, q, v)
+        if mode in (ServoMode.BRAKE, ServoMode.LATCHED):
+            return self._brake(t, q, v, mode)
         if mode is ServoMode.TRACK:
             q_d, v_d, a_d = setpoint.desired_at(t)
             ff = setpoint.feedforward_nm if self.config.use_feedforward else 0.0
@@ -140,13 +155,16 @@ class JointServo:
     def _mode_for(self, t_ns: int, setpoint: Setpoint | None, v: float) -> ServoMode:
         if not self.energised:
             return ServoMode.OFF
+        if self.latched:
+            return ServoMode.LATCHED
         if abs(v) > self._v_max:
             return ServoMode.BRAKE
         if setpoint is None:
             return ServoMode.HOLD
         age_s = (t_ns - setpoint.expires_ns) * 1e-9
         if age_s > self.config.brake_timeout_s:
-            return ServoMode.BRAKE
+            self.brake(f'no fresh set-point for {age_s:.3f} s')
+            return ServoMode.LATCHED
         if age_s > self.config.hold_timeout_s:
             return ServoMode.HOLD
         return ServoMode.TRACK
@@ -161,11 +179,11 @@ class JointServo:
         a_max = self.config.max_acceleration_rad_s2
         return q_d, v_d, min(max(a_d, -a_max), a_max)
 
-    def _brake(self, t: int, q: float, v: float) -> ServoOutput:
+    def _brake(self, t: int, q: float, v: float, mode: ServoMode) -> ServoOutput:
         """Damped stop: a link-side torque −b·q̇, through the motor limits."""
         tau_a = -self.config.brake_damping_nm_s_rad * v / self._eta
         self._hold_position = None
-        return self._output(t, q, v, tau_a, 0.0, ServoMode.BRAKE)
+        return self._output(t, q, v, tau_a, 0.0, mode)
 
     def _output(self, t: int, q: float, v: float, tau_a_request: float, error: float,
                 mode: ServoMode) -> ServoOutput:

@@ -4,13 +4,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.node import Node
-
 from joint_slave.servo import servo_config
 from lower_body_description.limits import JointLimits, load_joint_limits
-from lower_body_msgs_py import params
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from rclpy.node import Node
+
+from lower_body_msgs_py import params, qos
 
 from .gait import GaitParams, GaitTask
 from .planner import ServoModel
@@ -34,6 +34,10 @@ class MasterSettings:
     limits: dict[str, JointLimits]
     servo_model: ServoModel
     dynamics: object | None
+    lease_s: float = 0.05
+    lockstep_grace_s: float = 2.0
+    brake_after_s: float = 0.5
+    slave_name_format: str = '{joint}_slave'
     gait: GaitParams = GaitParams()
     turn_time_s: float = 1.6
 
@@ -80,6 +84,19 @@ def declare_and_load(node: Node) -> MasterSettings:
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
     gait, turn_time = _declare_gait(node, joints)
+    lease = params.number(node, 'liveliness_lease_s', qos.LEASE_S,
+                          'Liveliness lease of the set-points and of the slaves\' states [s].',
+                          strictly_positive=True)
+    brake_after = params.number(node, 'brake_after_s', 0.5,
+                                'A lost slave: hold every joint this long [s, sim time], then '
+                                'deactivate (brake) all slaves.', minimum=0.0)
+    grace = params.number(node, 'lockstep_grace_s', 2.0,
+                          'Lockstep: a slave silent this long [s, wall] is lost (sim time '
+                          'stands still meanwhile).', minimum=0.0)
+    name_format = params.text(node, 'slave_name_format', '{joint}_slave',
+                              'Node name of each slave ({joint} is replaced).')
+    if '{joint}' not in name_format:
+        raise ConfigError(src, 'slave_name_format', 'a format containing {joint}', name_format)
     dynamics = None
     if mode == 'ctc':
         from .dynamics import RigidBodyDynamics
@@ -89,7 +106,9 @@ def declare_and_load(node: Node) -> MasterSettings:
                           exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
                           limits=load_joint_limits(),
                           servo_model=servo_model_for(joints, mode, omega_n, zeta),
-                          dynamics=dynamics, gait=gait, turn_time_s=turn_time)
+                          dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
+                          brake_after_s=brake_after, slave_name_format=name_format,
+                          lockstep_grace_s=grace)
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:

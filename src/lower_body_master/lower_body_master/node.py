@@ -1,9 +1,16 @@
 """The master node: plans the task and sends every driven joint its set-points.
 
 A thin shell around :class:`~lower_body_master.planner.Planner`: on ``/joint_states`` at each
-task tick it publishes one set-point per joint; it serves start/stop/hold (std_srvs/Trigger),
-accepts ``trajectory_msgs/JointTrajectory`` on ``/lower_body/joint_trajectory`` and watches
-every slave's state reports.
+task tick it publishes one set-point per joint; it serves start/stop/hold/enable
+(std_srvs/Trigger), accepts ``trajectory_msgs/JointTrajectory`` on
+``/lower_body/joint_trajectory`` and supervises every slave.
+
+Supervision: each slave's state topic carries MANUAL_BY_TOPIC liveliness asserted from the
+slave's control loop. When one lapses the master stops the motion — every joint holds its
+current desired position — reports it on ``/diagnostics`` and in the log, and after
+``brake_after_s`` of sim time deactivates every slave (lifecycle), which latches their
+damped brakes. A slave that comes back is reported; ``enable`` re-activates all slaves and
+holds the measured posture.
 """
 from __future__ import annotations
 
@@ -13,8 +20,15 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from lower_body_msgs_py.conversions import setpoint_msg, stamp_ns
+from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.supervision import LivelinessWatch
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -22,9 +36,6 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.conversions import setpoint_msg, stamp_ns
-from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
-from lower_body_msgs_py.joints import ALL_JOINTS
 
 from .config import declare_and_load
 from .gait import GaitTask
@@ -50,8 +61,18 @@ class MasterNode(Node):
         self.ticks = 0
         self.slave_seen = {j: 0.0 for j in s.joints}
 
-        self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), qos.CONTROL)
+        supervised = qos.supervised(s.lease_s)
+        self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), supervised)
                      for j in s.joints]
+        self.watch = LivelinessWatch(s.joints, s.lockstep_grace_s
+                                     if s.clock_mode == 'lockstep' else 0.0)
+        self.lost = self.watch.lost
+        self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
+        self._lost_at_ns: int | None = None
+        self._braked = False
+        self._lifecycle = {j: self.create_client(ChangeState,
+                                                 f'/{s.slave_name_format.format(joint=j)}'
+                                                 '/change_state') for j in s.joints}
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
@@ -59,8 +80,10 @@ class MasterNode(Node):
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         for j in s.joints:
-            self.create_subscription(Float64MultiArray, topics.state(j),
-                                     lambda m, j=j: self._on_slave_state(j), qos.CONTROL)
+            self.create_subscription(
+                Float64MultiArray, topics.state(j), lambda m, j=j: self._on_slave_state(j),
+                supervised, event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)))
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
@@ -107,6 +130,9 @@ class MasterNode(Node):
         if self._pending_period_s is not None and isinstance(self.planner.task, GaitTask):
             self.planner.task.set_period(self.planner.task_time_s(t), self._pending_period_s)
         self._pending_period_s = None
+        if self._lost_at_ns is not None and not self._braked and \
+                (t - self._lost_at_ns) * 1e-9 >= self.settings.brake_after_s:
+            self._set_slaves_active(False)
         sps = self.planner.setpoints(t, q, v)
         self._cached = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
         for pub, m in zip(self.pubs, self._cached):
@@ -150,6 +176,58 @@ class MasterNode(Node):
 
     def _on_slave_state(self, joint: str) -> None:
         self.slave_seen[joint] = time.monotonic()
+
+    # --- supervision -----------------------------------------------------------------------
+
+    def _assert_alive(self) -> None:
+        for pub in self.pubs:
+            pub.assert_liveliness()
+
+    def _on_slave_liveliness(self, joint: str, info) -> None:
+        self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
+
+    def _poll_watch(self) -> None:
+        for joint in self.watch.poll(time.monotonic()):
+            self._apply(joint, 'lost')
+
+    def _apply(self, joint: str, what: str | None) -> None:
+        """Act on a slave declared lost or back by the liveliness watch."""
+        if what == 'lost':
+            self.events.append((time.time(), joint, 'lost'))
+            self.get_logger().error(f'master: slave {joint} lost: stopping the motion (hold, '
+                                    f'then brake after {self.settings.brake_after_s} s)')
+            if self.planner.last_desired is not None:
+                self.planner.hold(self.planner.last_desired, self._last_tick_ns)
+            if self._lost_at_ns is None:
+                self._lost_at_ns = max(self._last_tick_ns, 0)
+            self._publish_diagnostics()
+        elif what == 'back':
+            self.events.append((time.time(), joint, 'back'))
+            self.get_logger().info(f'master: slave {joint} is back (call enable to resume)')
+            self._publish_diagnostics()
+
+    def _set_slaves_active(self, active: bool) -> None:
+        """Lifecycle activate/deactivate every slave (asynchronous)."""
+        transition = Transition.TRANSITION_ACTIVATE if active else \
+            Transition.TRANSITION_DEACTIVATE
+        for joint, client in self._lifecycle.items():
+            if joint in self.lost or not client.service_is_ready():
+                continue
+            client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        self._braked = not active
+        self.get_logger().warning('master: slaves ' +
+                                  ('activated' if active else 'deactivated: damped brakes'))
+
+    def _srv_enable(self, _req, res):
+        if self.lost:
+            res.success, res.message = False, f'slaves still lost: {sorted(self.lost)}'
+            return res
+        self._set_slaves_active(True)
+        self._lost_at_ns = None
+        if self._q is not None:
+            self.planner.hold(self._q[self.planner.index], self._last_tick_ns)
+        res.success, res.message = True, 'slaves enabled, holding the measured posture'
+        return res
 
     def _srv_start(self, _req, res):
         if self._q is None:
@@ -217,9 +295,11 @@ class MasterNode(Node):
         now = time.monotonic()
         silent = [j for j, seen in self.slave_seen.items() if now - seen > 1.0]
         values = {'task': self.planner.task_name, 'ticks': self.ticks,
-                  'rejected_inputs': self.rejected, 'silent_slaves': ','.join(silent)}
+                  'rejected_inputs': self.rejected, 'silent_slaves': ','.join(silent),
+                  'lost_slaves': ','.join(sorted(self.lost)), 'braked': self._braked}
+        level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if silent else DiagnosticStatus.OK,
+            level=DiagnosticStatus.ERROR if self.lost else level,
             name='lower_body_master', message=self.planner.task_name,
             values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
         arr = DiagnosticArray(status=[status])
@@ -236,6 +316,9 @@ def main(args: list[str] | None = None) -> int:
         print(f'master: {err}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
     from lower_body_msgs_py.runtime import spin_until_shutdown
     return spin_until_shutdown(node)
 

@@ -5,7 +5,14 @@ depth covers bursts. ``/clock`` uses the profile rclpy's TimeSource subscribes w
 """
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 #: /joint_states, set-points, effort commands, servo states.
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -37,3 +44,22 @@ def tf_static(depth: int = 1) -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1, depth),
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def supervised(lease_s: float) -> QoSProfile:
+    """CONTROL plus MANUAL_BY_TOPIC liveliness with a lease of ``lease_s``.
+
+    Used on the topics whose publisher's health matters (set-points, effort commands,
+    servo states). The publisher asserts liveliness from its control loop (every publish,
+    and a wall-clock timer while it waits), so a killed, frozen or hung node is reported
+    lost one lease after its last assertion; AUTOMATIC liveliness would only notice a dead
+    process. Subscribers requesting the same lease get a liveliness-changed event.
+    """
+    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth,
+                      reliability=CONTROL.reliability, durability=CONTROL.durability,
+                      liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+                      liveliness_lease_duration=Duration(nanoseconds=round(lease_s * 1e9)))
+
+
+#: Default liveliness lease of the supervised topics [s].
+LEASE_S = 0.05

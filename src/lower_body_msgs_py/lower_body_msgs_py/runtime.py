@@ -1,19 +1,170 @@
 """Spinning nodes: one executor choice for the whole stack, clean exit codes."""
 from __future__ import annotations
 
+import os
+from contextlib import ExitStack
+
 import rclpy
+import rclpy.executors
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
+from rclpy.waitable import NumberOfEntities
+
+#: Environment variable choosing the executor: ``lean`` (default) or ``single`` (rclpy's
+#: SingleThreadedExecutor, for comparison).
+EXECUTOR_ENV = 'LOWER_BODY_EXECUTOR'
+
+
+class LeanExecutor(rclpy.executors.Executor):
+    """A single-threaded executor with a short path per wake-up (issue 6).
+
+    rclpy's SingleThreadedExecutor rebuilds its wait set and wraps every callback in a Task
+    and a coroutine, and triggers its guard condition twice per callback, so each callback
+    costs an extra empty wake-up. This one keeps the entity lists until a node adds or
+    removes one (rclpy wakes the executor's guard condition then), waits once, and runs every
+    ready callback in place: timers, then subscriptions (each drained), services, clients,
+    guard conditions and waitables (QoS event handlers). Coroutine tasks (``create_task``,
+    futures of service clients) are handed to the stock implementation. Callbacks run in
+    the order rclpy uses (timers before subscriptions, node by node); single-threaded, so
+    callback groups never exclude anything.
+    """
+
+    def __init__(self, *, context=None):
+        super().__init__(context=context)
+        self._lists = None
+
+    def _collect(self) -> None:
+        subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
+        for node in self.get_nodes():
+            subs += node.subscriptions
+            timers += node.timers
+            services += node.services
+            clients += node.clients
+            guards += [g for g in node.guards if g.callback is not None]
+            waitables += node.waitables
+        self._lists = (subs, timers, services, clients, guards, waitables)
+        self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
+        self._waitset = _rclpy.WaitSet(len(subs), len(guards) + 2, len(timers), len(clients),
+                                       len(services), 0, self._context.handle)
+        self._has_waitables = bool(waitables)
+
+    def _waitset_for(self, waitables):
+        """A wait set sized for the waitables' entities too (rebuilt each wake)."""
+        subs, timers, services, clients, guards, _ = self._lists
+        count = NumberOfEntities(len(subs), len(guards) + 2, len(timers), len(clients),
+                                 len(services))
+        for w in waitables:
+            count += w.get_num_entities()
+        return _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions,
+                              count.num_timers, count.num_clients, count.num_services,
+                              count.num_events, self._context.handle)
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        if self._tasks:  # coroutines and futures: the stock path
+            rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
+            return
+        if self._lists is None:
+            self._collect()
+        subs, timers, services, clients, guards, waitables = self._lists
+        with ExitStack() as stack:
+            if waitables:
+                for w in waitables:
+                    stack.enter_context(w)
+                ws = self._waitset_for(waitables)
+            else:
+                ws = self._waitset
+            ws.clear_entities()
+            for s in subs:
+                ws.add_subscription(s.handle)
+            for t in timers:
+                ws.add_timer(t.handle)
+            for s in services:
+                ws.add_service(s.handle)
+            for c in clients:
+                ws.add_client(c.handle)
+            for g in guards:
+                ws.add_guard_condition(g.handle)
+            ws.add_guard_condition(self._guard.handle)
+            ws.add_guard_condition(self._sigint_gc.handle)
+            for w in waitables:
+                w.add_to_wait_set(ws)
+            ws.wait(timeout_sec_to_nsec(timeout_sec))
+            if self._is_shutdown:
+                return
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            ready_waitables = [w for w in waitables if w.is_ready(ws)]
+            data = [(w, w.take_data()) for w in ready_waitables]
+            ready_guards = ws.get_ready_entities('guard_condition')
+            ready_timers = ws.get_ready_entities('timer')
+            ready_subs = ws.get_ready_entities('subscription')
+            ready_services = ws.get_ready_entities('service')
+            ready_clients = ws.get_ready_entities('client')
+        if self._guard.handle.pointer in ready_guards:
+            self._lists = None  # a node added or removed an entity: collect again
+        by_ptr = self._by_ptr
+        try:
+            for p in ready_timers:
+                tmr = by_ptr[p]
+                if tmr.handle.is_timer_ready():
+                    tmr.handle.call_timer()
+                    tmr.callback()
+            for p in ready_subs:
+                sub = by_ptr[p]
+                with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    if with_info:
+                        sub.callback(*taken)
+                    else:
+                        sub.callback(taken[0])
+            for p in ready_services:
+                srv = by_ptr[p]
+                request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                if header is not None:
+                    srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+            for p in ready_clients:
+                cli = by_ptr[p]
+                header, response = cli.handle.take_response(cli.srv_type.Response)
+                if header is None:
+                    continue
+                try:
+                    future = cli.get_pending_request(header.request_id.sequence_number)
+                except KeyError:
+                    continue  # cancelled
+                future._set_executor(self)
+                future.set_result(response)
+            for p in ready_guards:
+                gc = by_ptr.get(p)
+                if gc is not None:
+                    gc.callback()
+        except InvalidHandle:
+            self._lists = None  # destroyed by a callback of this wake-up: collect again
+        for w, d in data:
+            coro = w.execute(d)
+            try:
+                coro.send(None)
+            except StopIteration:
+                pass
+            else:
+                self.create_task(coro)  # it awaits: the stock path resumes it
 
 
 def make_executor(context=None):
     """The executor every process uses.
 
-    SingleThreadedExecutor: rclpy 7.1's experimental EventsExecutor never fires timers here
-    (measured: 0 callbacks of a 20 Hz timer in 1 s, and spin() does not return on shutdown),
-    and every node relies on wall-clock timers for its watchdogs.
+    :class:`LeanExecutor` (single-threaded, like rclpy's SingleThreadedExecutor, with a
+    shorter path per callback; see ``make bench``). rclpy 7.1's experimental EventsExecutor
+    is not an option: it never fires timers here (measured: 0 callbacks of a 20 Hz timer in
+    1 s, and spin() does not return on shutdown), and every node relies on wall-clock timers
+    for its watchdogs. ``LOWER_BODY_EXECUTOR=single`` selects the stock executor.
     """
-    return rclpy.executors.SingleThreadedExecutor(context=context)
+    if os.environ.get(EXECUTOR_ENV, 'lean') == 'single':
+        return rclpy.executors.SingleThreadedExecutor(context=context)
+    return LeanExecutor(context=context)
 
 
 def spin_until_shutdown(*nodes: Node) -> int:

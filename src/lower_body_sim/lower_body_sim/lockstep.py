@@ -13,6 +13,7 @@ class StepBarrier:
 
     def __init__(self, joints: tuple[str, ...], all_joints: tuple[str, ...]):
         self.joints = joints
+        self.expected = set(joints)  # joints whose answer the step waits for
         self._slot = {name: all_joints.index(name) for name in joints}
         self._efforts = np.zeros(len(all_joints))
         self._have: set[str] = set()
@@ -27,22 +28,32 @@ class StepBarrier:
 
     def offer(self, joint: str, stamp_ns: int, effort_nm: float) -> bool:
         """Record one answer; True when the step is complete."""
-        if stamp_ns != self.stamp_ns or joint not in self._slot:
+        if stamp_ns != self.stamp_ns or joint not in self._slot or joint in self._have:
             self.ignored += 1
             return False
         self._efforts[self._slot[joint]] = effort_nm
         self._have.add(joint)
         return self.complete
 
+    def exclude(self, joint: str) -> bool:
+        """Stop waiting for ``joint`` (its slave is lost); True if the step is now complete."""
+        self.expected.discard(joint)
+        return self.complete
+
+    def include(self, joint: str) -> None:
+        """Wait for ``joint`` again from the next step on (its slave is back)."""
+        if joint in self._slot:
+            self.expected.add(joint)
+
     @property
     def complete(self) -> bool:
         """Every expected joint has answered."""
-        return len(self._have) == len(self.joints)
+        return self.expected <= self._have
 
     @property
     def missing(self) -> tuple[str, ...]:
-        """Joints that have not answered this step."""
-        return tuple(j for j in self.joints if j not in self._have)
+        """Expected joints that have not answered this step."""
+        return tuple(j for j in self.joints if j in self.expected and j not in self._have)
 
     def efforts(self) -> np.ndarray:
         """Efforts for all joints (0 for joints nobody drives), in joint-table order."""

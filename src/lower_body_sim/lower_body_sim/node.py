@@ -4,6 +4,11 @@ Lockstep: publish ``/joint_states`` and ``/clock`` for step k, wait for every dr
 effort command stamped k, apply them for one physics step, repeat. Real-time: a wall-clock
 timer steps physics with the newest commands and counts late ones as deadline misses.
 Joints nobody drives are held still by pybullet's own position motors.
+
+Watchdog (the hardware's own): a joint whose slave is lost (its effort-command liveliness
+lapses: killed, frozen or hung) or, in real time, whose newest command is older than
+``command_timeout_s`` gets a damped brake −b·q̇ — never its last torque forever. In
+lockstep the barrier stops waiting for a lost slave and takes it back when it returns.
 """
 from __future__ import annotations
 
@@ -13,17 +18,19 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lower_body_description.actuators import load_actuators
+from lower_body_description.paths import urdf_path
+from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
+from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
+from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from lower_body_msgs_py.supervision import LivelinessWatch
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from lower_body_description.actuators import load_actuators
-from lower_body_description.paths import urdf_path
 from lower_body_msgs_py import params, qos, topics
-from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
-from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
-from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 
 from .lockstep import StepBarrier
 from .physics import PybulletLowerBody
@@ -72,6 +79,12 @@ class SimNode(Node):
         self.brake_damping = params.number(self, 'brake_damping_nm_s_rad', 20.0,
                                            'Damped brake of the sim watchdog [N·m·s/rad].',
                                            minimum=0.0)
+        lease = params.number(self, 'liveliness_lease_s', qos.LEASE_S,
+                              'Liveliness lease of the slaves\' effort commands [s].',
+                              strictly_positive=True)
+        grace = params.number(self, 'lockstep_grace_s', 2.0,
+                              'Lockstep: a slave silent this long [s, wall] is lost (sim time '
+                              'stands still meanwhile, so waiting is safe).', minimum=0.0)
 
         self.wait_for = params.integer(
             self, 'wait_for_subscribers', 0,
@@ -116,14 +129,21 @@ class SimNode(Node):
         self._msg = JointState()
         self._msg.name = list(ALL_JOINTS)
         self._clock = ClockMsg()
+        self.watch = LivelinessWatch(driven, grace if self.clock_mode == 'lockstep' else 0.0)
+        self.lost = self.watch.lost
+        self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         for joint in self.driven:
-            self.create_subscription(JointState, topics.effort_command(joint),
-                                     lambda m, j=joint: self._on_command(j, m), qos.CONTROL)
+            self.create_subscription(
+                JointState, topics.effort_command(joint),
+                lambda m, j=joint: self._on_command(j, m), qos.supervised(lease),
+                event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info, j=joint: self._on_liveliness(j, info)))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.resend_s, self._on_resend, clock=wall)
         if self.clock_mode == 'realtime':
             self.create_timer(dt, self._on_realtime_tick, clock=wall)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        self.create_timer(0.05, self._poll_watch, clock=wall)
         self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
                                f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}')
         self.barrier.open(0)
@@ -153,7 +173,32 @@ class SimNode(Node):
                                                                  cmd.effort_nm):
             self._advance(self.barrier.efforts())
 
+    def _on_liveliness(self, joint: str, info) -> None:
+        self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
+
+    def _poll_watch(self) -> None:
+        for joint in self.watch.poll(time.monotonic()):
+            self._apply(joint, 'lost')
+
+    def _apply(self, joint: str, what: str | None) -> None:
+        """Act on a slave declared lost or back by the liveliness watch."""
+        if what == 'lost':
+            self.braked[ALL_JOINTS.index(joint)] = True
+            self.events.append((time.time(), joint, 'lost'))
+            self.get_logger().error(f'sim: slave of {joint} lost: damped brake on {joint}')
+            self._publish_diagnostics()
+            if self.clock_mode == 'lockstep' and self._started and self.barrier.exclude(joint):
+                self._advance(self.barrier.efforts())
+        elif what == 'back':
+            self.braked[ALL_JOINTS.index(joint)] = False
+            self.barrier.include(joint)
+            self.events.append((time.time(), joint, 'back'))
+            self.get_logger().info(f'sim: slave of {joint} is back')
+
     def _advance(self, efforts: np.ndarray) -> None:
+        for joint in self.lost:
+            i = ALL_JOINTS.index(joint)
+            efforts[i] = -self.brake_damping * self._true_v[i]
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1
@@ -191,7 +236,7 @@ class SimNode(Node):
             age_s = (expected - self._latest_stamp[i]) * 1e-9
             if self._latest_stamp[i] != expected:
                 self.deadline_misses += 1
-            if self._latest_stamp[i] < 0 or age_s > self.command_timeout_s:
+            if self._latest_stamp[i] < 0 or age_s > self.command_timeout_s or joint in self.lost:
                 self.braked[i] = True
                 efforts[i] = -self.brake_damping * self._true_v[i]
             else:
@@ -216,14 +261,17 @@ class SimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         values = {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
+                  'lost_slaves': ','.join(sorted(self.lost)),
                   'deadline_misses': self.deadline_misses, 'rejected_commands': self.rejected,
                   'ignored_answers': self.barrier.ignored,
                   'waiting_for': ','.join(self.barrier.missing),
                   'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
                   **self.probe.values()}
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='lower_body_sim',
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR if self.lost else
+                                  DiagnosticStatus.OK, name='lower_body_sim',
                                   hardware_id='pybullet', message=self.clock_mode,
-                                  values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
+                                  values=[KeyValue(key=k, value=str(x))
+                                          for k, x in values.items()])
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = time_msg(self.stamp_ns)
         self.pub_diag.publish(arr)
@@ -244,6 +292,9 @@ def main(args: list[str] | None = None) -> int:
         print(f'sim: {err}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
     from lower_body_msgs_py.runtime import spin_until_shutdown
     return spin_until_shutdown(node)
 

@@ -16,13 +16,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lower_body_msgs_py.joints import paper_number
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from lower_body_msgs_py import topics
-from lower_body_msgs_py.joints import paper_number
-from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 
 from ..trajectory import PAPER_REPORTED_FINAL_ERROR_RAD
 
@@ -82,6 +82,27 @@ def read_recording(path: str | Path) -> Recording:
                                     col['effort_nm'], col['current_a'], col['voltage_v'],
                                     col['saturated'] > 0.5)
     return Recording(run, series)
+
+
+def read_joint_states(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """Every distinct ``/joint_states`` step of a recording: (t [s], q, q̇, names).
+
+    Steps the sim re-sent (same stamp) appear once; rows are in time order.
+    """
+    from sensor_msgs.msg import JointState
+
+    rows, names = {}, []
+    with open(path, 'rb') as f:
+        for _schema, _channel, message in make_reader(f).iter_messages(
+                topics=[topics.JOINT_STATES]):
+            msg = deserialize_message(message.data, JointState)
+            t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            rows[t] = (list(msg.position), list(msg.velocity))
+            names = list(msg.name)
+    stamps = sorted(rows)
+    q = np.array([rows[t][0] for t in stamps])
+    v = np.array([rows[t][1] for t in stamps])
+    return np.array(stamps) * 1e-9, q, v, names
 
 
 @dataclass(frozen=True)

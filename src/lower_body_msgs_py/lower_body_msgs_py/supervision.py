@@ -1,0 +1,44 @@
+"""Deciding that a peer is lost from DDS liveliness events, with a grace period.
+
+In real time a lapsed lease is acted on at once. In lockstep sim time stands still while a
+peer is silent, so nothing can move; a lapse is only acted on once it has lasted
+``grace_s`` of wall time. This keeps lockstep runs bit-identical on a loaded machine (a
+starved process misses its lease without being dead) while a killed peer is still
+detected, one grace period later.
+"""
+from __future__ import annotations
+
+
+class LivelinessWatch:
+    """Tracks which peers are alive; reports each loss and return once."""
+
+    def __init__(self, keys, grace_s: float):
+        self.grace_s = grace_s
+        self._silent_since: dict[str, float] = {}
+        self.lost: set[str] = set()
+        self._keys = set(keys)
+
+    def changed(self, key: str, alive: bool, now_s: float) -> str | None:
+        """Feed a liveliness event; returns 'lost', 'back' or None."""
+        if key not in self._keys:
+            return None
+        if alive:
+            self._silent_since.pop(key, None)
+            if key in self.lost:
+                self.lost.discard(key)
+                return 'back'
+            return None
+        self._silent_since.setdefault(key, now_s)
+        return self.poll_one(key, now_s)
+
+    def poll_one(self, key: str, now_s: float) -> str | None:
+        """'lost' if ``key`` has been silent for the grace period (once)."""
+        since = self._silent_since.get(key)
+        if since is None or key in self.lost or now_s - since < self.grace_s:
+            return None
+        self.lost.add(key)
+        return 'lost'
+
+    def poll(self, now_s: float) -> list[str]:
+        """Keys newly declared lost at ``now_s``."""
+        return [k for k in list(self._silent_since) if self.poll_one(k, now_s) == 'lost']

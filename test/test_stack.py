@@ -1,0 +1,81 @@
+"""The distributed stack end to end: tracking, determinism, in-process vs multi-process.
+
+Every run here is the whole graph (sim, master, five slaves, recorder) in lockstep on the
+paper's experiment compressed to 2 s, which is fast enough for the PPD's neglected coupling
+to matter and slow enough not to saturate the drives.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from lower_body_master.bringup.report import metrics
+from lower_body_msgs_py.joints import leg_joints
+
+from .stack_runs import (
+    encoder_step,
+    ppd_disturbance_bound,
+    run_inprocess_recorded,
+    run_launcher_recorded,
+)
+
+pytestmark = pytest.mark.dds
+DURATION_S = 2.0
+JOINTS = leg_joints('right')
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('stack')
+    first = run_inprocess_recorded(tmp, 'inprocess_a', duration_s=DURATION_S)
+    second = run_inprocess_recorded(tmp, 'inprocess_b', duration_s=DURATION_S)
+    launched = run_launcher_recorded(tmp, 'launcher', duration_s=DURATION_S)
+    return {'a': first, 'b': second, 'launcher': launched}
+
+
+def test_ppd_error_equals_the_bound_derived_from_the_gains(runs):
+    rec, _ = runs['a']
+    bound = ppd_disturbance_bound(JOINTS, DURATION_S)
+    by_joint = {m.joint: m for m in metrics(rec)}
+    for joint in JOINTS:
+        m = by_joint[joint]
+        assert m.saturation_time_s == 0.0, f'{joint} saturated: the bound assumes it does not'
+        quasi_static, hold = bound[joint]
+        slack = hold + 0.02 * quasi_static + 2 * encoder_step(joint)
+        assert m.max_error_rad <= quasi_static + slack, joint
+        # ... and the bound is tight: the error really is the quasi-static coupling error.
+        assert m.max_error_rad >= quasi_static - slack, joint
+
+
+def test_every_step_of_the_run_is_recorded(runs):
+    _, (t, q, _v, names) = runs['a']
+    assert len(names) == 10
+    assert np.allclose(np.diff(t), 1e-3)
+    assert t[0] == 0.0 and t[-1] >= DURATION_S
+
+
+def test_two_lockstep_runs_are_bit_identical(runs):
+    _, (t_a, q_a, v_a, _) = runs['a']
+    _, (t_b, q_b, v_b, _) = runs['b']
+    n = min(len(t_a), len(t_b))
+    assert n > 1000
+    assert np.array_equal(q_a[:n], q_b[:n]) and np.array_equal(v_a[:n], v_b[:n])
+
+
+def test_multi_process_run_through_the_launcher_equals_the_in_process_run(runs):
+    code, children, _rec, (t_l, q_l, v_l, _) = runs['launcher']
+    _, (t_a, q_a, v_a, _) = runs['a']
+    assert code == 0
+    n = min(len(t_l), len(t_a))
+    assert n > 1000
+    assert np.array_equal(q_l[:n], q_a[:n]) and np.array_equal(v_l[:n], v_a[:n])
+
+
+def test_launcher_leaves_no_process_behind(runs):
+    _code, children, _rec, _states = runs['launcher']
+    assert len(children) == 1 + 1 + len(JOINTS) + 1  # sim, master, slaves, recorder
+    for child in children:
+        assert child.process.returncode is not None
+        with pytest.raises(ProcessLookupError):
+            os.kill(child.process.pid, 0)
