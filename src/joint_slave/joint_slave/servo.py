@@ -53,7 +53,8 @@ class ServoConfig:
     max_acceleration_rad_s2: float = 200.0 # bound on the desired acceleration accepted
     hold_timeout_s: float = 0.1            # set-point older than this -> hold
     brake_timeout_s: float = 0.3           # ... older than this -> damped brake
-    brake_damping_nm_s_rad: float = 20.0   # link-side damping of the damped brake
+    brake_damping_nm_s_rad: float = 20.0   # link-side damping of the brake
+    brake_stiffness_nm_rad: float = 1000.0 # holding stiffness about the engage position
 
     @property
     def inertia_actuator_kg_m2(self) -> float:
@@ -106,6 +107,7 @@ class JointServo:
         self.energised = True
         self.latched = False
         self.latch_reason = ''
+        self._brake_position: float | None = None
 
     # --- lifecycle -------------------------------------------------------------------------
 
@@ -113,6 +115,7 @@ class JointServo:
         """Energise and clear a latched brake (lifecycle activate)."""
         self.energised, self.latched, self.latch_reason = True, False, ''
         self._hold_position = None
+        self._brake_position = None
 
     def brake(self, reason: str) -> None:
         """Latch the damped brake until :meth:`enable` (lifecycle deactivate, watchdog)."""
@@ -180,10 +183,20 @@ class JointServo:
         return q_d, v_d, min(max(a_d, -a_max), a_max)
 
     def _brake(self, t: int, q: float, v: float, mode: ServoMode) -> ServoOutput:
-        """Damped stop: a link-side torque −b·q̇, through the motor limits."""
-        tau_a = -self.config.brake_damping_nm_s_rad * v / self._eta
+        """Damped stop that also holds: τ = −b·q̇ − k·(q − q_engage), through the motor limits.
+
+        It emulates a spring-applied holding brake engaging: the joint is damped to rest and
+        kept near where the brake engaged (gravity cannot let it sag away), unlike a purely
+        viscous stop; the over-speed brake (not latched) is damping only.
+        """
+        c = self.config
+        tau = -c.brake_damping_nm_s_rad * v
+        if mode is ServoMode.LATCHED:
+            if self._brake_position is None:
+                self._brake_position = q
+            tau -= c.brake_stiffness_nm_rad * (q - self._brake_position)
         self._hold_position = None
-        return self._output(t, q, v, tau_a, 0.0, mode)
+        return self._output(t, q, v, tau / self._eta, 0.0, mode)
 
     def _output(self, t: int, q: float, v: float, tau_a_request: float, error: float,
                 mode: ServoMode) -> ServoOutput:

@@ -77,8 +77,12 @@ class SimNode(Node):
             'No fresh command for a joint for this long [s] -> damped brake on that joint.',
             strictly_positive=True)
         self.brake_damping = params.number(self, 'brake_damping_nm_s_rad', 20.0,
-                                           'Damped brake of the sim watchdog [N·m·s/rad].',
+                                           'Damping of the sim watchdog brake [N·m·s/rad].',
                                            minimum=0.0)
+        self.brake_stiffness = params.number(
+            self, 'brake_stiffness_nm_rad', 1000.0,
+            'Holding stiffness of the sim watchdog brake about where it engaged [N·m/rad] '
+            '(a spring-applied holding brake; 0 = damping only).', minimum=0.0)
         lease = params.number(self, 'liveliness_lease_s', qos.LEASE_S,
                               'Liveliness lease of the slaves\' effort commands [s].',
                               strictly_positive=True)
@@ -116,6 +120,7 @@ class SimNode(Node):
         self.deadline_misses = 0
         self.rejected = 0
         self.braked = np.zeros(len(ALL_JOINTS), bool)
+        self._brake_at = np.full(len(ALL_JOINTS), np.nan)
         self._latest = np.zeros(len(ALL_JOINTS))
         self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
         self._last_progress = time.monotonic()
@@ -195,10 +200,19 @@ class SimNode(Node):
             self.events.append((time.time(), joint, 'back'))
             self.get_logger().info(f'sim: slave of {joint} is back')
 
+    def _brake_torque(self, i: int) -> float:
+        """The watchdog brake of joint i: damped, holding where it engaged."""
+        if np.isnan(self._brake_at[i]):
+            self._brake_at[i] = self._true_q[i]
+        return (-self.brake_damping * self._true_v[i]
+                - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
+
     def _advance(self, efforts: np.ndarray) -> None:
-        for joint in self.lost:
-            i = ALL_JOINTS.index(joint)
-            efforts[i] = -self.brake_damping * self._true_v[i]
+        for i, braked in enumerate(self.braked):
+            if braked:
+                efforts[i] = self._brake_torque(i)
+            else:
+                self._brake_at[i] = np.nan
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1
@@ -238,7 +252,6 @@ class SimNode(Node):
                 self.deadline_misses += 1
             if self._latest_stamp[i] < 0 or age_s > self.command_timeout_s or joint in self.lost:
                 self.braked[i] = True
-                efforts[i] = -self.brake_damping * self._true_v[i]
             else:
                 self.braked[i] = False
                 efforts[i] = self._latest[i]
@@ -246,7 +259,7 @@ class SimNode(Node):
 
     def _publish_state(self) -> None:
         q, v = self.physics.read()
-        self._true_v = v
+        self._true_q, self._true_v = q, v
         q_m, v_m = self.sensor.read(q, v)
         stamp = time_msg(self.stamp_ns)
         msg = self._msg
