@@ -25,6 +25,7 @@ class SlaveSettings:
     lockstep_wait_timeout_s: float
     lease_s: float
     autostart: bool
+    sensor_timeout_s: float = 0.2
 
 
 def declare_and_load(node: Node) -> SlaveSettings:
@@ -60,10 +61,14 @@ def declare_and_load(node: Node) -> SlaveSettings:
                           'set-points [s].', strictly_positive=True)
     autostart = params.flag(node, 'autostart', True,
                             'Configure and activate (energise) at start-up.')
+    sensor_timeout = params.number(node, 'sensor_timeout_s', 0.2,
+                                   'Real time: no /joint_states for this long [s, wall] -> '
+                                   'report and latch the brake.', strictly_positive=True)
     if brake < hold:
         raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}',
                           'brake_timeout_s', f'>= hold_timeout_s ({hold})', brake)
     servo = servo_config(joint, mode, omega_n, zeta, hold_timeout_s=hold,
                          brake_timeout_s=brake, position_margin_rad=margin)
     return SlaveSettings(servo=servo, mode=mode, clock_mode=clock_mode,
-                         lockstep_wait_timeout_s=wait, lease_s=lease, autostart=autostart)
+                         lockstep_wait_timeout_s=wait, lease_s=lease, autostart=autostart,
+                         sensor_timeout_s=sensor_timeout)

@@ -60,6 +60,8 @@ class SlaveNode(LifecycleNode):
         self._last_output = None
         self._waiting_since: float | None = None
         self._master_lost = False
+        self._last_reading_wall = time.monotonic()
+        self.sensor_lost = False
         self.rejected = 0
         self.ticks = 0
         self.saturated_ticks = 0
@@ -141,6 +143,11 @@ class SlaveNode(LifecycleNode):
             return
         if t < self._last_stamp:
             return  # stale or duplicated older sample
+        self._last_reading_wall = time.monotonic()
+        if self.sensor_lost:
+            self.sensor_lost = False
+            self.get_logger().warning(f'{self.joint}: sensor data is back (brake stays latched '
+                                      'until the master re-enables)')
         effort = msg.effort[i] if i < len(msg.effort) else 0.0
         self._reading = JointReading(t, msg.position[i], msg.velocity[i], effort)
         self._try_tick()
@@ -189,7 +196,17 @@ class SlaveNode(LifecycleNode):
         self.saturated_ticks += out.state.saturated
 
     def _on_watchdog(self) -> None:
-        """Lockstep: a set-point that never comes must not freeze the robot."""
+        """No sensor data (the hardware is gone) -> report and latch the brake; lockstep: a
+        set-point that never comes must not freeze the robot."""
+        now = time.monotonic()
+        timeout = (self.settings.lockstep_wait_timeout_s if self.lockstep
+                   else self.settings.sensor_timeout_s)
+        if not self.sensor_lost and self.ticks and now - self._last_reading_wall > timeout:
+            self.sensor_lost = True
+            self.servo.brake('sensor data lost')
+            self.get_logger().error(f'{self.joint}: no /joint_states for {timeout:.2f} s: the '
+                                    'actuator side is gone; no commands, brake latched')
+            self._publish_diagnostics()
         if self._waiting_since is None:
             return
         if time.monotonic() - self._waiting_since > self.settings.lockstep_wait_timeout_s:
@@ -212,7 +229,7 @@ class SlaveNode(LifecycleNode):
         out = self._last_output
         mode = out.mode if out else ServoMode.HOLD
         level = DiagnosticStatus.OK if mode is ServoMode.TRACK else DiagnosticStatus.WARN
-        if self._master_lost:
+        if self._master_lost or self.sensor_lost:
             level = DiagnosticStatus.ERROR
         if self.servo.latched:
             level = DiagnosticStatus.ERROR
@@ -220,6 +237,7 @@ class SlaveNode(LifecycleNode):
             'mode': mode.name, 'latched_reason': self.servo.latch_reason,
             'ticks': self.ticks, 'rejected_inputs': self.rejected,
             'saturated_ticks': self.saturated_ticks, 'master_lost': self._master_lost,
+            'sensor_lost': self.sensor_lost,
             'error_rad': out.state.error_rad if out else 0.0,
             'current_a': out.state.current_a if out else 0.0,
         }

@@ -121,6 +121,7 @@ class SimNode(Node):
         self.rejected = 0
         self.braked = np.zeros(len(ALL_JOINTS), bool)
         self._brake_at = np.full(len(ALL_JOINTS), np.nan)
+        self._true_q, self._true_v = self.physics.read()
         self._latest = np.zeros(len(ALL_JOINTS))
         self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
         self._last_progress = time.monotonic()

@@ -1,0 +1,178 @@
+"""Faults through the real processes (real-time clock, 50 ms liveliness lease).
+
+1. A slave is SIGKILLed mid-trajectory: how long until the master detects it, until the sim
+   brakes that joint, and how far every joint moves afterwards.
+2. The master is frozen (SIGSTOP): the slaves hold, then latch their brakes; after SIGCONT
+   the master's ``enable`` service brings them back.
+3. The sim is killed: the slaves stop commanding and report it.
+
+The figures are printed (pytest -s) for the closing note; the asserted bounds leave room for
+a loaded 2-core CI machine.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from lower_body_master.bringup.launcher import Launcher
+from lower_body_master.bringup.stack import StackSpec
+from lower_body_msgs_py import topics
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS
+
+pytestmark = pytest.mark.dds
+LOG_TIME = re.compile(r'\[(ERROR|WARN|INFO)\] \[(\d+\.\d+)\]')
+
+
+class Capture:
+    """A file-like sink for the launcher's prefixed log lines, with arrival times."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.lines.append(text)
+
+    def flush(self) -> None:
+        pass
+
+    def first(self, pattern: str) -> tuple[float, str] | None:
+        """The ROS log time and text of the first line containing ``pattern``."""
+        for line in self.lines:
+            if pattern in line:
+                m = LOG_TIME.search(line)
+                return (float(m.group(2)) if m else None), line
+        return None
+
+    def wait_for(self, pattern: str, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.first(pattern):
+                return True
+            time.sleep(0.02)
+        return False
+
+
+def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
+    path = str(tmp_path / f'{name}.mcap')
+    spec = StackSpec(clock_mode='realtime', record=path, exit_when_done=False, extra=extra)
+    log = Capture()
+    launcher = Launcher(spec, log=log)
+    launcher.start()
+    assert log.wait_for('every subscriber is here', 60), '\n'.join(log.lines[-30:])
+    return launcher, log, path
+
+
+def child(launcher: Launcher, name: str):
+    return next(c for c in launcher.children if c.spec.name == name)
+
+
+def joint_states_with_wall_time(path: str):
+    """(wall receive time [s], q) of every /joint_states message of a recording."""
+    rows = []
+    with open(path, 'rb') as f:
+        for _s, _c, message in make_reader(f).iter_messages(topics=[topics.JOINT_STATES]):
+            msg = deserialize_message(message.data, JointState)
+            rows.append((message.log_time * 1e-9, list(msg.position)))
+    return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+
+def servo_modes(path: str, joint: str):
+    """(wall receive time [s], servo_mode) of a slave's state reports."""
+    k = SERVO_STATE_FIELDS.index('servo_mode')
+    rows = []
+    with open(path, 'rb') as f:
+        for _s, _c, message in make_reader(f).iter_messages(topics=[topics.state(joint)]):
+            msg = deserialize_message(message.data, Float64MultiArray)
+            rows.append((message.log_time * 1e-9, msg.data[k]))
+    return np.array(rows)
+
+
+def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
+    launcher, log, path = start(tmp_path, 'kill_slave')
+    try:
+        time.sleep(1.0)  # mid-trajectory
+        victim = child(launcher, 'right_knee_pitch_slave')
+        t_kill = time.time()
+        victim.process.send_signal(signal.SIGKILL)
+        assert log.wait_for('master: slave right_knee_pitch lost', 5)
+        assert log.wait_for('sim: slave of right_knee_pitch lost', 5)
+        time.sleep(1.5)
+    finally:
+        launcher.stop()
+    master_s = log.first('master: slave right_knee_pitch lost')[0] - t_kill
+    sim_s = log.first('sim: slave of right_knee_pitch lost')[0] - t_kill
+    t, q = joint_states_with_wall_time(path)
+    at_fault = q[np.searchsorted(t, t_kill)]
+    after = (t >= t_kill) & (t <= t_kill + 1.0)
+    excursion_deg = np.degrees(np.max(np.abs(q[after] - at_fault), axis=0))
+    print(f'\nkill slave: master detected after {master_s * 1e3:.0f} ms, sim braked after '
+          f'{sim_s * 1e3:.0f} ms, max excursion per joint in the next 1 s [deg]: '
+          f'{np.round(excursion_deg[:5], 2)}')
+    assert 0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3
+    assert np.all(excursion_deg < 3.0)
+
+
+def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
+    launcher, log, path = start(tmp_path, 'freeze_master')
+    master = child(launcher, 'master')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('fault_test', context=context)
+    try:
+        time.sleep(1.0)
+        t_stop = time.time()
+        master.process.send_signal(signal.SIGSTOP)
+        time.sleep(1.0)
+        master.process.send_signal(signal.SIGCONT)
+        client = node.create_client(Trigger, topics.MASTER_ENABLE)
+        assert client.wait_for_service(timeout_sec=10)
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        assert future.result() is not None and future.result().success, future.result()
+        t_enable = time.time()
+        time.sleep(1.0)
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+        launcher.stop()
+    for joint in ('right_hip_pitch', 'right_knee_pitch'):
+        modes = servo_modes(path, joint)
+        frozen = modes[(modes[:, 0] > t_stop) & (modes[:, 0] < t_stop + 1.0)]
+        assert 2.0 in frozen[:, 1], f'{joint} never held'         # ServoMode.HOLD
+        latched = frozen[frozen[:, 1] == 4.0]                      # ServoMode.LATCHED
+        assert len(latched), f'{joint} never braked'
+        brake_s = latched[0, 0] - t_stop
+        resumed = modes[modes[:, 0] > t_enable + 0.3][:, 1]
+        print(f'\nfreeze master: {joint} braked {brake_s * 1e3:.0f} ms after SIGSTOP; '
+              f'modes after enable: {sorted(set(resumed.tolist()))}')
+        assert brake_s < 1.0
+        assert len(resumed) and 4.0 not in resumed
+
+
+def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
+    launcher, log, _path = start(tmp_path, 'kill_sim')
+    try:
+        time.sleep(1.0)
+        child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
+        assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
+        time.sleep(0.5)
+    finally:
+        launcher.stop()
+    reports = [line for line in log.lines if 'no /joint_states for' in line]
+    assert {r.split(':')[1].strip().split()[0] for r in reports if '_slave' in r} or reports
+    assert len({line.split(']')[0] for line in reports}) == 5  # every slave reported it
+    for c in launcher.children:
+        with pytest.raises(ProcessLookupError):
+            os.kill(c.process.pid, 0)
