@@ -4,6 +4,7 @@ from __future__ import annotations
 from datetime import datetime
 from pathlib import Path
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 
@@ -26,12 +27,15 @@ def bag_info(path: str | Path) -> str:
     path = Path(path)
     with open(path, 'rb') as f:
         reader = make_reader(f)
-        summary = reader.get_summary()
-        header = reader.get_header()
-        distro = ''
-        for meta in reader.iter_metadata():
-            if meta.name == 'rosbag2':
-                distro = meta.metadata.get('ROS_DISTRO', distro)
+        try:
+            summary = reader.get_summary()
+            header = reader.get_header()
+            distro = ''
+            for meta in reader.iter_metadata():
+                if meta.name == 'rosbag2':
+                    distro = meta.metadata.get('ROS_DISTRO', distro)
+        except McapError as err:
+            raise ValueError(f'{path}: not a finished MCAP file ({err})') from None
     if summary is None or summary.statistics is None:
         raise ValueError(f'{path}: no MCAP summary (was the recording finished?)')
     st = summary.statistics

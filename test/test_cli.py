@@ -1,0 +1,146 @@
+"""``lower_body_ros2`` against a running stack (all nodes in one executor, in a thread).
+
+What a ROS user relies on: ``topic list -t`` names every topic with its type, ``node list``
+every node, ``topic echo --once`` prints one message as ros2's YAML, ``topic info`` counts
+match the graph, ``topic hz`` measures the rate the sim really steps at.
+"""
+from __future__ import annotations
+
+import io
+import re
+import threading
+import time
+
+import pytest
+import yaml
+from lower_body_master.bringup.inprocess import run_inprocess
+from lower_body_master.bringup.stack import StackSpec
+from lower_body_master.cli.main import main
+from lower_body_master.cli.rate import RateWindow
+from lower_body_master.cli.yaml_format import message_to_yaml
+from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+
+from lower_body_msgs_py import topics
+
+pytestmark = pytest.mark.dds
+
+RIGHT = leg_joints('right')
+
+
+@pytest.fixture(scope='module')
+def stack():
+    """The right-leg stack holding its posture (lockstep) until the module's tests end."""
+    ready = threading.Event()
+    handle = {}
+
+    def started(context, nodes):
+        handle.update(context=context, nodes=nodes)
+        ready.set()
+
+    spec = StackSpec(task='hold', exit_when_done=False)
+    thread = threading.Thread(target=run_inprocess, args=(spec, 120.0, started), daemon=True)
+    thread.start()
+    assert ready.wait(60), 'stack did not start'
+    sim = handle['nodes']['lower_body_sim']
+    end = time.monotonic() + 30
+    while sim.step < 20 and time.monotonic() < end:
+        time.sleep(0.05)
+    assert sim.step >= 20, 'the sim does not step'
+    yield handle
+    handle['context'].try_shutdown()
+    thread.join(timeout=20)
+
+
+def cli(*argv: str) -> str:
+    out = io.StringIO()
+    assert main(list(argv), out=out) == 0
+    return out.getvalue()
+
+
+def test_topic_list_with_types_names_every_topic(stack):
+    lines = cli('topic', 'list', '-t').splitlines()
+    assert '/joint_states [sensor_msgs/msg/JointState]' in lines
+    assert '/clock [rosgraph_msgs/msg/Clock]' in lines
+    assert '/diagnostics [diagnostic_msgs/msg/DiagnosticArray]' in lines
+    for j in RIGHT:
+        assert f'{topics.setpoint(j)} [trajectory_msgs/msg/JointTrajectory]' in lines
+        assert f'{topics.effort_command(j)} [sensor_msgs/msg/JointState]' in lines
+        assert f'{topics.state(j)} [std_msgs/msg/Float64MultiArray]' in lines
+    assert lines == sorted(lines)
+    assert cli('topic', 'list').splitlines() == [line.split(' [')[0] for line in lines]
+
+
+def test_node_list_is_the_stack(stack):
+    names = set(cli('node', 'list').split())
+    expected = {'/lower_body_sim', '/master', *(f'/{j}_slave' for j in RIGHT)}
+    assert names == expected  # the CLI's own node is hidden, as ros2's are
+    assert cli('node', 'list', '--count-nodes').strip() == str(len(expected))
+
+
+def test_echo_once_prints_one_joint_state_as_yaml(stack):
+    text = cli('topic', 'echo', topics.JOINT_STATES, '--once')
+    assert text.endswith('---\n') and text.count('---\n') == 1
+    msg = yaml.safe_load(text[:-len('---\n')])
+    assert list(msg) == ['header', 'name', 'position', 'velocity', 'effort']
+    assert msg['name'] == list(ALL_JOINTS) and len(msg['name']) == 10
+    assert len(msg['position']) == 10 and all(isinstance(v, float) for v in msg['position'])
+    assert set(msg['header']) == {'stamp', 'frame_id'}
+    assert set(msg['header']['stamp']) == {'sec', 'nanosec'}
+
+
+def test_echo_field_and_best_effort_override(stack):
+    text = cli('topic', 'echo', topics.CLOCK, '--once', '--qos-reliability', 'best_effort',
+               '--field', 'clock')
+    stamp = yaml.safe_load(text.split('---')[0])
+    assert set(stamp) == {'sec', 'nanosec'} and stamp['sec'] >= 0
+
+
+def test_topic_info_counts_match_the_graph(stack):
+    text = cli('topic', 'info', topics.JOINT_STATES)
+    assert text.splitlines() == ['Type: sensor_msgs/msg/JointState', 'Publisher count: 1',
+                                 f'Subscription count: {len(RIGHT) + 1}']  # slaves + master
+    sim = stack['nodes']['lower_body_sim']
+    assert sim.count_subscribers(topics.JOINT_STATES) == len(RIGHT) + 1
+    verbose = cli('topic', 'info', topics.setpoint('right_knee_pitch'), '-v')
+    assert 'Publisher count: 1' in verbose and 'Subscription count: 1' in verbose
+    assert 'Node name: master' in verbose and 'Node name: right_knee_pitch_slave' in verbose
+    assert verbose.count('Reliability: RELIABLE') == 2
+    assert 'Endpoint type: PUBLISHER' in verbose and 'Endpoint type: SUBSCRIPTION' in verbose
+
+
+def test_hz_of_clock_is_the_sim_step_rate(stack):
+    sim = stack['nodes']['lower_body_sim']
+    t0, s0 = time.monotonic(), sim.step
+    text = cli('topic', 'hz', topics.CLOCK, '--duration', '4', '--spin-time', '2')
+    steps_per_s = (sim.step - s0) / (time.monotonic() - t0)
+    reports = re.findall(r'average rate: ([0-9.]+)\n\tmin: [0-9.]+s max: [0-9.]+s '
+                         r'std dev: [0-9.]+s window: (\d+)', text)
+    assert len(reports) >= 2, text
+    rate = float(reports[-1][0])
+    # /clock is published once per step (plus rare lockstep re-sends): same rate within 20 %
+    assert rate == pytest.approx(steps_per_s, rel=0.2), (rate, steps_per_s)
+    assert int(reports[-1][1]) > int(reports[0][1])  # the window grows
+
+
+def test_unknown_topic_fails_cleanly(stack, capsys):
+    assert main(['topic', 'info', '/no_such_topic', '--spin-time', '0.5']) == 1
+    assert "Unknown topic '/no_such_topic'" in capsys.readouterr().err
+
+
+def test_rate_window_statistics():
+    w = RateWindow(window=3)
+    for t in (0.0, 0.1, 0.3, 0.4, 0.5):
+        w.add(t)
+    s = w.stats()  # the last three intervals: 0.2, 0.1, 0.1
+    assert s.window == 4 and s.rate_hz == pytest.approx(1 / (0.4 / 3))
+    assert s.min_s == pytest.approx(0.1) and s.max_s == pytest.approx(0.2)
+    assert str(s).startswith('average rate: 7.500\n\tmin: 0.100s max: 0.200s std dev: 0.04714s')
+
+
+def test_yaml_format_matches_ros2_echo():
+    from sensor_msgs.msg import JointState
+    msg = JointState(name=['a', 'b'], position=[1.0, 2.5e-05])
+    assert message_to_yaml(msg) == (
+        "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\nname:\n- a\n- b\n"
+        "position:\n- 1.0\n- 2.5e-05\nvelocity: []\neffort: []\n")
+    assert "name: '<sequence type: list, length: 2>'" in message_to_yaml(msg, no_arr=True)
