@@ -18,7 +18,6 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py.conversions import (
     effort_command_msg,
@@ -26,7 +25,8 @@ from lower_body_msgs_py.conversions import (
     setpoint_from_msg,
     stamp_ns,
 )
-from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.errors import InvalidInputError
+from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.values import JointReading, Setpoint
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -252,18 +252,7 @@ class SlaveNode(LifecycleNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run joint_slave slave``)."""
-    rclpy.init(args=args)
-    try:
-        node = SlaveNode()
-    except LowerBodyError as err:
-        print(f'slave: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    return spin_until_shutdown(node)
+    return run_node('slave', SlaveNode, args)
 
 
 if __name__ == '__main__':

@@ -18,13 +18,13 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from lower_body_msgs_py.conversions import setpoint_msg, stamp_ns
-from lower_body_msgs_py.errors import InvalidInputError, LowerBodyError
+from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.supervision import LivelinessWatch
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -309,18 +309,7 @@ class MasterNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run lower_body_master master``)."""
-    rclpy.init(args=args)
-    try:
-        node = MasterNode()
-    except LowerBodyError as err:
-        print(f'master: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    return spin_until_shutdown(node)
+    return run_node('master', MasterNode, args)
 
 
 if __name__ == '__main__':

@@ -186,3 +186,34 @@ def spin_until_shutdown(*nodes: Node) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def run_node(prog: str, factory, args: list[str] | None = None) -> int:
+    """``main()`` of every node: init, build, spin, exit code — never a traceback for bad
+    input.
+
+    A malformed ``--ros-args``/``--params-file`` (rejected by rcl during init) or a bad
+    parameter/config (``LowerBodyError`` from the node's constructor) prints one line naming
+    the problem and returns 2.
+    """
+    import sys
+
+    from rclpy._rclpy_pybind11 import RCLError
+
+    from .errors import LowerBodyError
+
+    try:
+        rclpy.init(args=args)
+    except RCLError as err:
+        print(f'{prog}: bad ROS arguments or parameter file: {err}', file=sys.stderr)
+        return 2
+    try:
+        node = factory()
+    except LowerBodyError as err:
+        print(f'{prog}: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
+    return spin_until_shutdown(node)

@@ -16,13 +16,13 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_description.actuators import load_actuators
 from lower_body_description.paths import urdf_path
 from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
-from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
+from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.supervision import LivelinessWatch
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -299,18 +299,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run lower_body_sim sim``)."""
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except LowerBodyError as err:
-        print(f'sim: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    return spin_until_shutdown(node)
+    return run_node('sim', SimNode, args)
 
 
 if __name__ == '__main__':
