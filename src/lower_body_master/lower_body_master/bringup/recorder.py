@@ -1,9 +1,12 @@
 """Recorder node: every topic of the run into one rosbag2-compatible MCAP file.
 
 Subscriptions are raw (serialized CDR bytes are written as received, no decode/encode),
-with the rosbag2 MCAP profile: ``ros2msg`` schemas with full definitions, ``cdr`` messages,
-``offered_qos_profiles`` channel metadata. Topics that appear later are picked up by a
-graph scan, like ``ros2 bag record -a``. Foxglove and ``ros2 bag info`` open the file.
+with the rosbag2 MCAP profile as Jazzy's ``ros2 bag record`` writes it: ``ros2msg`` schemas
+with full definitions, ``cdr`` messages, channel metadata ``offered_qos_profiles`` (the
+publishers' offers, policies as strings) and ``topic_type_hash``, and a ``rosbag2`` metadata
+record with ``serialized_metadata`` (version 9) that tells readers how to parse them. Topics
+that appear later are picked up by a graph scan, like ``ros2 bag record -a``. Foxglove and
+``ros2 bag info`` open the file.
 """
 from __future__ import annotations
 
@@ -13,13 +16,14 @@ import time
 from pathlib import Path
 
 import rclpy
+import yaml
+from lower_body_msgs_py.joints import ALL_JOINTS
 from mcap.writer import CompressionType, Writer
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from lower_body_msgs_py import params, qos, topics
-from lower_body_msgs_py.joints import ALL_JOINTS
 
 from .msgdefs import message_definition
 
@@ -49,20 +53,47 @@ def _qos_for(topic: str) -> QoSProfile:
         base = qos.DIAGNOSTICS
     elif topic == topics.ROBOT_DESCRIPTION:
         return qos.LATCHED
+    elif topic in (topics.TF_STATIC, topics.TF_STATIC_FALLBACK):
+        return qos.tf_static(100)
     else:
         base = qos.CONTROL
     return QoSProfile(history=base.history, depth=1000, reliability=base.reliability,
                       durability=base.durability)
 
 
-def _qos_yaml(profile: QoSProfile) -> str:
-    return (f'- history: {int(profile.history)}\n  depth: {profile.depth}\n'
-            f'  reliability: {int(profile.reliability)}\n  durability: {int(profile.durability)}\n'
-            '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
-            '  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n'
-            f'  liveliness: {int(profile.liveliness)}\n'
-            '  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n'
-            '  avoid_ros_namespace_conventions: false\n')
+#: rmw's RMW_DURATION_INFINITE as rosbag2 writes it (sec, nsec).
+_INFINITE = (9223372036, 854775807)
+#: rosbag2 metadata version whose ``offered_qos_profiles`` spell policies as strings (Jazzy).
+ROSBAG2_METADATA_VERSION = 9
+ROS_DISTRO = 'jazzy'
+
+
+def _duration(d) -> dict:
+    ns = d.nanoseconds
+    if ns <= 0 or ns >= _INFINITE[0] * 1_000_000_000 + _INFINITE[1]:
+        sec, nsec = _INFINITE if ns != 0 else (0, 0)
+    else:
+        sec, nsec = divmod(ns, 1_000_000_000)
+    return {'sec': sec, 'nsec': nsec}
+
+
+def qos_dict(profile: QoSProfile) -> dict:
+    """One QoS profile as rosbag2_storage encodes it (policy names as rmw's short strings)."""
+    def name(policy) -> str:  # HistoryPolicy.KEEP_LAST -> 'keep_last' (rmw's short key)
+        return policy.name.lower()
+
+    return {'history': name(profile.history), 'depth': int(profile.depth),
+            'reliability': name(profile.reliability), 'durability': name(profile.durability),
+            'deadline': _duration(profile.deadline), 'lifespan': _duration(profile.lifespan),
+            'liveliness': name(profile.liveliness),
+            'liveliness_lease_duration': _duration(profile.liveliness_lease_duration),
+            'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions)}
+
+
+def qos_yaml(profiles: list[QoSProfile]) -> str:
+    """``offered_qos_profiles``: the YAML list rosbag2 stores in the channel metadata."""
+    return yaml.safe_dump([qos_dict(p) for p in profiles], sort_keys=False,
+                          default_flow_style=False)
 
 
 def _message_class(datatype: str):
@@ -87,8 +118,11 @@ class RecorderNode(Node):
         self._writer.start(profile='ros2', library='lower_body recorder')
         self._writer.add_metadata('lower_body_run', {'json': run_info})
         self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
+        self._types: dict[str, str] = {}  # subscribed topic -> type
+        self._channels: dict[str, int] = {}  # topic -> MCAP channel (from its first message)
+        self._topic_meta: dict[str, dict[str, str]] = {}
         self._seq: dict[str, int] = {}
+        self._first_ns = self._last_ns = None
         self.count = 0
         for topic, datatype in known_topics(joints).items():
             self._subscribe(topic, datatype)
@@ -96,40 +130,82 @@ class RecorderNode(Node):
         self.create_timer(0.5, self._scan_graph, clock=wall)
 
     def _subscribe(self, topic: str, datatype: str) -> None:
-        if topic in self._channels:
+        if topic in self._types:
             return
+        msg_class = _message_class(datatype)
+        message_definition(datatype)  # fails here (skipped topic) if it cannot be described
+        self._types[topic] = datatype
+        self._seq[topic] = 0
+        self.create_subscription(msg_class, topic,
+                                 lambda data, t=topic: self._write(t, data),
+                                 _qos_for(topic), raw=True)
+
+    def _channel(self, topic: str) -> int:
+        """The topic's MCAP channel, registered at its first message (by then its publishers
+        are discovered) with what they offer, as ``ros2 bag record`` stores it."""
+        datatype = self._types[topic]
         if datatype not in self._schemas:
             self._schemas[datatype] = self._writer.register_schema(
-                name=datatype, encoding='ros2msg',
-                data=message_definition(datatype).encode())
-        profile = _qos_for(topic)
+                name=datatype, encoding='ros2msg', data=message_definition(datatype).encode())
+        pubs = self.get_publishers_info_by_topic(topic)
+        offered = [p.qos_profile for p in pubs] or [_qos_for(topic)]
+        type_hash = str(pubs[0].topic_type_hash) if pubs else ''
+        metadata = {'offered_qos_profiles': qos_yaml(offered), 'topic_type_hash': type_hash}
         self._channels[topic] = self._writer.register_channel(
             topic=topic, message_encoding='cdr', schema_id=self._schemas[datatype],
-            metadata={'offered_qos_profiles': _qos_yaml(profile)})
-        self._seq[topic] = 0
-        channel = self._channels[topic]
-        self.create_subscription(_message_class(datatype), topic,
-                                 lambda data, t=topic, c=channel: self._write(t, c, data),
-                                 profile, raw=True)
+            metadata=metadata)
+        self._topic_meta[topic] = metadata
+        return self._channels[topic]
 
-    def _write(self, topic: str, channel: int, data: bytes) -> None:
+    def _write(self, topic: str, data: bytes) -> None:
+        if self._stream is None:
+            return
         now = time.time_ns()
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channel(topic)
         self._seq[topic] += 1
         self._writer.add_message(channel_id=channel, log_time=now, publish_time=now,
                                  data=data, sequence=self._seq[topic])
+        self._first_ns = self._first_ns or now
+        self._last_ns = now
         self.count += 1
 
     def _scan_graph(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic not in self._channels and types and topic.count('/') >= 1:
+            if topic not in self._types and types and topic.count('/') >= 1:
                 try:
                     self._subscribe(topic, types[0])
                 except (FileNotFoundError, ImportError, AttributeError, ValueError):
                     pass  # a type we cannot describe: skip it, as rosbag2 would warn
 
+    def bag_metadata(self) -> dict:
+        """rosbag2's ``BagMetadata`` (version 9, Jazzy) of what was written."""
+        start, end = self._first_ns or 0, self._last_ns or 0
+        topics_info = [{'topic_metadata': {
+            'name': t, 'type': self._types[t], 'serialization_format': 'cdr',
+            'offered_qos_profiles': meta['offered_qos_profiles'],
+            'type_description_hash': meta['topic_type_hash']},
+            'message_count': self._seq[t]} for t, meta in sorted(self._topic_meta.items())]
+        return {'rosbag2_bagfile_information': {
+            'version': ROSBAG2_METADATA_VERSION, 'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': end - start},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': self.count, 'topics_with_message_count': topics_info,
+            'compression_format': '', 'compression_mode': '',
+            'relative_file_paths': [self.path.name],
+            'files': [{'path': self.path.name,
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': end - start},
+                       'message_count': self.count}],
+            'custom_data': {}, 'ros_distro': ROS_DISTRO}}
+
     def close(self) -> None:
-        """Finish the MCAP file (summary, index)."""
+        """Finish the MCAP file: rosbag2's metadata record, then summary and index."""
         if self._stream is not None:
+            self._writer.add_metadata('rosbag2', {
+                'serialized_metadata': yaml.safe_dump(self.bag_metadata(), sort_keys=False),
+                'ROS_DISTRO': ROS_DISTRO})
             self._writer.finish()
             self._stream.close()
             self._stream = None
