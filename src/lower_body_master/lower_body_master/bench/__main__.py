@@ -96,6 +96,22 @@ def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
     return out
 
 
+def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """N = 5 ppd lockstep with rclpy's SingleThreadedExecutor vs the LeanExecutor,
+    alternating runs so that drifting machine load hits both alike."""
+    from .distributed import run_stack
+    runs: dict[str, list] = {'single': [], 'lean': []}
+    for _ in range(repeat):
+        for name in runs:
+            _log(f'executor A/B: {name} ...')
+            runs[name].append(run_stack('right', 'ppd', window_s=window_s,
+                                        env={'LOWER_BODY_EXECUTOR': name}))
+    out = {name: _stack_summary(r) for name, r in runs.items()}
+    out['ratio_lean_over_single'] = (out['lean']['steps_per_s']['median']
+                                     / max(out['single']['steps_per_s']['median'], 1e-9))
+    return out
+
+
 def bench_scaling(ns, repeat: int, window_s: float) -> dict[str, dict]:
     """The synthetic N-joint stack."""
     from .distributed import run_synthetic
@@ -138,9 +154,12 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
         rt = ([('right', 'ppd', 'realtime', 1e-3)] if quick else
               [('right', 'ppd', 'realtime', 1e-3), ('right', 'ppd', 'realtime', 2e-3)])
         res['realtime'] = bench_stack(rt, repeat, window)
+        res['executor_ab'] = bench_executor_ab(repeat, window)
         res['scaling'] = bench_scaling((5,) if quick else (5, 10, 20), repeat, window)
         res['ratios'] = {k: v['steps_per_s']['median'] / res['monolithic'][k]['steps_per_s']
                          ['median'] for k, v in res['lockstep'].items() if k in res['monolithic']}
+    from .conditions import load_average
+    res['conditions']['load_average_at_end'] = load_average()
     res['bench_wall_s'] = time.monotonic() - t0
     return res
 
@@ -158,7 +177,9 @@ def tables(res: dict) -> str:
            f"{c['python']}, rclpy {c['rclpy']}, {c['rmw']}; commit `{c['git_commit'][:12]}`"
            f"{' (dirty tree)' if c['git_dirty'] else ''}; {c['date_utc']}. Median "
            f"[min–max] of {res['settings']['repeat']} runs; windows of "
-           f"{res['settings']['window_s']} s after 1 s warm-up.", '']
+           f"{res['settings']['window_s']} s after 1 s warm-up. Load average at start / end: "
+           f"{c['load_average_at_start']} / {c.get('load_average_at_end')} (other work on "
+           "this machine skews absolute figures; compare ratios within one run).", '']
     if 'lockstep' in res:
         out += ['### Lockstep throughput (distributed: sim + master + N slaves, separate '
                 'processes via the launcher, no recorder)', '',
@@ -173,6 +194,14 @@ def tables(res: dict) -> str:
                        f"{res['ratios'].get(k, float('nan')):.3f} | "
                        f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
                        f"{lat['max']['median']:.0f} |")
+        ab = res['executor_ab']
+        out += ['', '### Executor A/B (N5-ppd lockstep, alternating runs)', '',
+                '| executor | steps/s | latency p50 [µs] |', '|---|---|---|']
+        for name in ('single', 'lean'):
+            lat = ab[name]['latency_us']
+            out.append(f"| {name} | {_ms(ab[name]['steps_per_s'])} | "
+                       f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – |')
+        out.append(f"\nlean / single = {ab['ratio_lean_over_single']:.2f}")
         out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
                 '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
                 '|---|---|---|']

@@ -35,6 +35,15 @@ def _git(*args: str) -> str:
         return 'unknown'
 
 
+def load_average() -> list[float]:
+    """1-, 5- and 15-minute load averages (other work on the machine skews timings)."""
+    try:
+        with open('/proc/loadavg', encoding='ascii') as f:
+            return [float(x) for x in f.read().split()[:3]]
+    except (OSError, ValueError):
+        return []
+
+
 def conditions() -> dict[str, object]:
     """Machine, CPU, core count, Python/rclpy/pybullet/pinocchio versions, git commit."""
     dirty = _git('status', '--porcelain', '--untracked-files=no')
@@ -51,6 +60,7 @@ def conditions() -> dict[str, object]:
         'numpy': _version('numpy'),
         'git_commit': _git('rev-parse', 'HEAD'),
         'git_dirty': bool(dirty),
+        'load_average_at_start': load_average(),
         'ros_domain_id': os.environ.get('ROS_DOMAIN_ID', '0'),
         'ros_automatic_discovery_range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', ''),
     }

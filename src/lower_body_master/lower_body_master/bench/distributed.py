@@ -59,8 +59,13 @@ class StackRun:
 
 def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockstep',
               dt_s: float = 1e-3, warmup_s: float = 1.0, window_s: float = 5.0,
-              start_timeout_s: float = 90.0, extra: dict | None = None) -> StackRun:
-    """Start sim + master + slaves through the launcher, measure ``window_s``, stop."""
+              start_timeout_s: float = 90.0, extra: dict | None = None,
+              env: dict[str, str] | None = None) -> StackRun:
+    """Start sim + master + slaves through the launcher, measure ``window_s``, stop.
+
+    ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``).
+    """
+    import os
     with tempfile.TemporaryDirectory(prefix='lower_body_bench_') as tmp:
         probe = str(Path(tmp) / 'probe.npz')
         overrides = {role: dict(v) for role, v in (extra or {}).items()}
@@ -69,7 +74,16 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
                          duration_s=600.0, exit_when_done=False, extra=overrides)
         watch = _StartWatch()
         launcher = Launcher(spec, log=watch)
-        launcher.start()
+        saved = {k: os.environ.get(k) for k in (env or {})}
+        os.environ.update(env or {})
+        try:
+            launcher.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         try:
             if not watch.started.wait(start_timeout_s):
                 raise RuntimeError(f'bench: the stack did not start within {start_timeout_s} s: '
