@@ -11,10 +11,14 @@ import re
 import threading
 import time
 
+import numpy as np
 import pytest
+import rclpy
 import yaml
 from lower_body_master.bringup.inprocess import run_inprocess
 from lower_body_master.bringup.stack import StackSpec
+from lower_body_master.cli import topic as topic_verbs
+from lower_body_master.cli.graph import cli_node
 from lower_body_master.cli.main import main
 from lower_body_master.cli.rate import RateWindow
 from lower_body_master.cli.yaml_format import message_to_yaml
@@ -27,6 +31,20 @@ pytestmark = pytest.mark.dds
 RIGHT = leg_joints('right')
 
 
+class _Counting:
+    """Stands in for the sim's /clock publisher and counts what it publishes."""
+
+    def __init__(self, publisher):
+        self._publisher, self.count = publisher, 0
+
+    def publish(self, msg) -> None:
+        self.count += 1
+        self._publisher.publish(msg)
+
+    def __getattr__(self, name):
+        return getattr(self._publisher, name)
+
+
 @pytest.fixture(scope='module')
 def stack():
     """The right-leg stack holding its posture (lockstep) until the module's tests end."""
@@ -34,6 +52,8 @@ def stack():
     handle = {}
 
     def started(context, nodes):
+        sim = nodes['lower_body_sim']
+        sim.pub_clock = _Counting(sim.pub_clock)
         handle.update(context=context, nodes=nodes)
         ready.set()
 
@@ -109,17 +129,46 @@ def test_topic_info_counts_match_the_graph(stack):
 
 
 def test_hz_of_clock_is_the_sim_step_rate(stack):
+    """The rate ``topic hz`` reports equals the rate the sim publishes /clock at over the same
+    wall interval, counted independently inside the sim node; in lockstep that is one per
+    step plus the re-sends after a stall (so never below the step rate)."""
     sim = stack['nodes']['lower_body_sim']
-    t0, s0 = time.monotonic(), sim.step
-    text = cli('topic', 'hz', topics.CLOCK, '--duration', '4', '--spin-time', '2')
-    steps_per_s = (sim.step - s0) / (time.monotonic() - t0)
+    samples, stop = [], threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            samples.append((time.monotonic(), sim.step, sim.pub_clock.count))
+            time.sleep(0.005)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = cli_node(context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    out = io.StringIO()
+    try:
+        rates = topic_verbs.hz(node, executor, topics.CLOCK, duration_s=4.0, out=out)
+    finally:
+        stop.set()
+        sampler.join()
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
     reports = re.findall(r'average rate: ([0-9.]+)\n\tmin: [0-9.]+s max: [0-9.]+s '
-                         r'std dev: [0-9.]+s window: (\d+)', text)
-    assert len(reports) >= 2, text
-    rate = float(reports[-1][0])
-    # /clock is published once per step (plus rare lockstep re-sends): same rate within 20 %
-    assert rate == pytest.approx(steps_per_s, rel=0.2), (rate, steps_per_s)
+                         r'std dev: [0-9.]+s window: (\d+)', out.getvalue())
+    assert len(reports) >= 2, out.getvalue()
     assert int(reports[-1][1]) > int(reports[0][1])  # the window grows
+    t, steps, published = np.array(samples).T
+    w = (t >= rates.first_s) & (t <= rates.last_s)
+    assert w.sum() > 100
+    published_per_s = (published[w][-1] - published[w][0]) / (t[w][-1] - t[w][0])
+    steps_per_s = (steps[w][-1] - steps[w][0]) / (t[w][-1] - t[w][0])
+    measured = rates.stats().rate_hz
+    assert measured == pytest.approx(published_per_s, rel=0.05), (measured, published_per_s)
+    assert measured >= 0.95 * steps_per_s > 0
+    assert float(reports[-1][0]) == pytest.approx(measured, rel=0.1)
 
 
 def test_unknown_topic_fails_cleanly(stack, capsys):

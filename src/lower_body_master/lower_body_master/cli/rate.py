@@ -29,14 +29,22 @@ class RateWindow:
             raise ValueError('window must be >= 1')
         self._deltas: deque[float] = deque(maxlen=window)
         self._last_s: float | None = None
+        self.first_s: float | None = None  # arrival of the first message
         self.count = 0
 
     def add(self, t_s: float) -> None:
         """A message arrived at ``t_s`` (monotonic seconds)."""
         if self._last_s is not None:
             self._deltas.append(t_s - self._last_s)
+        else:
+            self.first_s = t_s
         self._last_s = t_s
         self.count += 1
+
+    @property
+    def last_s(self) -> float | None:
+        """Arrival of the newest message."""
+        return self._last_s
 
     def stats(self) -> RateStats | None:
         """Statistics of the window, or None before two messages arrived."""
