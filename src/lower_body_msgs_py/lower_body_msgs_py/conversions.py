@@ -6,6 +6,7 @@ one-line reason, so nodes can reject bad input without a traceback.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Sequence
 
 from builtin_interfaces.msg import Duration, Time
@@ -155,3 +156,25 @@ def servo_state_from_msg(msg: Float64MultiArray) -> ServoState:
             f'servo state has {len(d)} values, expected {len(SERVO_STATE_FIELDS)}')
     return ServoState(round(d[0] * NS_PER_S), d[1], d[2], d[3], d[4], d[5], d[6],
                       bool(d[7]), int(d[8]))
+
+
+# --- raw (serialized) messages: the few fields a hot path needs -----------------------------
+
+_CDR_LE = struct.Struct('<iI')
+_CDR_BE = struct.Struct('>iI')
+
+
+def header_stamp_ns_from_cdr(raw: bytes) -> int:
+    """``header.stamp`` [ns] of a serialized message whose first field is a
+    ``std_msgs/Header`` (JointState, JointTrajectory, ...), without deserializing it.
+
+    CDR: a 4-byte encapsulation header (byte 1: 1 = little endian, 0 = big endian), then
+    ``int32 sec``, ``uint32 nanosec``. For a subscription created with ``raw=True`` that only
+    needs the stamp of most messages (the master skips 4 of 5 ``/joint_states`` between task
+    ticks); decode the rest with ``rclpy.serialization.deserialize_message``.
+    :raises InvalidInputError: on a buffer too short to hold a header stamp.
+    """
+    if len(raw) < 12:
+        raise InvalidInputError(f'serialized message of {len(raw)} bytes has no header stamp')
+    sec, nanosec = (_CDR_LE if raw[1] == 1 else _CDR_BE).unpack_from(raw, 4)
+    return sec * NS_PER_S + nanosec
