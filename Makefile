@@ -18,7 +18,8 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench lint clean
+.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench lint live \
+	docker-build docker-up clean
 
 $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -46,6 +47,15 @@ analysis: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m lower_body_master.bench --out $(RUNS)/bench
+
+live: $(STAMP)
+	$(BIN)/lower_body_launch --tf --foxglove --keep-running
+
+docker-build:
+	docker build -f docker/Dockerfile -t lower-body:latest .
+
+docker-up:
+	docker compose -f docker/compose.yaml up --build
 
 lint: $(STAMP)
 	$(BIN)/ruff check src test
