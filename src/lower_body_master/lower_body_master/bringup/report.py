@@ -139,18 +139,22 @@ def metrics(rec: Recording) -> list[JointMetrics]:
 # --- writing ---------------------------------------------------------------------------------
 
 def _table(runs: dict[str, Recording]) -> str:
-    lines = ['| joint | paper no. | mode | final error [rad] | paper final error [rad] | '
-             'RMS error [rad] | max error [rad] | peak torque [N·m] | peak current [A] | '
-             'saturated [s] |', '|' + ' --- |' * 10]
+    lines = ['| joint | paper no. | mode | final error (end of task) [rad] | '
+             'paper final error [rad] | RMS error [rad] | max error [rad] | '
+             'peak torque [N·m] | peak current [A] | saturated [s] |', '|' + ' --- |' * 10]
     for mode, rec in runs.items():
         for m in metrics(rec):
             n = paper_number(m.joint)
-            paper = PAPER_REPORTED_FINAL_ERROR_RAD.get(n)
+            paper = PAPER_REPORTED_FINAL_ERROR_RAD.get(n) if _is_paper(rec) else None
             lines.append(f'| {m.joint} | {n} | {mode} | {m.final_error_rad:.2e} | '
                          f'{paper if paper is not None else "–"} | {m.rms_error_rad:.2e} | '
                          f'{m.max_error_rad:.2e} | {m.peak_torque_nm:.1f} | '
                          f'{m.peak_current_a:.2f} | {m.saturation_time_s:.3f} |')
     return '\n'.join(lines)
+
+
+def _is_paper(rec: Recording) -> bool:
+    return rec.run.get('task', 'paper') == 'paper'
 
 
 def write_plots(runs: dict[str, Recording], out: Path) -> list[Path]:
@@ -200,12 +204,16 @@ def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path
     plots = write_plots(runs, out)
     params = '\n'.join(f'- **{mode}**: `{json.dumps(rec.run, sort_keys=True)}`'
                        for mode, rec in runs.items())
-    text = f"""# Paper experiment: tracking report
+    first = next(iter(runs.values()))
+    task = first.run.get('task', 'paper')
+    title = 'Paper experiment' if _is_paper(first) else f'Task {task!r}'
+    text = f"""# {title}: tracking report
 
-Final error: |q_d − q| at the end of the trajectory (t = {next(iter(runs.values())).run.get(
-        'duration_s', 5.0)} s), as the paper reports it (Section 5); RMS and max over the whole
-trajectory. Errors are those each slave servoed on (measured through its encoder). The paper
+Final error: |q_d − q| at the end of the task (t = {first.run.get('duration_s', 5.0)} s), as
+the paper reports it (Section 5); RMS and max over the whole task. Errors are those each
+slave servoed on (measured through its encoder). """ + ("""The paper
 gives no final error for joint 1 beyond "reached without oscillation" (recorded as 0).
+""" if _is_paper(first) else 'The paper reports no errors for this task.\n') + f"""
 
 {_table(runs)}
 
