@@ -19,6 +19,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
+import rclpy.executors
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -47,18 +48,19 @@ class Capture:
     def flush(self) -> None:
         pass
 
-    def first(self, pattern: str) -> tuple[float, str] | None:
-        """The ROS log time and text of the first line containing ``pattern``."""
+    def first(self, pattern: str, after: float = 0.0) -> tuple[float, str] | None:
+        """The ROS log time and text of the first line containing ``pattern`` logged after
+        the wall time ``after`` (a loaded machine may flap a lease before the fault)."""
         for line in self.lines:
-            if pattern in line:
-                m = LOG_TIME.search(line)
-                return (float(m.group(2)) if m else None), line
+            m = LOG_TIME.search(line)
+            if pattern in line and m and float(m.group(2)) > after:
+                return float(m.group(2)), line
         return None
 
-    def wait_for(self, pattern: str, timeout_s: float) -> bool:
+    def wait_for(self, pattern: str, timeout_s: float, after: float = 0.0) -> bool:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            if self.first(pattern):
+            if self.first(pattern, after):
                 return True
             time.sleep(0.02)
         return False
@@ -106,13 +108,13 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
         victim = child(launcher, 'right_knee_pitch_slave')
         t_kill = time.time()
         victim.process.send_signal(signal.SIGKILL)
-        assert log.wait_for('master: slave right_knee_pitch lost', 5)
-        assert log.wait_for('sim: slave of right_knee_pitch lost', 5)
+        assert log.wait_for('master: slave right_knee_pitch lost', 5, after=t_kill)
+        assert log.wait_for('sim: slave of right_knee_pitch lost', 5, after=t_kill)
         time.sleep(1.5)
     finally:
         launcher.stop()
-    master_s = log.first('master: slave right_knee_pitch lost')[0] - t_kill
-    sim_s = log.first('sim: slave of right_knee_pitch lost')[0] - t_kill
+    master_s = log.first('master: slave right_knee_pitch lost', t_kill)[0] - t_kill
+    sim_s = log.first('sim: slave of right_knee_pitch lost', t_kill)[0] - t_kill
     t, q = joint_states_with_wall_time(path)
     at_fault = q[np.searchsorted(t, t_kill)]
     after = (t >= t_kill) & (t <= t_kill + 1.0)
@@ -130,6 +132,8 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('fault_test', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
     try:
         time.sleep(1.0)
         t_stop = time.time()
@@ -139,7 +143,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
         assert client.wait_for_service(timeout_sec=10)
         future = client.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        executor.spin_until_future_complete(future, timeout_sec=10)
         assert future.result() is not None and future.result().success, future.result()
         t_enable = time.time()
         time.sleep(1.0)

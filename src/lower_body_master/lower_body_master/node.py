@@ -88,10 +88,13 @@ class MasterNode(Node):
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
         self.create_service(Trigger, topics.MASTER_TURN, self._srv_turn)
+        self.create_service(Trigger, topics.MASTER_ENABLE, self._srv_enable)
         self._pending_period_s: float | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
+        self.create_timer(s.lease_s / 3, self._assert_alive, clock=wall)
+        self.create_timer(0.05, self._poll_watch, clock=wall)
         self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '
                                f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}')
 
