@@ -154,7 +154,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--legs', choices=('right', 'left', 'both'), default='right')
     p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd')
     p.add_argument('--clock-mode', choices=('lockstep', 'realtime'), default='lockstep')
-    p.add_argument('--task', choices=('paper', 'hold', 'none'), default='paper')
+    p.add_argument('--task', choices=('paper', 'walk', 'turn', 'hold', 'none'),
+                   default='paper')
     p.add_argument('--paper-start', action='store_true',
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
     p.add_argument('--record', metavar='FILE.mcap', help='record every topic to this file')
