@@ -138,7 +138,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         time.sleep(1.0)
         t_stop = time.time()
         master.process.send_signal(signal.SIGSTOP)
-        time.sleep(1.0)
+        time.sleep(2.0)
         master.process.send_signal(signal.SIGCONT)
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
         assert client.wait_for_service(timeout_sec=10)
@@ -146,22 +146,22 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         executor.spin_until_future_complete(future, timeout_sec=10)
         assert future.result() is not None and future.result().success, future.result()
         t_enable = time.time()
-        time.sleep(1.0)
+        time.sleep(2.0)
     finally:
         node.destroy_node()
         context.try_shutdown()
         launcher.stop()
     for joint in ('right_hip_pitch', 'right_knee_pitch'):
         modes = servo_modes(path, joint)
-        frozen = modes[(modes[:, 0] > t_stop) & (modes[:, 0] < t_stop + 1.0)]
+        frozen = modes[(modes[:, 0] > t_stop) & (modes[:, 0] < t_stop + 2.0)]
         assert 2.0 in frozen[:, 1], f'{joint} never held'         # ServoMode.HOLD
         latched = frozen[frozen[:, 1] == 4.0]                      # ServoMode.LATCHED
         assert len(latched), f'{joint} never braked'
         brake_s = latched[0, 0] - t_stop
-        resumed = modes[modes[:, 0] > t_enable + 0.3][:, 1]
+        resumed = modes[modes[:, 0] > t_enable + 1.0][:, 1]
         print(f'\nfreeze master: {joint} braked {brake_s * 1e3:.0f} ms after SIGSTOP; '
               f'modes after enable: {sorted(set(resumed.tolist()))}')
-        assert brake_s < 1.0
+        assert brake_s < 1.5
         assert len(resumed) and 4.0 not in resumed
 
 

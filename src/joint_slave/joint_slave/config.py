@@ -25,7 +25,7 @@ class SlaveSettings:
     lockstep_wait_timeout_s: float
     lease_s: float
     autostart: bool
-    sensor_timeout_s: float = 0.2
+    sensor_timeout_s: float = 0.5
 
 
 def declare_and_load(node: Node) -> SlaveSettings:
@@ -61,7 +61,7 @@ def declare_and_load(node: Node) -> SlaveSettings:
                           'set-points [s].', strictly_positive=True)
     autostart = params.flag(node, 'autostart', True,
                             'Configure and activate (energise) at start-up.')
-    sensor_timeout = params.number(node, 'sensor_timeout_s', 0.2,
+    sensor_timeout = params.number(node, 'sensor_timeout_s', 0.5,
                                    'Real time: no /joint_states for this long [s, wall] -> '
                                    'report and latch the brake.', strictly_positive=True)
     if brake < hold:

@@ -28,6 +28,7 @@ from lower_body_msgs_py.conversions import (
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.values import JointReading, Setpoint
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -50,6 +51,7 @@ class SlaveNode(LifecycleNode):
         self.joint = self.settings.servo.joint
         self.servo = JointServo(self.settings.servo)
         self.servo.energised = False  # until the lifecycle activates it
+        self._active = False
         self.lockstep = self.settings.clock_mode == 'lockstep'
         self._index: int | None = None
         self._names: list[str] = []
@@ -99,6 +101,7 @@ class SlaveNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Energise the joint and clear a latched brake."""
+        self._active = True
         self.servo.enable()
         self._master_lost = False
         self.get_logger().info(f'{self.joint}: active (energised)')
@@ -106,9 +109,21 @@ class SlaveNode(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Latch the damped brake (the joint stays powered, IEC 60204-1 stop category 2)."""
+        self._active = False
         self.servo.brake('deactivated')
-        self.get_logger().warning(f'{self.joint}: deactivated: damped brake latched')
+        self.get_logger().warning(f'{self.joint}: deactivated: brake latched '
+                                  f'({self.servo.latch_reason})')
         return super().on_deactivate(state)
+
+    def _deactivate_self(self) -> None:
+        """The servo latched its brake: mirror it in the lifecycle (re-enable = activate)."""
+        if not self._active:
+            return
+        self._active = False
+        try:
+            self.trigger_deactivate()
+        except RCLError as err:  # a transition requested by the master is under way
+            self.get_logger().warning(f'{self.joint}: lifecycle deactivate skipped: {err}')
 
     def _assert_alive(self) -> None:
         """Liveliness from the control loop: this timer only runs while no callback hangs."""
@@ -187,6 +202,8 @@ class SlaveNode(LifecycleNode):
             return  # lockstep: the master's set-point for this step is on its way
         self._waiting_since = None
         out = self.servo.update(reading, sp)
+        if self.servo.latched and self._active:
+            self._deactivate_self()
         self._last_stamp = reading.stamp_ns
         self._last_output = out
         self._last_command = effort_command_msg(self.joint, out.command)
@@ -204,6 +221,7 @@ class SlaveNode(LifecycleNode):
         if not self.sensor_lost and self.ticks and now - self._last_reading_wall > timeout:
             self.sensor_lost = True
             self.servo.brake('sensor data lost')
+            self._deactivate_self()
             self.get_logger().error(f'{self.joint}: no /joint_states for {timeout:.2f} s: the '
                                     'actuator side is gone; no commands, brake latched')
             self._publish_diagnostics()

@@ -176,8 +176,20 @@ def spin_until_shutdown(*nodes: Node) -> int:
     executor = make_executor()
     for node in nodes:
         executor.add_node(node)
+    from rclpy._rclpy_pybind11 import RCLError
+
     try:
-        executor.spin()
+        while True:
+            try:
+                executor.spin()
+                break
+            except RCLError as err:
+                # rcl refusing one request (e.g. a lifecycle transition invalid in the
+                # current state, raised inside rclpy's own service handler) must not take a
+                # control node down: report it and keep spinning.
+                nodes[0].get_logger().error(f'callback failed, node keeps running: {err}')
+                if not nodes[0].context.ok():
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
