@@ -20,6 +20,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py.conversions import (
+    JointStateView,
     effort_command_msg,
     servo_state_msg,
     setpoint_from_msg,
@@ -76,8 +77,9 @@ class SlaveNode(LifecycleNode):
             Float64MultiArray, topics.state(self.joint), supervised)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
-                                 qos.CONTROL)
+        self._joint_states_layout: dict = {}
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
+                                 qos.CONTROL, raw=True)
         self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint, supervised,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
@@ -144,7 +146,16 @@ class SlaveNode(LifecycleNode):
 
     # --- inputs ----------------------------------------------------------------------------
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_joint_states_raw(self, raw: bytes) -> None:
+        """/joint_states read in place (same fields and values, no deserialization)."""
+        try:
+            msg = JointStateView(raw, self._joint_states_layout)
+        except InvalidInputError as err:
+            self._reject(f'/joint_states rejected: {err}')
+            return
+        self._on_joint_states(msg)
+
+    def _on_joint_states(self, msg: JointState | JointStateView) -> None:
         if msg.name != self._names:
             self._names = list(msg.name)
             self._index = self._names.index(self.joint) if self.joint in self._names else None

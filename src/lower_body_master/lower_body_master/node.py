@@ -21,7 +21,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from lower_body_msgs_py.conversions import setpoint_msg, stamp_ns
+from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, setpoint_msg, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import run_node
@@ -30,6 +30,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -75,8 +76,8 @@ class MasterNode(Node):
                                                  '/change_state') for j in s.joints}
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states,
-                                 qos.CONTROL)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
+                                 qos.CONTROL, raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         for j in s.joints:
@@ -99,6 +100,18 @@ class MasterNode(Node):
                                f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}')
 
     # --- the task tick ---------------------------------------------------------------------
+
+    def _on_joint_states_raw(self, raw: bytes) -> None:
+        """Between task ticks only the stamp matters: read it from the CDR bytes, and
+        deserialize only a tick's message (or the sim's re-send of the last tick)."""
+        try:
+            t = header_stamp_ns_from_cdr(raw)
+        except InvalidInputError:
+            t = None
+        if t is not None and t != self._last_tick_ns and self._next_tick_ns is not None \
+                and t < self._next_tick_ns:
+            return
+        self._on_joint_states(deserialize_message(raw, JointState))
 
     def _on_joint_states(self, msg: JointState) -> None:
         t = stamp_ns(msg.header.stamp)
