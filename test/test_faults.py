@@ -91,13 +91,13 @@ def joint_states_with_wall_time(path: str):
 
 
 def servo_modes(path: str, joint: str):
-    """(wall receive time [s], servo_mode) of a slave's state reports."""
+    """(wall receive time [s], servo_mode, sim time [s]) of a slave's state reports."""
     k = SERVO_STATE_FIELDS.index('servo_mode')
     rows = []
     with open(path, 'rb') as f:
         for _s, _c, message in make_reader(f).iter_messages(topics=[topics.state(joint)]):
             msg = deserialize_message(message.data, Float64MultiArray)
-            rows.append((message.log_time * 1e-9, msg.data[k]))
+            rows.append((message.log_time * 1e-9, msg.data[k], msg.data[0]))
     return np.array(rows)
 
 
@@ -157,11 +157,15 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         assert 2.0 in frozen[:, 1], f'{joint} never held'         # ServoMode.HOLD
         latched = frozen[frozen[:, 1] == 4.0]                      # ServoMode.LATCHED
         assert len(latched), f'{joint} never braked'
-        brake_s = latched[0, 0] - t_stop
+        # The slave's watchdog runs on the hardware's (sim) clock: hold 0.1 s and brake 0.3 s
+        # after the last set-point expired (it was valid for one 5 ms task period).
+        brake_sim_s = latched[0, 2] - frozen[0, 2]
+        brake_wall_s = latched[0, 0] - t_stop
         resumed = modes[modes[:, 0] > t_enable + 1.0][:, 1]
-        print(f'\nfreeze master: {joint} braked {brake_s * 1e3:.0f} ms after SIGSTOP; '
-              f'modes after enable: {sorted(set(resumed.tolist()))}')
-        assert brake_s < 1.5
+        print(f'\nfreeze master: {joint} braked {brake_sim_s * 1e3:.0f} ms of sim time '
+              f'({brake_wall_s * 1e3:.0f} ms wall) after SIGSTOP; modes after enable: '
+              f'{sorted(set(resumed.tolist()))}')
+        assert 0.3 <= brake_sim_s <= 0.3 + 0.005 + 0.02
         assert len(resumed) and 4.0 not in resumed
 
 
