@@ -207,9 +207,10 @@ def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path
     first = next(iter(runs.values()))
     task = first.run.get('task', 'paper')
     title = 'Paper experiment' if _is_paper(first) else f'Task {task!r}'
+    t_end = float(first.run.get('duration_s', 5.0))
     text = f"""# {title}: tracking report
 
-Final error: |q_d − q| at the end of the task (t = {first.run.get('duration_s', 5.0)} s), as
+Final error: |q_d − q| at the end of the task (t = {t_end:g} s), as
 the paper reports it (Section 5); RMS and max over the whole task. Errors are those each
 slave servoed on (measured through its encoder). """ + ("""The paper
 gives no final error for joint 1 beyond "reached without oscillation" (recorded as 0).
