@@ -18,6 +18,7 @@ from lower_body_master.bringup.report import metrics, read_recording
 from lower_body_master.bringup.stack import StackSpec
 from lower_body_master.dynamics import RigidBodyDynamics
 from lower_body_master.gait import GaitParams, GaitTask
+from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import make_executor
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -27,8 +28,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
-
-from lower_body_msgs_py import topics
 
 PERIOD_S, RAMP_S, DURATION_S = 0.8, 0.4, 3.2
 TURN_AT_S, TURN_S, TURN_RAD = 1.6, 0.6, 0.3
