@@ -42,6 +42,12 @@ demo: $(STAMP)
 demo-paper-start: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --paper-start
 
+demo-walk: $(STAMP)
+	$(BIN)/lower_body_demo --out $(RUNS) --task walk
+
+demo-turn: $(STAMP)
+	$(BIN)/lower_body_demo --out $(RUNS) --task turn
+
 analysis: $(STAMP)
 	$(BIN)/lower_body_analysis --out $(RUNS)/analysis
 

@@ -129,8 +129,11 @@ class SlaveNode(LifecycleNode):
 
     def _assert_alive(self) -> None:
         """Liveliness from the control loop: this timer only runs while no callback hangs."""
-        self.pub_effort.assert_liveliness()
-        self.pub_state.assert_liveliness()
+        try:
+            self.pub_effort.assert_liveliness()
+            self.pub_state.assert_liveliness()
+        except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
+            pass
 
     def _on_master_liveliness(self, info) -> None:
         # In lockstep the set-point wait timeout decides (sim time stands still meanwhile):

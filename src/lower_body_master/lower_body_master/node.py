@@ -27,6 +27,7 @@ from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.supervision import LivelinessWatch
 from rcl_interfaces.msg import SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -196,8 +197,11 @@ class MasterNode(Node):
     # --- supervision -----------------------------------------------------------------------
 
     def _assert_alive(self) -> None:
-        for pub in self.pubs:
-            pub.assert_liveliness()
+        try:
+            for pub in self.pubs:
+                pub.assert_liveliness()
+        except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
+            pass
 
     def _on_slave_liveliness(self, joint: str, info) -> None:
         self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))

@@ -158,6 +158,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    default='paper')
     p.add_argument('--paper-start', action='store_true',
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
+    p.add_argument('--duration', type=float, default=5.0,
+                   help='task duration [s]: the paper trajectory, or the walk')
     p.add_argument('--record', metavar='FILE.mcap', help='record every topic to this file')
     p.add_argument('--params-file', help='ROS parameter YAML passed to every node')
     p.add_argument('--keep-running', action='store_true',
@@ -174,7 +176,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def spec_from_args(a: argparse.Namespace) -> StackSpec:
     """The run described by the command line."""
     return StackSpec(legs=a.legs, mode=a.mode, clock_mode=a.clock_mode, task=a.task,
-                     paper_start=a.paper_start, record=a.record,
+                     paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
                      foxglove_port=a.foxglove_port)
 
