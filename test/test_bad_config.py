@@ -11,8 +11,8 @@ subprocess with a bad ``--params-file`` or a bad actuator YAML (through
 Two families: values our validators see (``lower_body_msgs_py.params``,
 ``lower_body_description.actuators`` -> :class:`ConfigError`), and files rcl itself rejects
 while parsing ``--ros-args`` in ``rclpy.init`` (YAML syntax, mixed-type lists, a missing
-file): rcl prints its own error naming the file; a clean exit then needs ``main()`` to catch
-rclpy's ``RCLError``.
+file): rcl prints its own error naming the file, and ``runtime.run_node`` (every node's
+``main()``) turns rclpy's ``RCLError`` into one line and exit code 2.
 
 All cases start concurrently (a process mostly waits for the loaded CPU), each with a
 wall-time limit.
@@ -33,8 +33,6 @@ from lower_body_description.paths import description_dir
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 120.0
-RCL_UNCAUGHT = ('rclpy.init() raises RCLError for a params file rcl cannot parse; main() of '
-                'the node files does not catch it, so a Traceback leaks')
 
 
 @dataclass(frozen=True)
@@ -120,14 +118,12 @@ CASES: dict[str, Case] = {
         actuators='actuators:\n  right_knee_pitch: {gear_ratio: 100\n'),
     # --- rcl rejects the file while parsing --ros-args (inside rclpy.init) -------------------
     'rcl_yaml_syntax': Case('slave', _slave('    joint: [unclosed\n'),
-                            ('bad_params.yaml', 'parse', 'line 3'), xfail=RCL_UNCAUGHT),
+                            ('bad_params.yaml', 'parse', 'line 3')),
     'rcl_mixed_list': Case('master', 'master:\n  ros__parameters:\n'
                                      '    joints: [right_knee_pitch, 1]\n',
-                           ('bad_params.yaml', 'Sequence should be of same type'),
-                           xfail=RCL_UNCAUGHT),
+                           ('bad_params.yaml', 'Sequence should be of same type')),
     'rcl_missing_file': Case('slave', None, ('does_not_exist.yaml', 'Error opening YAML file'),
-                             extra_args=('--params-file', 'does_not_exist.yaml'),
-                             xfail=RCL_UNCAUGHT),
+                             extra_args=('--params-file', 'does_not_exist.yaml')),
 }
 
 
