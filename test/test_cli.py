@@ -57,7 +57,9 @@ def stack():
         handle.update(context=context, nodes=nodes)
         ready.set()
 
-    spec = StackSpec(task='hold', exit_when_done=False)
+    # /clock at every step, so that its rate is the step rate the test compares with.
+    spec = StackSpec(task='hold', exit_when_done=False,
+                     extra={'sim': {'clock_period_steps': 1}})
     thread = threading.Thread(target=run_inprocess, args=(spec, 120.0, started), daemon=True)
     thread.start()
     assert ready.wait(60), 'stack did not start'

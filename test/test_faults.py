@@ -142,9 +142,16 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         master.process.send_signal(signal.SIGCONT)
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
         assert client.wait_for_service(timeout_sec=10)
-        future = client.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=10)
-        assert future.result() is not None and future.result().success, future.result()
+        # Frozen, the master missed every slave's lease: it reports them back within a
+        # lease or two after SIGCONT, and refuses to enable while any is still lost.
+        end = time.monotonic() + 10
+        while True:
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=10)
+            if future.result() is not None and future.result().success:
+                break
+            assert time.monotonic() < end, future.result()
+            time.sleep(0.2)
         t_enable = time.time()
         time.sleep(2.0)
     finally:
@@ -175,7 +182,7 @@ def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
         time.sleep(1.0)
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
         assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
-        time.sleep(0.5)
+        time.sleep(2.0)
     finally:
         launcher.stop()
     reports = [line for line in log.lines if 'no /joint_states for' in line]

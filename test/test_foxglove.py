@@ -113,12 +113,19 @@ def test_server_advertises_and_streams_joint_states_and_transforms():
         q = np.linspace(-0.5, 0.5, 10)
         got: dict[str, bytes] = {}
         end = time.monotonic() + 20
-        while len(got) < 3 and time.monotonic() < end:
+        def complete() -> bool:  # the static hip mounts may come first: wait for the legs
+            return len(got) == 3 and b'right_foot' in got['tf']
+
+        while not complete() and time.monotonic() < end:
             pub.publish(joint_state_msg(5_000_000, ALL_JOINTS, q, [0.0] * 10, [0.0] * 10))
             opcode, payload = client.frame()
             if opcode == 2 and payload[0] == 1:  # messageData: op, sub id, log time, data
                 sub_id = struct.unpack('<I', payload[1:5])[0]
-                got[sub_kind[sub_id]] = payload[13:]
+                kind = sub_kind[sub_id]
+                if kind == 'tf':
+                    got['tf'] = got.get('tf', b'') + payload[13:]
+                else:
+                    got[kind] = payload[13:]
         assert set(got) == {'js', 'tf', 'urdf'}
         js = json.loads(got['js'])
         assert js['name'] == list(ALL_JOINTS)

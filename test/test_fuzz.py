@@ -35,12 +35,17 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import pytest
 from builtin_interfaces.msg import Duration, Time
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from joint_slave.drive_train import motor_output
-from joint_slave.servo import JointServo, ServoMode, servo_config
+from joint_slave.servo import (
+    SANE_POSITION_RAD,
+    SANE_VELOCITY_RAD_S,
+    JointServo,
+    ServoMode,
+    servo_config,
+)
 from lower_body_description.limits import load_joint_limits
 from lower_body_master.tasks import trajectory_from_msg
 from lower_body_msgs_py.conversions import NS_PER_S, setpoint_from_msg
@@ -353,9 +358,12 @@ def check_tick(cfg, servo: JointServo, out, reading: JointReading, sp: Setpoint 
     finite = math.isfinite(q) and math.isfinite(v)
     if finite and abs(v) > lim.velocity_rad_s and servo.energised:
         assert mode in (ServoMode.BRAKE, ServoMode.LATCHED), (v, mode)
+    sane = finite and abs(q) <= SANE_POSITION_RAD and abs(v) <= SANE_VELOCITY_RAD_S
+    if not sane:  # no joint sensor reads this: a sensor fault gets no torque at all
+        assert mode is ServoMode.BRAKE and effort == 0.0, (q, v, mode, effort)
     if mode is ServoMode.BRAKE and math.isfinite(v):
         assert effort * v <= 0.0, (effort, v)  # a damped stop never pushes along the motion
-        if finite:
+        if sane:
             assert effort == _brake_law(cfg, q, v, None), (effort, q, v)
     if mode is ServoMode.LATCHED and finite:
         # The latched brake is a damper plus a holding spring to where it engaged.
@@ -599,12 +607,6 @@ def test_fuzz_servo_and_validators_with_at_least_1e5_inputs():
     assert total >= MIN_TOTAL_INPUTS, total
 
 
-SERVO_RAISES = ('JointServo.update raises InvalidInputError (from ppd_torque/motor_output: '
-                'non-finite result) instead of holding/braking; servo.py must treat a '
-                'non-finite desired value or a reading whose η·q or η·q̇ overflows as a fault')
-
-
-@pytest.mark.xfail(strict=True, reason=SERVO_RAISES)
 def test_fuzz_servo_with_extreme_finite_values():
     """The same properties with the full float range (1e308, subnormals) in every field,
     validities up to 2^31 s and absurd finite readings."""
@@ -615,7 +617,6 @@ def _servo(joint: str = 'right_knee_pitch') -> JointServo:
     return JointServo(_config(joint, 'ppd'))
 
 
-@pytest.mark.xfail(strict=True, raises=InvalidInputError, reason=SERVO_RAISES)
 def test_servo_survives_a_setpoint_whose_extrapolation_overflows():
     """A set-point the validator accepts (all finite, validity 10 s) whose quadratic hold
     q + v·τ + a·τ²/2 is inf − inf = NaN two seconds later: the servo must not raise."""
@@ -627,7 +628,6 @@ def test_servo_survives_a_setpoint_whose_extrapolation_overflows():
     assert math.isfinite(out.command.effort_nm)
 
 
-@pytest.mark.xfail(strict=True, raises=InvalidInputError, reason=SERVO_RAISES)
 def test_servo_survives_an_absurd_finite_position_reading():
     """|q| = 5e302 rad is finite, but η·q·K_p overflows inside ppd_torque."""
     sp = Setpoint(T0_NS, 0.5)
@@ -635,7 +635,6 @@ def test_servo_survives_an_absurd_finite_position_reading():
     assert math.isfinite(out.command.effort_nm) and out.mode is not ServoMode.TRACK
 
 
-@pytest.mark.xfail(strict=True, raises=InvalidInputError, reason=SERVO_RAISES)
 def test_servo_survives_an_absurd_finite_velocity_reading():
     """|q̇| = 1.8e306 rad/s is finite (so not a "sensor fault"), over-speed brakes, but the
     motor speed η·q̇ overflows to inf inside motor_output."""

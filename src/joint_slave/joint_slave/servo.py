@@ -40,6 +40,11 @@ class ServoMode(enum.IntEnum):
     LATCHED = 4  # damped stop after a watchdog or deactivation, until enable()
 
 
+#: Readings beyond these cannot come from a working joint sensor: treated as a sensor fault.
+SANE_POSITION_RAD = 100.0
+SANE_VELOCITY_RAD_S = 1000.0
+
+
 @dataclass(frozen=True, slots=True)
 class ServoConfig:
     """Everything one joint's servo needs, validated once at start-up."""
@@ -131,8 +136,8 @@ class JointServo:
         """
         t = reading.stamp_ns
         q, v = reading.position_rad, reading.velocity_rad_s
-        if not (math.isfinite(q) and math.isfinite(v)):
-            return self._output(t, q, v, 0.0, 0.0, ServoMode.BRAKE)  # sensor fault: no torque
+        if not (abs(q) <= SANE_POSITION_RAD and abs(v) <= SANE_VELOCITY_RAD_S):
+            return self._sensor_fault(t, q, v)
         mode = self._mode_for(t, setpoint, v)
         if mode is ServoMode.OFF:
             return self._output(t, q, v, 0.0, 0.0, mode)
@@ -146,12 +151,24 @@ class JointServo:
             if self._hold_position is None:
                 self._hold_position = q if setpoint is None else setpoint.desired_at(t)[0]
             q_d, v_d, a_d, ff = self._hold_position, 0.0, 0.0, 0.0
+        if not (math.isfinite(q_d) and math.isfinite(v_d) and math.isfinite(a_d)
+                and math.isfinite(ff)):  # e.g. a set-point extrapolated far beyond its validity
+            q_d, v_d, a_d, ff = self._hold_position if self._hold_position is not None else q, \
+                0.0, 0.0, 0.0
+            self._hold_position, mode = q_d, ServoMode.HOLD
         q_d, v_d, a_d = self._limit_desired(q_d, v_d, a_d)
+        peak = self.config.actuator.peak_torque_nm
+        ff = min(max(ff, -peak), peak)
         tau_a = ppd_torque(self.config.gains, self._i_eff, self._b_eff,
                            self._eta * q_d, self._eta * v_d, self._eta * a_d,
                            self._eta * q, self._eta * v,
                            feedforward_actuator_nm=ff / self._eta)
         return self._output(t, q, v, tau_a, q_d - q, mode)
+
+    def _sensor_fault(self, t: int, q: float, v: float) -> ServoOutput:
+        """A reading no joint can produce (NaN, inf, absurd): no torque, reported as BRAKE."""
+        state = ServoState(t, q, v, 0.0, 0.0, 0.0, 0.0, False, int(ServoMode.BRAKE))
+        return ServoOutput(EffortCommand(t, 0.0), state, ServoMode.BRAKE)
 
     # --- pieces ----------------------------------------------------------------------------
 

@@ -19,6 +19,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_description.actuators import load_actuators
 from lower_body_description.paths import urdf_path
+from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
@@ -29,8 +30,6 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-
-from lower_body_msgs_py import params, qos, topics
 
 from .lockstep import StepBarrier
 from .physics import PybulletLowerBody
@@ -67,6 +66,11 @@ class SimNode(Node):
         vel_noise = params.number(self, 'velocity_noise_rad_s', 0.0,
                                   'Velocity noise σ [rad/s].', minimum=0.0)
         seed = params.integer(self, 'noise_seed', 0, 'Seed of the sensor noise.')
+        self.clock_period_steps = params.integer(
+            self, 'clock_period_steps', 10,
+            'Publish /clock every this many steps (10: 100 Hz at dt = 1 ms). use_sim_time '
+            'nodes only stamp logs and diagnostics with it; control runs on the message '
+            'stamps, exact at every step. 1 = every step, as Gazebo does.', minimum=1)
         self.resend_s = params.number(self, 'resend_period_s', 0.05,
                                       'Lockstep: re-send the current step if nobody answered '
                                       'within this wall time [s].', strictly_positive=True)
@@ -268,9 +272,10 @@ class SimNode(Node):
         msg.position = q_m.tolist()
         msg.velocity = v_m.tolist()
         msg.effort = self.applied.tolist()
-        self._clock.clock = stamp
-        self.pub_clock.publish(self._clock)
-        self.pub_states.publish(msg)
+        self.pub_states.publish(msg)  # the lockstep's critical path first
+        if self.step % self.clock_period_steps == 0:
+            self._clock.clock = stamp
+            self.pub_clock.publish(self._clock)
         self.probe.published(self.step)
 
     def _publish_diagnostics(self) -> None:
