@@ -18,7 +18,7 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench lint live \
+.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench bench-quick lint live \
 	docker-build docker-up clean
 
 $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
@@ -62,6 +62,9 @@ docker-build:
 
 docker-up:
 	docker compose -f docker/compose.yaml up --build
+
+bench-quick: $(STAMP)
+	$(BIN)/python -m lower_body_master.bench --quick --out $(RUNS)/bench-quick
 
 lint: $(STAMP)
 	$(BIN)/ruff check src test
