@@ -65,7 +65,8 @@ def iptables_available() -> str | None:
 class TwoHosts:
     """Namespaces ``a`` and ``b`` and the veth between them (see the module docstring)."""
 
-    tag: str = field(default_factory=lambda: str(os.getpid()))
+    salt: int = 0                       # a second bed in the same session: another salt
+    tag: str = ''
     ns_a: str = ''
     ns_b: str = ''
     veth_a: str = ''
@@ -75,7 +76,8 @@ class TwoHosts:
     _created: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        pid = int(self.tag) if self.tag.isdigit() else abs(hash(self.tag))
+        pid = os.getpid() * 4 + self.salt % 4
+        self.tag = self.tag or f'{os.getpid()}{self.salt}'
         self.ns_a, self.ns_b = f'lb{self.tag}a', f'lb{self.tag}b'
         self.veth_a, self.veth_b = f'lbv{pid % 10**6}a', f'lbv{pid % 10**6}b'  # ≤ 15 chars
         third, fourth = (pid // 64) % 256, (pid % 64) * 4
