@@ -22,9 +22,8 @@ from lower_body_master.cli.graph import cli_node
 from lower_body_master.cli.main import main
 from lower_body_master.cli.rate import RateWindow
 from lower_body_master.cli.yaml_format import message_to_yaml
-from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
-
 from lower_body_msgs_py import topics
+from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 
 pytestmark = pytest.mark.dds
 

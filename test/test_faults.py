@@ -20,16 +20,15 @@ import numpy as np
 import pytest
 import rclpy
 import rclpy.executors
+from lower_body_master.bringup.launcher import Launcher
+from lower_body_master.bringup.stack import StackSpec
+from lower_body_msgs_py import topics
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
-
-from lower_body_master.bringup.launcher import Launcher
-from lower_body_master.bringup.stack import StackSpec
-from lower_body_msgs_py import topics
-from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 
 pytestmark = pytest.mark.dds
 LOG_TIME = re.compile(r'\[(ERROR|WARN|INFO)\] \[(\d+\.\d+)\]')

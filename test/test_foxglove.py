@@ -18,12 +18,11 @@ import numpy as np
 import pytest
 import rclpy
 from lower_body_master.bringup.live_view import LiveViewNode
+from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import joint_state_msg
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-
-from lower_body_msgs_py import qos, topics
 
 pytestmark = pytest.mark.dds
 

@@ -14,12 +14,11 @@ from lower_body_master.bringup import report
 from lower_body_master.bringup.inprocess import run_inprocess
 from lower_body_master.bringup.stack import StackSpec
 from lower_body_master.cli.main import main as cli_main
+from lower_body_msgs_py import topics
 from lower_body_msgs_py.conversions import servo_state_from_msg
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
-
-from lower_body_msgs_py import topics
 
 pytestmark = pytest.mark.dds
 

@@ -15,13 +15,12 @@ from lower_body_description.frames import FrameSolver, LinkTransform
 from lower_body_description.paths import urdf_text
 from lower_body_description.robot_model import build_pinocchio_model
 from lower_body_description.state_publisher import StatePublisherNode
+from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import joint_state_msg
 from lower_body_msgs_py.joints import ALL_JOINTS
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-
-from lower_body_msgs_py import qos, topics
 
 Q = np.array([0.3, -0.2, 0.7, 1.1, -0.4, -0.25, 0.15, -0.6, 0.9, 0.35])
 RIGHT_CHAIN = ['pelvis', 'right_hip_mount', 'right_hip_yaw_link', 'right_hip_roll_link',

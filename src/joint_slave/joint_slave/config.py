@@ -3,11 +3,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from lower_body_msgs_py import params, qos
 from lower_body_msgs_py.errors import ConfigError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from rclpy.node import Node
-
-from lower_body_msgs_py import params, qos
 
 from .servo import ServoConfig, servo_config
 

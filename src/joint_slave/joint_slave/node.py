@@ -19,6 +19,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import (
     JointStateView,
     effort_command_msg,
@@ -36,8 +37,6 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
-
-from lower_body_msgs_py import qos, topics
 
 from .config import declare_and_load
 from .servo import JointServo, ServoMode

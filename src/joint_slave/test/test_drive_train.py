@@ -5,10 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from joint_slave import drive_train as dt
 from lower_body_description.actuators import ActuatorParams, StructuralData
 from lower_body_msgs_py.errors import InvalidInputError
-
-from joint_slave import drive_train as dt
 
 
 def make_params(**overrides: float) -> ActuatorParams:

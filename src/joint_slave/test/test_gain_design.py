@@ -2,11 +2,10 @@
 import math
 
 import pytest
+from joint_slave import gain_design as gd
 from joint_slave.second_order import settling_time
 from lower_body_description.actuators import ActuatorParams, StructuralData
 from lower_body_msgs_py.errors import InvalidInputError
-
-from joint_slave import gain_design as gd
 
 
 def make_params(joint: str = 'right_knee_pitch', eta: float = 100.0) -> ActuatorParams:

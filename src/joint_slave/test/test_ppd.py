@@ -11,12 +11,11 @@ import math
 
 import numpy as np
 import pytest
+from joint_slave import drive_train as dt
 from joint_slave.ppd import ServoGains, ppd_torque, servo_acceleration
 from joint_slave.second_order import error_response
 from lower_body_description.actuators import ActuatorParams, StructuralData
 from lower_body_msgs_py.errors import InvalidInputError
-
-from joint_slave import drive_train as dt
 
 ETA = 100.0
 LINK_INERTIA = 0.2   # M [kg·m²]

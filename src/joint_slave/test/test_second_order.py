@@ -3,9 +3,8 @@ import math
 
 import numpy as np
 import pytest
-from lower_body_msgs_py.errors import InvalidInputError
-
 from joint_slave import second_order as so
+from lower_body_msgs_py.errors import InvalidInputError
 
 ZETAS = (0.3, 0.7, 1.0, 1.0 + 1e-9, 2.0, 5.0)
 OMEGA_N = 2.0  # rad/s

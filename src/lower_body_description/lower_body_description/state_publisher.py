@@ -20,12 +20,11 @@ import sys
 
 import rclpy
 from geometry_msgs.msg import TransformStamped
+from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.errors import LowerBodyError
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-
-from lower_body_msgs_py import params, qos, topics
 
 from .frames import FrameSolver, LinkTransform
 from .paths import urdf_text

@@ -6,11 +6,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from lower_body_description import paths
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py.errors import ConfigError
 from lower_body_msgs_py.joints import ALL_JOINTS
-
-from lower_body_description import paths
 
 #: The paper's experiment (SPEC.md table): every joint's range must lie inside its limits.
 EXPERIMENT = {'hip_pitch': (-0.7875, 0.7875), 'hip_yaw': (-0.2625, 1.75),

@@ -6,11 +6,10 @@ from dataclasses import dataclass
 import numpy as np
 from joint_slave.servo import servo_config
 from lower_body_description.limits import JointLimits, load_joint_limits
+from lower_body_msgs_py import params, qos
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from rclpy.node import Node
-
-from lower_body_msgs_py import params, qos
 
 from .gait import GaitParams, GaitTask
 from .planner import ServoModel

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Protocol, Sequence
 
 import numpy as np
-
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import Setpoint
 

@@ -5,11 +5,10 @@ import math
 from typing import Sequence
 
 import numpy as np
-from trajectory_msgs.msg import JointTrajectory
-
 from lower_body_description.limits import JointLimits
 from lower_body_msgs_py.conversions import stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
+from trajectory_msgs.msg import JointTrajectory
 
 from .gait import GaitTask
 from .trajectory import JointSpaceTrajectory, paper_experiment

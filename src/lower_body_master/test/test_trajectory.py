@@ -3,10 +3,9 @@ import math
 
 import numpy as np
 import pytest
+from lower_body_master import trajectory as tj
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import leg_joints
-
-from lower_body_master import trajectory as tj
 
 
 @pytest.mark.parametrize('bc', ((0.0, 0.0, 0.0, 0.0), (0.3, -0.2, 1.5, -0.7)))

@@ -20,6 +20,7 @@ import sys
 import numpy as np
 import rclpy
 from joint_slave.servo import JointServo, servo_config
+from lower_body_msgs_py import qos
 from lower_body_msgs_py.conversions import (
     effort_command_from_msg,
     effort_command_msg,
@@ -39,8 +40,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
-
-from lower_body_msgs_py import qos
 
 NS = '/bench_synth'
 DT_NS = 1_000_000

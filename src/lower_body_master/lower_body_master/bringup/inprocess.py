@@ -3,11 +3,10 @@ one process). Same nodes, same parameters as the launcher (:mod:`.stack`)."""
 from __future__ import annotations
 
 import rclpy
+from lower_body_msgs_py.runtime import make_executor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
-
-from lower_body_msgs_py.runtime import make_executor
 
 from .stack import StackSpec
 

@@ -28,6 +28,7 @@ from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from lower_body_description.frames import FrameSolver, LinkTransform
 from lower_body_description.paths import urdf_text
+from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.conversions import stamp_ns
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS
@@ -37,8 +38,6 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
-
-from lower_body_msgs_py import params, qos, topics
 
 _NUMBERS = {'type': 'array', 'items': {'type': 'number'}}
 _STAMP = {'type': 'object', 'properties': {'sec': {'type': 'integer'},

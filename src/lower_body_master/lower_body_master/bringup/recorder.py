@@ -17,13 +17,12 @@ from pathlib import Path
 
 import rclpy
 import yaml
+from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.joints import ALL_JOINTS
 from mcap.writer import CompressionType, Writer
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-
-from lower_body_msgs_py import params, qos, topics
 
 from .msgdefs import message_definition
 

@@ -16,13 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import paper_number
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
-
-from lower_body_msgs_py import topics
 
 from ..trajectory import PAPER_REPORTED_FINAL_ERROR_RAD
 
