@@ -14,6 +14,19 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import NumberOfEntities
 
+def use_stack_dds_profile() -> None:
+    """Point Fast DDS at the stack's timing profile (fast reliable repair) unless the user
+    chose a profile file. Must run before the first participant is created."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent / 'fastdds_profiles.xml'
+    if not path.is_file():
+        return
+    if not (os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')
+            or os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE')):
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
+
+
 #: Environment variable choosing the executor: ``lean`` (default) or ``single`` (rclpy's
 #: SingleThreadedExecutor, for comparison).
 EXECUTOR_ENV = 'LOWER_BODY_EXECUTOR'
@@ -214,6 +227,7 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
 
     from .errors import LowerBodyError
 
+    use_stack_dds_profile()
     try:
         rclpy.init(args=args)
     except RCLError as err:

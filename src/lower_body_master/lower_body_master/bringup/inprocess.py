@@ -3,7 +3,7 @@ one process). Same nodes, same parameters as the launcher (:mod:`.stack`)."""
 from __future__ import annotations
 
 import rclpy
-from lower_body_msgs_py.runtime import make_executor
+from lower_body_msgs_py.runtime import make_executor, use_stack_dds_profile
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
@@ -40,6 +40,7 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None) -> di
     this in a thread uses it to watch the nodes and to stop the run with
     ``context.try_shutdown()``).
     """
+    use_stack_dds_profile()
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes = {}
