@@ -48,6 +48,7 @@ from joint_slave.servo import (
 )
 from lower_body_description.limits import load_joint_limits
 from lower_body_master.tasks import trajectory_from_msg
+from lower_body_master.trajectory import JointSpaceTrajectory
 from lower_body_msgs_py.conversions import NS_PER_S, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
@@ -537,7 +538,38 @@ def trajectory_oracle(msg: JointTrajectory, limits) -> bool:
     for given_, key in ((v_given, 'velocities'), (a_given, 'accelerations')):
         if given_ and not all(math.isfinite(x) for p in msg.points for x in getattr(p, key)):
             return False
-    return True
+    return _within_velocity_limits(msg, names, limits, v_given, a_given)
+
+
+def _within_velocity_limits(msg, names, limits, v_given, a_given) -> bool:
+    """... and the planned quintic motion stays within every velocity limit. The plan itself
+    comes from the trajectory library (checked against its closed forms in
+    test_trajectory.py); what is specified here is the accept/reject rule."""
+    current = {j: 0.5 * (limits[j].lower_rad + limits[j].upper_rad) for j in DRIVEN}
+    times = [0.0] + [_stamp_ns(p.time_from_start) * 1e-9 for p in msg.points]
+    rows = [[current[j] for j in DRIVEN]]
+    for p in msg.points:
+        row = list(rows[-1])
+        for name, x in zip(names, p.positions):
+            row[DRIVEN.index(name)] = x
+        rows.append(row)
+
+    def column(key):
+        out = [[0.0] * len(DRIVEN)]
+        for p in msg.points:
+            row = [0.0] * len(DRIVEN)
+            for name, x in zip(names, getattr(p, key)):
+                row[DRIVEN.index(name)] = x
+            out.append(row)
+        return out
+
+    traj = JointSpaceTrajectory.from_waypoints(
+        DRIVEN, times, rows, column('velocities') if v_given else None,
+        column('accelerations') if a_given else None)
+    t = np.arange(traj.start_time, traj.end_time + 1e-9, 0.002)
+    v = traj.sample(t)[1]
+    return all(np.max(np.abs(v[:, c])) <= limits[j].velocity_rad_s
+               for c, j in enumerate(DRIVEN))
 
 
 def check_trajectory(msg: JointTrajectory) -> tuple[bool, bool]:

@@ -71,9 +71,25 @@ def trajectory_from_msg(msg: JointTrajectory, driven: Sequence[str], current: np
         if a_given:
             accelerations.append(_expand(p.accelerations, cols, len(driven), k, 'accelerations'))
     zeros = np.zeros(len(driven))
-    return JointSpaceTrajectory.from_waypoints(list(driven), np.array(times), np.array(positions),
-                          np.array([zeros] + velocities) if v_given else None,
-                          np.array([zeros] + accelerations) if a_given else None)
+    traj = JointSpaceTrajectory.from_waypoints(
+        list(driven), np.array(times), np.array(positions),
+        np.array([zeros] + velocities) if v_given else None,
+        np.array([zeros] + accelerations) if a_given else None)
+    _check_velocity(traj, driven, limits)
+    return traj
+
+
+def _check_velocity(traj, driven: Sequence[str], limits: dict[str, JointLimits]) -> None:
+    """Reject a plan whose quintic segments would exceed a joint's velocity limit (sampled at
+    2 ms, finer than any segment's velocity peak can hide in)."""
+    t = np.arange(traj.start_time, traj.end_time + 1e-9, 0.002)
+    _q, v, _a = traj.sample(t)
+    for c, name in enumerate(driven):
+        peak = float(np.max(np.abs(v[:, c]))) if len(t) else 0.0
+        if peak > limits[name].velocity_rad_s:
+            raise InvalidInputError(f'{name} would move at {peak:.2f} rad/s, beyond its limit '
+                                    f'{limits[name].velocity_rad_s:.2f} rad/s: slow the '
+                                    'trajectory down')
 
 
 def _expand(values, cols, n, k, what) -> np.ndarray:
