@@ -89,6 +89,18 @@ def joint_states_with_wall_time(path: str):
     return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
 
 
+def setpoint_stamps(path: str, joint: str) -> np.ndarray:
+    """Sim-time stamps [s] of a joint's set-points in a recording."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    out = []
+    with open(path, 'rb') as f:
+        for _s, _c, message in make_reader(f).iter_messages(topics=[topics.setpoint(joint)]):
+            msg = deserialize_message(message.data, JointTrajectory)
+            out.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+    return np.unique(out)
+
+
 def servo_modes(path: str, joint: str):
     """(wall receive time [s], servo_mode, sim time [s]) of a slave's state reports."""
     k = SERVO_STATE_FIELDS.index('servo_mode')
@@ -137,7 +149,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         time.sleep(1.0)
         t_stop = time.time()
         master.process.send_signal(signal.SIGSTOP)
-        time.sleep(2.0)
+        time.sleep(3.0)  # > 0.4 s of sim time even at a real-time factor of 0.15
         master.process.send_signal(signal.SIGCONT)
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
         assert client.wait_for_service(timeout_sec=10)
@@ -151,28 +163,32 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
                 break
             assert time.monotonic() < end, future.result()
             time.sleep(0.2)
-        t_enable = time.time()
         time.sleep(2.0)
     finally:
         node.destroy_node()
         context.try_shutdown()
         launcher.stop()
     for joint in ('right_hip_pitch', 'right_knee_pitch'):
+        # Everything on the hardware's (sim) clock, which the slave's watchdog runs on: the
+        # freeze is the longest gap between the joint's set-points; the last one before it
+        # expired 5 ms (one task period) after its stamp.
+        stamps = setpoint_stamps(path, joint)
+        gap = int(np.argmax(np.diff(stamps)))
+        expired = stamps[gap] + 0.005
         modes = servo_modes(path, joint)
-        frozen = modes[(modes[:, 0] > t_stop) & (modes[:, 0] < t_stop + 2.0)]
-        assert 2.0 in frozen[:, 1], f'{joint} never held'         # ServoMode.HOLD
-        latched = frozen[frozen[:, 1] == 4.0]                      # ServoMode.LATCHED
+        during = modes[(modes[:, 2] > stamps[gap]) & (modes[:, 2] < stamps[gap + 1])]
+        held = during[during[:, 1] == 2.0]                         # ServoMode.HOLD
+        latched = during[during[:, 1] == 4.0]                      # ServoMode.LATCHED
+        assert len(held), f'{joint} never held'
         assert len(latched), f'{joint} never braked'
-        # The slave's watchdog runs on the hardware's (sim) clock: hold 0.1 s and brake 0.3 s
-        # after the last set-point expired (it was valid for one 5 ms task period).
-        brake_sim_s = latched[0, 2] - frozen[0, 2]
-        brake_wall_s = latched[0, 0] - t_stop
-        resumed = modes[modes[:, 0] > t_enable + 1.0][:, 1]
-        print(f'\nfreeze master: {joint} braked {brake_sim_s * 1e3:.0f} ms of sim time '
-              f'({brake_wall_s * 1e3:.0f} ms wall) after SIGSTOP; modes after enable: '
-              f'{sorted(set(resumed.tolist()))}')
-        assert 0.3 <= brake_sim_s <= 0.3 + 0.005 + 0.02
-        assert len(resumed) and 4.0 not in resumed
+        hold_s, brake_s = held[0, 2] - expired, latched[0, 2] - expired
+        print(f'\nfreeze master: {joint} held {hold_s * 1e3:.0f} ms and braked '
+              f'{brake_s * 1e3:.0f} ms of sim time after its last set-point expired '
+              f'({(latched[0, 0] - t_stop) * 1e3:.0f} ms wall after SIGSTOP); final mode after '
+              f'enable: {modes[-1, 1]:.0f}')
+        assert 0.1 <= hold_s <= 0.1 + 0.002       # hold_timeout_s, to the step
+        assert 0.3 <= brake_s <= 0.3 + 0.002      # brake_timeout_s, to the step
+        assert modes[-1, 1] in (1.0, 2.0), modes[-1]  # tracking/holding again after enable
 
 
 def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
