@@ -14,6 +14,7 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import NumberOfEntities
 
+
 def use_stack_dds_profile() -> None:
     """Point Fast DDS at the stack's timing profile (fast reliable repair) unless the user
     chose a profile file. Must run before the first participant is created."""
