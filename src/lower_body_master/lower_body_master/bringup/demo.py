@@ -17,7 +17,7 @@ from datetime import datetime
 from pathlib import Path
 
 from .launcher import Launcher
-from .report import metrics, read_recording, write_report
+from .report import read_recording, write_report
 from .stack import GAIT_TASKS, StackSpec
 
 
@@ -71,13 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     run = Path(args.out) / name
     walls = {mode: run_mode(mode, run / mode, args) for mode in args.modes}
     recs = {mode: read_recording(run / mode / 'recording.mcap') for mode in args.modes}
-    rms = {mode: {m.joint: m.rms_error_rad for m in metrics(r)} for mode, r in recs.items()}
     extra = '## Run time\n\n' + '\n'.join(
         f'- {mode}: {wall:.1f} s wall for {args.duration:.1f} s of sim time '
         '(process start-up included)' for mode, wall in walls.items())
-    if 'ppd' in rms and 'ctc' in rms:
-        extra += '\n\n## ctc vs ppd\n\nRMS error ratio ppd/ctc per joint: ' + ', '.join(
-            f'{j}: {rms["ppd"][j] / max(rms["ctc"][j], 1e-15):.0f}×' for j in rms['ppd'])
     if walking:
         from .gait_plots import write_gait_plots
         steady = (args.gait_period, args.duration - args.gait_period)

@@ -197,6 +197,31 @@ def write_plots(runs: dict[str, Recording], out: Path) -> list[Path]:
     return files
 
 
+def _comparison(runs: dict[str, Recording]) -> str:
+    """ppd/ctc RMS ratio per joint (n/a where a joint did not move in either)."""
+    if not ('ppd' in runs and 'ctc' in runs):
+        return ''
+    ppd = {m.joint: m.rms_error_rad for m in metrics(runs['ppd'])}
+    ctc = {m.joint: m.rms_error_rad for m in metrics(runs['ctc'])}
+    cells = []
+    for joint, e_ppd in ppd.items():
+        e_ctc = ctc.get(joint, 0.0)
+        ratio = 'n/a' if e_ppd == 0.0 or e_ctc == 0.0 else f'{e_ppd / e_ctc:.1f}×'
+        cells.append(f'{joint}: {ratio}')
+    return '## ctc vs ppd\n\nRMS error ratio ppd/ctc per joint: ' + ', '.join(cells) + '\n\n'
+
+
+def _why_smaller(first: Recording) -> str:
+    if not _is_paper(first):
+        return ''
+    return ("## Why our errors are so much smaller than the paper's\n\n"
+            'The slaves run the gains designed from the links\' structural resonance (Eq. 36-38, '
+            '`make analysis`): ω_n = 0.5·ω_res = 57-158 rad/s, Kp = 3.3e3-2.5e4 1/s², '
+            'critically damped. The paper\'s Table 1 has ω_n ≈ 8 rad/s (Kp ≈ 65-72) and '
+            'ζ ≈ 2. The PPD error under the coupling torque it ignores is d/((m + η²I_a)·Kp) '
+            '(Eq. 17-19), so Kp alone makes it 50-400× smaller; ctc removes most of d.\n\n')
+
+
 def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path:
     """``report.md`` and the plots for one or more recordings (keyed by mode)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -217,6 +242,7 @@ gives no final error for joint 1 beyond "reached without oscillation" (recorded 
 
 {_table(runs)}
 
+{_comparison(runs)}{_why_smaller(first)}
 {extra}
 
 ## Plots
