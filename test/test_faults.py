@@ -186,8 +186,11 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
               f'{brake_s * 1e3:.0f} ms of sim time after its last set-point expired '
               f'({(latched[0, 0] - t_stop) * 1e3:.0f} ms wall after SIGSTOP); final mode after '
               f'enable: {modes[-1, 1]:.0f}')
-        assert 0.1 <= hold_s <= 0.1 + 0.002       # hold_timeout_s, to the step
-        assert 0.3 <= brake_s <= 0.3 + 0.002      # brake_timeout_s, to the step
+        # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
+        # got (the recorder may have seen one or two more the frozen master had in flight);
+        # the two timeouts measured from the same expiry differ by exactly 0.2 s.
+        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002
+        assert abs((brake_s - hold_s) - 0.2) <= 0.002
         assert modes[-1, 1] in (1.0, 2.0), modes[-1]  # tracking/holding again after enable
 
 

@@ -156,3 +156,20 @@ def test_bag_info_prints_like_ros2_bag_info(run):
         ch = summary.channels[cid]
         assert (f'Topic: {ch.topic} | Type: {summary.schemas[ch.schema_id].name} | Count: {n} '
                 '| Serialization Format: cdr') in text
+
+
+def test_a_recording_cut_short_still_reads_up_to_the_cut(run, tmp_path):
+    """A recorder killed before it wrote the summary leaves a file without footer: the report
+    readers fall back to reading it sequentially, keep the run metadata and return a prefix
+    of what the complete file holds (never an exception)."""
+    from lower_body_master.bringup.report import read_joint_states, read_recording
+
+    _spec, _nodes, path, _live = run
+    data = path.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[: len(data) * 9 // 10])
+    t_full, q_full, _v, _n = read_joint_states(path)
+    t_cut, q_cut, _v, _n = read_joint_states(cut)
+    assert len(t_cut) <= len(t_full)
+    assert np.array_equal(q_cut, q_full[:len(t_cut)])
+    assert read_recording(cut).run == read_recording(path).run

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,13 +20,30 @@ import numpy as np
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import paper_number
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS
-from mcap.reader import make_reader
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from ..trajectory import PAPER_REPORTED_FINAL_ERROR_RAD
 
 RUN_METADATA = 'lower_body_run'
+
+
+def iter_messages(path: str | Path, topics_: list[str] | None = None):
+    """(schema, channel, message) of a recording, in log order — also from a file whose
+    writer was killed before it wrote the summary (read sequentially up to where it ends)."""
+    try:
+        with open(path, 'rb') as f:
+            yield from make_reader(f).iter_messages(topics=topics_)
+        return
+    except (McapError, struct.error):
+        pass
+    with open(path, 'rb') as f:
+        try:
+            yield from NonSeekingReader(f).iter_messages(topics=topics_, log_time_order=False)
+        except (McapError, struct.error):
+            return
 
 
 @dataclass(frozen=True)
@@ -58,18 +76,25 @@ def read_recording(path: str | Path) -> Recording:
     """Load the run metadata and every joint's state series from an MCAP file."""
     rows: dict[str, list] = {}
     run: dict = {}
-    with open(path, 'rb') as f:
-        reader = make_reader(f)
-        for meta in reader.iter_metadata():
-            if meta.name == RUN_METADATA:
-                run = json.loads(meta.metadata.get('json', '{}'))
+    try:
+        with open(path, 'rb') as f:
+            for meta in make_reader(f).iter_metadata():
+                if meta.name == RUN_METADATA:
+                    run = json.loads(meta.metadata.get('json', '{}'))
+    except McapError:  # no summary (writer killed): the metadata record comes first
+        with open(path, 'rb') as f:
+            try:
+                for record in NonSeekingReader(f).iter_metadata():
+                    if record.name == RUN_METADATA:
+                        run = json.loads(record.metadata.get('json', '{}'))
+            except (McapError, struct.error):
+                pass
     prefix, suffix = topics.NAMESPACE + '/', '/state'
-    with open(path, 'rb') as f:
-        for _schema, channel, message in make_reader(f).iter_messages():
-            if channel.topic.startswith(prefix) and channel.topic.endswith(suffix):
-                joint = channel.topic[len(prefix):-len(suffix)]
-                msg = deserialize_message(message.data, Float64MultiArray)
-                rows.setdefault(joint, []).append(msg.data)
+    for _schema, channel, message in iter_messages(path):
+        if channel.topic.startswith(prefix) and channel.topic.endswith(suffix):
+            joint = channel.topic[len(prefix):-len(suffix)]
+            msg = deserialize_message(message.data, Float64MultiArray)
+            rows.setdefault(joint, []).append(msg.data)
     series = {}
     for joint, data in rows.items():
         a = np.array(data, dtype=float)
@@ -91,13 +116,11 @@ def read_joint_states(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndar
     from sensor_msgs.msg import JointState
 
     rows, names = {}, []
-    with open(path, 'rb') as f:
-        for _schema, _channel, message in make_reader(f).iter_messages(
-                topics=[topics.JOINT_STATES]):
-            msg = deserialize_message(message.data, JointState)
-            t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            rows[t] = (list(msg.position), list(msg.velocity))
-            names = list(msg.name)
+    for _schema, _channel, message in iter_messages(path, [topics.JOINT_STATES]):
+        msg = deserialize_message(message.data, JointState)
+        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        rows[t] = (list(msg.position), list(msg.velocity))
+        names = list(msg.name)
     stamps = sorted(rows)
     q = np.array([rows[t][0] for t in stamps])
     v = np.array([rows[t][1] for t in stamps])
