@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 from lower_body_msgs_py.errors import ConfigError
 
-from .robot_model import _pinocchio
+from .robot_model import import_pinocchio
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class FrameSolver:
     """URDF text in, parent->child link transforms out (for any q given by joint name)."""
 
     def __init__(self, urdf_xml: str, source: str = 'robot_description'):
-        pin = self._pin = _pinocchio()
+        pin = self._pin = import_pinocchio()
         try:
             self.model = pin.buildModelFromXML(urdf_xml)
         except (RuntimeError, ValueError) as exc:

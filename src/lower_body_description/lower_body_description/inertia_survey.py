@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from lower_body_msgs_py.joints import ALL_JOINTS
 
-from .robot_model import _pinocchio, build_pinocchio_model
+from .robot_model import build_pinocchio_model, import_pinocchio
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,7 +44,7 @@ def survey_configurations(lower: np.ndarray, upper: np.ndarray, samples: int,
 def survey_inertia(urdf: str | Path | None = None, samples: int = 2000,
                    seed: int = 20240601) -> dict[str, InertiaSurvey]:
     """M_ii at q = 0 and max M_ii over the joint range, per joint (kg·m², no armature)."""
-    pin = _pinocchio()
+    pin = import_pinocchio()
     model, data = build_pinocchio_model(urdf)
     configs = survey_configurations(np.asarray(model.lowerPositionLimit),
                                     np.asarray(model.upperPositionLimit), samples, seed)

@@ -18,7 +18,8 @@ from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
 from .paths import urdf_path
 
 
-def _pinocchio() -> Any:
+def import_pinocchio() -> Any:
+    """The pinocchio module, or a ConfigError saying how to install it."""
     try:
         import pinocchio
     except ImportError as exc:
@@ -35,7 +36,7 @@ def build_pinocchio_model(urdf: str | Path | None = None,
     ``model.armature``; joints not named keep 0. Raises :class:`ConfigError` if Pinocchio
     is missing, the URDF does not load, or its joints are not :data:`ALL_JOINTS`.
     """
-    pin = _pinocchio()
+    pin = import_pinocchio()
     path = Path(urdf) if urdf is not None else urdf_path()
     try:
         model = pin.buildModelFromUrdf(str(path))
@@ -58,6 +59,6 @@ def build_pinocchio_model(urdf: str | Path | None = None,
 
 def joint_space_inertia(model: Any, data: Any, q: np.ndarray) -> np.ndarray:
     """Full symmetric M(q) (kg·m², including ``model.armature``) at joint positions ``q``."""
-    pin = _pinocchio()
+    pin = import_pinocchio()
     upper = pin.crba(model, data, np.asarray(q, dtype=float))
     return np.triu(upper) + np.triu(upper, 1).T

@@ -43,18 +43,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from lower_body_description.robot_model import import_pinocchio
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 
 ArrayLike = Sequence[float] | np.ndarray
-
-
-def _pinocchio() -> Any:
-    try:
-        import pinocchio
-    except ImportError as exc:
-        raise ConfigError('python environment', 'pinocchio',
-                          'the pinocchio package (pip install pin)', str(exc)) from exc
-    return pinocchio
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,7 +66,7 @@ class RigidBodyDynamics:
     """
 
     def __init__(self, model: Any, data: Any = None):
-        pin = _pinocchio()
+        pin = import_pinocchio()
         self._pin = pin
         if model.nq != model.nv or any(model.joints[i].nv != 1 for i in range(1, model.njoints)):
             raise ConfigError('pinocchio model', 'joints',
@@ -98,7 +90,7 @@ class RigidBodyDynamics:
             from lower_body_description.robot_model import build_pinocchio_model
             model, data = build_pinocchio_model(None, armature)
             return cls(model, data)
-        pin = _pinocchio()
+        pin = import_pinocchio()
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError, OSError) as exc:
