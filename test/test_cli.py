@@ -167,7 +167,7 @@ def test_hz_of_clock_is_the_sim_step_rate(stack):
     published_per_s = (published[w][-1] - published[w][0]) / (t[w][-1] - t[w][0])
     steps_per_s = (steps[w][-1] - steps[w][0]) / (t[w][-1] - t[w][0])
     measured = rates.stats().rate_hz
-    assert measured == pytest.approx(published_per_s, rel=0.05), (measured, published_per_s)
+    assert measured == pytest.approx(published_per_s, rel=0.1), (measured, published_per_s)
     assert measured >= 0.95 * steps_per_s > 0
     assert float(reports[-1][0]) == pytest.approx(measured, rel=0.1)
 

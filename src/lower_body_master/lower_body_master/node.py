@@ -68,6 +68,8 @@ class MasterNode(Node):
         self.watch = LivelinessWatch(s.joints, s.lockstep_grace_s
                                      if s.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
+        self._suspect: dict[str, float] = {}  # lapses seen while this node was stalled
+        self._last_poll = time.monotonic()
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         self._lost_at_ns: int | None = None
         self._braked = False
@@ -203,10 +205,25 @@ class MasterNode(Node):
             pass
 
     def _on_slave_liveliness(self, joint: str, info) -> None:
-        self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
+        now = time.monotonic()
+        alive = info.alive_count > 0
+        if not alive and now - self._last_poll > 3 * self.settings.lease_s:
+            # This node was not running (frozen, starved): the lapse may be its own. Decide
+            # once it runs again, if the slave stays silent for two more leases.
+            self._suspect[joint] = now
+            return
+        if alive:
+            self._suspect.pop(joint, None)
+        self._apply(joint, self.watch.changed(joint, alive, now))
 
     def _poll_watch(self) -> None:
-        for joint in self.watch.poll(time.monotonic()):
+        now = time.monotonic()
+        self._last_poll = now
+        for joint, since in list(self._suspect.items()):
+            if now - since > 2 * self.settings.lease_s:
+                del self._suspect[joint]
+                self._apply(joint, self.watch.changed(joint, False, now))
+        for joint in self.watch.poll(now):
             self._apply(joint, 'lost')
 
     def _apply(self, joint: str, what: str | None) -> None:
