@@ -86,7 +86,8 @@ class MasterNode(Node):
             self.create_subscription(
                 Float64MultiArray, topics.state(j), lambda m, j=j: self._on_slave_state(j),
                 supervised, event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)))
+                    liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)),
+                raw=True)  # only its arrival and liveliness matter here: no deserialization
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
