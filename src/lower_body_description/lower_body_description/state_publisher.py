@@ -18,10 +18,8 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import TransformStamped
 from lower_body_msgs_py import params, qos, topics
-from lower_body_msgs_py.errors import LowerBodyError
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -107,15 +105,8 @@ class StatePublisherNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run lower_body_description state_publisher``)."""
-    rclpy.init(args=args)
-    try:
-        node = StatePublisherNode()
-    except LowerBodyError as err:
-        print(f'state_publisher: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    return spin_until_shutdown(node)
+    from lower_body_msgs_py.runtime import run_node
+    return run_node('state_publisher', StatePublisherNode, args)
 
 
 if __name__ == '__main__':
