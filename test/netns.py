@@ -228,6 +228,12 @@ class StackRun:
         """Exit code of every node."""
         return {n.spec.name: n.process.returncode for n in self.nodes}
 
+    def failed_logs(self, tail: int = 4000) -> str:
+        """The end of the output of every node that exited non-zero (for assertion text)."""
+        return '\n'.join(f'--- {n.spec.name} (exit {n.process.returncode}):\n'
+                         f'{n.output()[-tail:]}' for n in self.nodes
+                         if n.process.returncode not in (None, 0))
+
     def crossed_bytes(self, host: str) -> tuple[int, int]:
         """(rx, tx) bytes the host's veth carried during the run."""
         (rx0, tx0), (rx1, tx1) = self.veth_bytes_before[host], self.veth_bytes_after[host]

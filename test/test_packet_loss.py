@@ -184,7 +184,7 @@ def test_lossy_run_completes_or_stops_safely(loss_runs, clock_mode, loss):
     run = res.run
     assert res.dropped > 0, 'the DROP rules dropped nothing: the loss is not on the path'
     # No crash: every node exited 0 (an asked-for stop included), no traceback anywhere.
-    assert all(code == 0 for code in run.codes.values()), (run.codes, run.logs()[-3000:])
+    assert all(code == 0 for code in run.codes.values()), (run.codes, run.failed_logs())
     assert 'Traceback' not in run.logs()
     # The joints end where the hardware allows.
     limits = load_joint_limits()

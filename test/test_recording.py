@@ -19,6 +19,8 @@ from lower_body_msgs_py.conversions import servo_state_from_msg
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.dds
 
@@ -32,6 +34,8 @@ class _Tap:
         self._publisher, self._sink = publisher, sink
 
     def publish(self, msg) -> None:
+        if isinstance(msg, bytes):  # the slave publishes its state serialized
+            msg = deserialize_message(msg, Float64MultiArray)
         self._sink.append(servo_state_from_msg(msg))
         self._publisher.publish(msg)
 
@@ -48,7 +52,7 @@ def run(tmp_path_factory):
     def started(_context, nodes):
         for j in RIGHT:
             node = nodes[f'{j}_slave']
-            node.pub_state = _Tap(node.pub_state, live[j])
+            node.alive.publishers[1] = _Tap(node.pub_state, live[j])
 
     spec = StackSpec(duration_s=0.25, settle_s=0.05, record=str(path))
     nodes = run_inprocess(spec, timeout_s=120, started=started)

@@ -20,16 +20,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.conversions import (
-    JointStateView,
-    effort_command_msg,
-    servo_state_msg,
-    setpoint_from_msg,
-    stamp_ns,
-)
+from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointStateView, JointStateWriter
+from lower_body_msgs_py.conversions import setpoint_from_msg, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.values import JointReading, Setpoint
+from lower_body_msgs_py.supervision import KeepAlive
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading, Setpoint
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -74,6 +70,11 @@ class SlaveNode(LifecycleNode):
             JointState, topics.effort_command(self.joint), supervised)
         self.pub_state = self.create_publisher(
             Float64MultiArray, topics.state(self.joint), supervised)
+        self.alive = KeepAlive([self.pub_effort, self.pub_state])
+        # Both go out every servo tick: serialized here (cdr.py), not through rclpy's converters.
+        self._effort_cdr = JointStateWriter([self.joint], 0, 0, 1)
+        n = len(SERVO_STATE_FIELDS)
+        self._state_cdr = Float64MultiArrayWriter(','.join(SERVO_STATE_FIELDS), n, n)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self._joint_states_layout: dict = {}
@@ -127,10 +128,10 @@ class SlaveNode(LifecycleNode):
             self.get_logger().warning(f'{self.joint}: lifecycle deactivate skipped: {err}')
 
     def _assert_alive(self) -> None:
-        """Liveliness from the control loop: this timer only runs while no callback hangs."""
+        """Liveliness from the control loop: this timer only runs while no callback hangs.
+        Each servo tick's publish asserts already; this covers the waits between ticks."""
         try:
-            self.pub_effort.assert_liveliness()
-            self.pub_state.assert_liveliness()
+            self.alive.beat()
         except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
             pass
 
@@ -167,7 +168,7 @@ class SlaveNode(LifecycleNode):
             return
         t = stamp_ns(msg.header.stamp)
         if t == self._last_stamp and self._last_command is not None:
-            self.pub_effort.publish(self._last_command)  # the sim asked again: same answer
+            self.alive.publish(0, self._last_command)  # the sim asked again: same answer
             return
         if t < self._last_stamp:
             return  # stale or duplicated older sample
@@ -219,9 +220,10 @@ class SlaveNode(LifecycleNode):
             self._deactivate_self()
         self._last_stamp = reading.stamp_ns
         self._last_output = out
-        self._last_command = effort_command_msg(self.joint, out.command)
-        self.pub_effort.publish(self._last_command)
-        self.pub_state.publish(servo_state_msg(out.state))
+        self._last_command = self._effort_cdr.serialize(out.command.stamp_ns,
+                                                        effort=(out.command.effort_nm,))
+        self.alive.publish(0, self._last_command)
+        self.alive.publish(1, self._state_cdr.serialize(out.state.as_tuple()))
         self.ticks += 1
         self.saturated_ticks += out.state.saturated
 

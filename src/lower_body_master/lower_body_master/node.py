@@ -26,7 +26,7 @@ from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, setpoint_ms
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.supervision import LivelinessWatch
+from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -65,6 +65,7 @@ class MasterNode(Node):
         supervised = qos.supervised(s.lease_s)
         self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), supervised)
                      for j in s.joints]
+        self.alive = KeepAlive(self.pubs)
         self.watch = LivelinessWatch(s.joints, s.lockstep_grace_s
                                      if s.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
@@ -119,8 +120,8 @@ class MasterNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         t = stamp_ns(msg.header.stamp)
         if t == self._last_tick_ns:
-            for pub, m in zip(self.pubs, self._cached):  # the sim re-sent this step
-                pub.publish(m)
+            for k, m in enumerate(self._cached):  # the sim re-sent this step
+                self.alive.publish(k, m)
             return
         if self._next_tick_ns is not None and t < self._next_tick_ns:
             return
@@ -154,8 +155,8 @@ class MasterNode(Node):
             self._set_slaves_active(False)
         sps = self.planner.setpoints(t, q, v)
         self._cached = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
-        for pub, m in zip(self.pubs, self._cached):
-            pub.publish(m)
+        for k, m in enumerate(self._cached):
+            self.alive.publish(k, m)
         self._last_tick_ns = t
         self.ticks += 1
         self._check_done(t)
@@ -200,8 +201,7 @@ class MasterNode(Node):
 
     def _assert_alive(self) -> None:
         try:
-            for pub in self.pubs:
-                pub.assert_liveliness()
+            self.alive.beat()  # only the set-point topics idle since the last beat
         except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
             pass
 

@@ -6,7 +6,6 @@ one-line reason, so nodes can reject bad input without a traceback.
 from __future__ import annotations
 
 import math
-import struct
 from typing import Sequence
 
 from builtin_interfaces.msg import Duration, Time
@@ -14,6 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from .cdr import JointStateView, header_stamp_ns_from_cdr  # noqa: F401 (re-export)
 from .errors import InvalidInputError
 from .values import SERVO_STATE_FIELDS, EffortCommand, JointReading, ServoState, Setpoint
 
@@ -156,127 +156,3 @@ def servo_state_from_msg(msg: Float64MultiArray) -> ServoState:
             f'servo state has {len(d)} values, expected {len(SERVO_STATE_FIELDS)}')
     return ServoState(round(d[0] * NS_PER_S), d[1], d[2], d[3], d[4], d[5], d[6],
                       bool(d[7]), int(d[8]))
-
-
-# --- raw (serialized) messages: the few fields a hot path needs -----------------------------
-
-_CDR_LE = struct.Struct('<iI')
-_CDR_BE = struct.Struct('>iI')
-
-
-def header_stamp_ns_from_cdr(raw: bytes) -> int:
-    """``header.stamp`` [ns] of a serialized message whose first field is a
-    ``std_msgs/Header`` (JointState, JointTrajectory, ...), without deserializing it.
-
-    CDR: a 4-byte encapsulation header (byte 1: 1 = little endian, 0 = big endian), then
-    ``int32 sec``, ``uint32 nanosec``. For a subscription created with ``raw=True`` that only
-    needs the stamp of most messages (the master skips 4 of 5 ``/joint_states`` between task
-    ticks); decode the rest with ``rclpy.serialization.deserialize_message``.
-    :raises InvalidInputError: on a buffer too short to hold a header stamp.
-    """
-    if len(raw) < 12:
-        raise InvalidInputError(f'serialized message of {len(raw)} bytes has no header stamp')
-    sec, nanosec = (_CDR_LE if raw[1] == 1 else _CDR_BE).unpack_from(raw, 4)
-    return sec * NS_PER_S + nanosec
-
-
-class _Stamp:
-    __slots__ = ('sec', 'nanosec')
-
-    def __init__(self, sec: int, nanosec: int):
-        self.sec, self.nanosec = sec, nanosec
-
-
-class _Header:
-    __slots__ = ('stamp',)
-
-    def __init__(self, stamp: _Stamp):
-        self.stamp = stamp
-
-
-class _Float64Seq:
-    """A read-only float64 sequence inside a CDR buffer (len, index, iteration)."""
-
-    __slots__ = ('_raw', '_fmt', '_off', '_n')
-
-    def __init__(self, raw: bytes, fmt: struct.Struct, off: int, n: int):
-        self._raw, self._fmt, self._off, self._n = raw, fmt, off, n
-
-    def __len__(self) -> int:
-        return self._n
-
-    def __getitem__(self, i: int) -> float:
-        if not 0 <= i < self._n:
-            raise IndexError(i)
-        return self._fmt.unpack_from(self._raw, self._off + 8 * i)[0]
-
-    def __iter__(self):
-        return (self[i] for i in range(self._n))
-
-
-class JointStateView:
-    """The fields of a serialized ``sensor_msgs/JointState`` a slave reads, without
-    deserializing the message (issue 6: ~57 µs per 10-joint message here).
-
-    Duck-types the message: ``header.stamp.sec/nanosec``, ``name`` (a list), ``position``,
-    ``velocity``, ``effort`` (lazy float64 sequences: ``len`` and indexing, bit-identical
-    values). The layout of the names is parsed once and reused while the bytes from the
-    frame id to the last name are unchanged (``cache``: a dict the caller keeps).
-    :raises InvalidInputError: on a truncated or malformed buffer.
-    """
-
-    __slots__ = ('header', 'name', 'position', 'velocity', 'effort')
-
-    def __init__(self, raw: bytes, cache: dict):
-        try:
-            self._parse(raw, cache)
-        except (struct.error, IndexError, UnicodeDecodeError, ValueError) as err:
-            raise InvalidInputError(f'malformed serialized JointState: {err}') from err
-
-    def _parse(self, raw: bytes, cache: dict) -> None:
-        little = raw[1] == 1
-        u32 = _U32_LE if little else _U32_BE
-        f64 = _F64_LE if little else _F64_BE
-        sec, nanosec = (_CDR_LE if little else _CDR_BE).unpack_from(raw, 4)
-        self.header = _Header(_Stamp(sec, nanosec))
-        key = cache.get('key')
-        if key is not None and raw[12:12 + len(key)] == key and cache['little'] == little:
-            names, o = cache['names'], cache['after_names']
-        else:
-            names, o = self._names(raw, u32)
-            cache.update(key=raw[12:4 + o], names=names, after_names=o, little=little)
-        self.name = names
-        seqs = []
-        for _ in range(3):  # position, velocity, effort
-            o = (o + 3) & ~3
-            n = u32.unpack_from(raw, 4 + o)[0]
-            o += 4
-            if n:
-                o = (o + 7) & ~7
-            if 4 + o + 8 * n > len(raw):
-                raise ValueError('sequence beyond the end of the buffer')
-            seqs.append(_Float64Seq(raw, f64, 4 + o, n))
-            o += 8 * n
-        self.position, self.velocity, self.effort = seqs
-
-    @staticmethod
-    def _names(raw: bytes, u32: struct.Struct) -> tuple[list[str], int]:
-        """The names and the payload offset just after them (CDR alignment from byte 4)."""
-        o = 8
-        o += 4 + u32.unpack_from(raw, 4 + o)[0]          # frame_id (length includes NUL)
-        o = (o + 3) & ~3
-        count = u32.unpack_from(raw, 4 + o)[0]
-        o += 4
-        names = []
-        for _ in range(count):
-            o = (o + 3) & ~3
-            length = u32.unpack_from(raw, 4 + o)[0]
-            if length < 1 or 4 + o + 4 + length > len(raw):
-                raise ValueError('string beyond the end of the buffer')
-            names.append(raw[4 + o + 4:4 + o + 4 + length - 1].decode())
-            o += 4 + length
-        return names, o
-
-
-_U32_LE, _U32_BE = struct.Struct('<I'), struct.Struct('>I')
-_F64_LE, _F64_BE = struct.Struct('<d'), struct.Struct('>d')

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import time
 from contextlib import ExitStack
 
 import rclpy
@@ -39,17 +40,29 @@ class LeanExecutor(rclpy.executors.Executor):
     rclpy's SingleThreadedExecutor rebuilds its wait set and wraps every callback in a Task
     and a coroutine, and triggers its guard condition twice per callback, so each callback
     costs an extra empty wake-up. This one keeps the entity lists until a node adds or
-    removes one (rclpy wakes the executor's guard condition then), waits once, and runs every
-    ready callback in place: timers, then subscriptions (each drained), services, clients,
-    guard conditions and waitables (QoS event handlers). Coroutine tasks (``create_task``,
-    futures of service clients) are handed to the stock implementation. Callbacks run in
-    the order rclpy uses (timers before subscriptions, node by node); single-threaded, so
-    callback groups never exclude anything.
+    removes one (rclpy wakes the executor's guard condition then) and runs every ready
+    callback in place: timers, then subscriptions (each drained), services, clients, guard
+    conditions and waitables (QoS event handlers). Coroutine tasks (``create_task``, futures
+    of service clients) are handed to the stock implementation. Single-threaded, so callback
+    groups never exclude anything.
+
+    Hot and cold entities: a node has a few subscriptions and timers that carry its loop,
+    and many entities that rarely fire: a dozen parameter and lifecycle services, clients, and
+    a QoS event handler per publisher and subscription, each a Python object visited twice
+    per wake. The blocking wait holds only subscriptions, timers and guard conditions; the
+    rest is polled (a zero-timeout wait on everything) every :attr:`cold_period_s` of wall
+    time, so a service request, a lifecycle transition or a liveliness change is served
+    within that period. Measured on the 5-slave lockstep stack: the cost outside the
+    callbacks fell from ~160 to ~XX µs per wake of a slave.
     """
+
+    #: Longest wait for a service, client or QoS event [s].
+    cold_period_s = 0.01
 
     def __init__(self, *, context=None):
         super().__init__(context=context)
         self._lists = None
+        self._next_cold_ns = 0
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -62,20 +75,16 @@ class LeanExecutor(rclpy.executors.Executor):
             waitables += node.waitables
         self._lists = (subs, timers, services, clients, guards, waitables)
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
-        self._waitset = _rclpy.WaitSet(len(subs), len(guards) + 2, len(timers), len(clients),
-                                       len(services), 0, self._context.handle)
-        self._has_waitables = bool(waitables)
-
-    def _waitset_for(self, waitables):
-        """A wait set sized for the waitables' entities too (rebuilt each wake)."""
-        subs, timers, services, clients, guards, _ = self._lists
+        handle = self._context.handle
+        self._hot_ws = _rclpy.WaitSet(len(subs), len(guards) + 2, len(timers), 0, 0, 0, handle)
+        # Sized once for the waitables' entities too (a QoS event handler's count is fixed).
         count = NumberOfEntities(len(subs), len(guards) + 2, len(timers), len(clients),
                                  len(services))
         for w in waitables:
             count += w.get_num_entities()
-        return _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions,
-                              count.num_timers, count.num_clients, count.num_services,
-                              count.num_events, self._context.handle)
+        self._full_ws = _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions,
+                                       count.num_timers, count.num_clients,
+                                       count.num_services, count.num_events, handle)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._tasks:  # coroutines and futures: the stock path
@@ -83,14 +92,24 @@ class LeanExecutor(rclpy.executors.Executor):
             return
         if self._lists is None:
             self._collect()
+        now = time.monotonic_ns()
+        if now >= self._next_cold_ns:
+            self._next_cold_ns = now + round(self.cold_period_s * 1e9)
+            self._wake(self._full_ws, True, 0)
+            return
+        timeout_ns = self._next_cold_ns - now
+        if timeout_sec is not None and timeout_sec >= 0:
+            timeout_ns = min(timeout_ns, timeout_sec_to_nsec(timeout_sec))
+        self._wake(self._hot_ws, False, timeout_ns)
+
+    def _wake(self, ws, cold: bool, timeout_ns: int) -> None:
+        """Wait on ``ws`` (with the cold entities if ``cold``), then run what is ready."""
         subs, timers, services, clients, guards, waitables = self._lists
+        if not cold:
+            services = clients = waitables = ()
         with ExitStack() as stack:
-            if waitables:
-                for w in waitables:
-                    stack.enter_context(w)
-                ws = self._waitset_for(waitables)
-            else:
-                ws = self._waitset
+            for w in waitables:
+                stack.enter_context(w)
             ws.clear_entities()
             for s in subs:
                 ws.add_subscription(s.handle)
@@ -106,7 +125,7 @@ class LeanExecutor(rclpy.executors.Executor):
             ws.add_guard_condition(self._sigint_gc.handle)
             for w in waitables:
                 w.add_to_wait_set(ws)
-            ws.wait(timeout_sec_to_nsec(timeout_sec))
+            ws.wait(timeout_ns)
             if self._is_shutdown:
                 return
             if not self._context.ok():
@@ -116,10 +135,11 @@ class LeanExecutor(rclpy.executors.Executor):
             ready_guards = ws.get_ready_entities('guard_condition')
             ready_timers = ws.get_ready_entities('timer')
             ready_subs = ws.get_ready_entities('subscription')
-            ready_services = ws.get_ready_entities('service')
-            ready_clients = ws.get_ready_entities('client')
+            ready_services = ws.get_ready_entities('service') if cold else ()
+            ready_clients = ws.get_ready_entities('client') if cold else ()
         if self._guard.handle.pointer in ready_guards:
             self._lists = None  # a node added or removed an entity: collect again
+            self._next_cold_ns = 0  # and serve what it added at once
         by_ptr = self._by_ptr
         try:
             for p in ready_timers:
@@ -207,11 +227,34 @@ def spin_until_shutdown(*nodes: Node) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        code = max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
-        for node in nodes:
+        while True:
+            try:
+                _clean_up(nodes)
+                break
+            except KeyboardInterrupt:  # see _clean_up: retried, nothing is left half done
+                pass
+    return max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
+
+
+def _clean_up(nodes) -> None:
+    """Destroy the nodes (each once) and shut rclpy down.
+
+    One Ctrl-C both stops the executor (rclpy's handler shuts the context down) and raises
+    ``KeyboardInterrupt`` at Python's next signal check, which can fall after the executor has
+    already returned, i.e. in here; before the fix the sim then exited 1 with a traceback
+    (CI, packet-loss test). Further SIGINTs are ignored from here on; an interrupted clean-up
+    is resumed by the caller.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for node in nodes:
+        if not getattr(node, '_lower_body_destroyed', False):
+            node._lower_body_destroyed = True
             node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    rclpy.try_shutdown()
 
 
 def run_node(prog: str, factory, args: list[str] | None = None) -> int:

@@ -1,4 +1,5 @@
-"""Deciding that a peer is lost from DDS liveliness events, with a grace period.
+"""Liveliness: asserting our own (:class:`KeepAlive`) and deciding that a peer is lost from
+DDS liveliness events, with a grace period (:class:`LivelinessWatch`).
 
 In real time a lapsed lease is acted on at once. In lockstep sim time stands still while a
 peer is silent, so nothing can move; a lapse is only acted on once it has lasted
@@ -42,3 +43,34 @@ class LivelinessWatch:
     def poll(self, now_s: float) -> list[str]:
         """Keys newly declared lost at ``now_s``."""
         return [k for k in list(self._silent_since) if self.poll_one(k, now_s) == 'lost']
+
+
+class KeepAlive:
+    """MANUAL_BY_TOPIC publishers whose liveliness is asserted only when it is needed.
+
+    Every write asserts a MANUAL_BY_TOPIC writer's liveliness; an explicit
+    ``assert_liveliness()`` sends a heartbeat to every matched reader, which cost the master
+    22 % of its CPU at 60 Hz × 5 publishers (py-spy, issue 6). Publish through
+    :meth:`publish`; call :meth:`beat` from a wall-clock timer (period < lease / 2) and only
+    the publishers that wrote nothing since the previous beat are asserted, i.e. while the
+    node waits. Works with any object that has ``publish`` and ``assert_liveliness``.
+    """
+
+    def __init__(self, publishers):
+        self.publishers = list(publishers)
+        self._wrote = [False] * len(self.publishers)
+        self.asserted = 0  # explicit assertions so far
+
+    def publish(self, index: int, msg) -> None:
+        """Publish ``msg`` on publisher ``index`` (this asserts its liveliness)."""
+        self.publishers[index].publish(msg)
+        self._wrote[index] = True
+
+    def beat(self) -> None:
+        """Assert every publisher that has not written since the last beat."""
+        for i, pub in enumerate(self.publishers):
+            if self._wrote[i]:
+                self._wrote[i] = False
+            else:
+                pub.assert_liveliness()
+                self.asserted += 1

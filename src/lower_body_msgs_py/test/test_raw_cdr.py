@@ -1,21 +1,30 @@
-"""The raw-CDR stamp reader equals the full deserialization (issue 6: hot-path parsing)."""
+"""The raw-CDR readers equal the full deserialization and the writers equal
+``serialize_message`` (issue 6: hot-path messages)."""
 from __future__ import annotations
 
 import struct
 
+import numpy as np
 import pytest
-from lower_body_msgs_py.conversions import (
+from lower_body_msgs_py.cdr import (
+    Float64MultiArrayWriter,
     JointStateView,
+    JointStateWriter,
     header_stamp_ns_from_cdr,
+)
+from lower_body_msgs_py.conversions import (
     joint_state_msg,
+    servo_state_from_msg,
+    servo_state_msg,
     setpoint_msg,
     stamp_ns,
 )
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
-from lower_body_msgs_py.values import Setpoint
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS, ServoState, Setpoint
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 
 @pytest.mark.parametrize('t_ns', [0, 1_000_000, 123_456_789_012, 2**31 * 10**9 - 1])
@@ -64,3 +73,53 @@ def test_joint_state_view_rejects_truncated_buffers():
         with pytest.raises(InvalidInputError):
             v = JointStateView(raw[:cut], {})
             v.velocity[9]
+
+
+# --- writers -------------------------------------------------------------------------------
+
+def _same_bytes_but_padding(ours: bytes, theirs: bytes, padding) -> None:
+    """rmw's buffer may run longer and leaves padding uninitialised: compare the rest."""
+    assert len(theirs) >= len(ours)
+    free = set(padding)
+    diff = [i for i in range(len(ours)) if i not in free and ours[i] != theirs[i]]
+    assert not diff, f'bytes differ at {diff[:10]}'
+
+
+@pytest.mark.parametrize('names,counts,frame_id', [
+    (ALL_JOINTS, (10, 10, 10), ''),
+    (['right_knee_pitch'], (0, 0, 1), ''),     # an effort command
+    (['a', 'bb', 'ccc'], (3, 0, 2), 'base'),
+    ([], (0, 0, 0), 'x'),
+])
+def test_joint_state_writer_equals_serialize_message(names, counts, frame_id):
+    writer = JointStateWriter(names, *counts)
+    rng = np.random.default_rng(len(names))
+    for t_ns in (0, 1_000_000, 123_456_789_012):
+        values = [rng.normal(size=n) * 10.0 ** rng.integers(-300, 300) for n in counts]
+        msg = joint_state_msg(t_ns, names, *[v.tolist() for v in values])
+        msg.header.frame_id = frame_id
+        if frame_id:
+            writer = JointStateWriter(names, *counts, frame_id=frame_id)
+        ours = writer.serialize(t_ns, *values)
+        _same_bytes_but_padding(ours, serialize_message(msg), writer.padding)
+        back = deserialize_message(ours, JointState)
+        assert stamp_ns(back.header.stamp) == t_ns and list(back.name) == list(names)
+        for field, v in zip(('position', 'velocity', 'effort'), values):
+            assert np.array_equal(np.array(getattr(back, field)), v)
+
+
+def test_joint_state_writer_rejects_wrong_lengths():
+    writer = JointStateWriter(['a', 'b'], 2, 2, 2)
+    with pytest.raises(ValueError):
+        writer.serialize(0, [1.0], [1.0, 2.0], [1.0, 2.0])
+
+
+def test_float64_multi_array_writer_equals_serialize_message():
+    label = ','.join(SERVO_STATE_FIELDS)
+    writer = Float64MultiArrayWriter(label, len(SERVO_STATE_FIELDS), len(SERVO_STATE_FIELDS))
+    state = ServoState(5_000_000, 0.1, -0.2, 1e-3, 3.5, -1.25, 12.0, True, 2)
+    ours = writer.serialize(state.as_tuple())
+    _same_bytes_but_padding(ours, serialize_message(servo_state_msg(state)), writer.padding)
+    assert servo_state_from_msg(deserialize_message(ours, Float64MultiArray)) == state
+    with pytest.raises(ValueError):
+        writer.serialize([1.0])

@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_description.actuators import load_actuators
 from lower_body_description.paths import urdf_path
 from lower_body_msgs_py import params, qos, topics
+from lower_body_msgs_py.cdr import JointStateView, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
@@ -136,8 +137,10 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self._msg = JointState()
-        self._msg.name = list(ALL_JOINTS)
+        n = len(ALL_JOINTS)  # published every step: serialized here, not by rclpy (cdr.py)
+        self._states_cdr = JointStateWriter(ALL_JOINTS, n, n, n)
+        self._command_layouts = {j: {} for j in self.driven}
+        self._index = {j: i for i, j in enumerate(ALL_JOINTS)}
         self._clock = ClockMsg()
         self.watch = LivelinessWatch(driven, grace if self.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
@@ -145,9 +148,10 @@ class SimNode(Node):
         for joint in self.driven:
             self.create_subscription(
                 JointState, topics.effort_command(joint),
-                lambda m, j=joint: self._on_command(j, m), qos.supervised(lease),
+                lambda m, j=joint: self._on_command_raw(j, m), qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=lambda info, j=joint: self._on_liveliness(j, info)))
+                    liveliness=lambda info, j=joint: self._on_liveliness(j, info)),
+                raw=True)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.resend_s, self._on_resend, clock=wall)
         if self.clock_mode == 'realtime':
@@ -167,7 +171,18 @@ class SimNode(Node):
         """Sim time of the current step."""
         return self.step * self.dt_ns
 
-    def _on_command(self, joint: str, msg: JointState) -> None:
+    def _on_command_raw(self, joint: str, raw: bytes) -> None:
+        """An effort command read in place (same validation as the deserialized message)."""
+        try:
+            msg = JointStateView(raw, self._command_layouts[joint])
+        except InvalidInputError as err:
+            self.rejected += 1
+            self.get_logger().warning(f'effort command rejected: {err}',
+                                      throttle_duration_sec=1.0)
+            return
+        self._on_command(joint, msg)
+
+    def _on_command(self, joint: str, msg: JointState | JointStateView) -> None:
         try:
             cmd = effort_command_from_msg(msg, joint)
         except InvalidInputError as err:
@@ -176,7 +191,7 @@ class SimNode(Node):
                                       throttle_duration_sec=1.0)
             return
         self.probe.answered(cmd.stamp_ns)
-        i = ALL_JOINTS.index(joint)
+        i = self._index[joint]
         self._latest[i] = cmd.effort_nm
         self._latest_stamp[i] = cmd.stamp_ns
         if self.clock_mode == 'lockstep' and self.barrier.offer(joint, cmd.stamp_ns,
@@ -266,15 +281,10 @@ class SimNode(Node):
         q, v = self.physics.read()
         self._true_q, self._true_v = q, v
         q_m, v_m = self.sensor.read(q, v)
-        stamp = time_msg(self.stamp_ns)
-        msg = self._msg
-        msg.header.stamp = stamp
-        msg.position = q_m.tolist()
-        msg.velocity = v_m.tolist()
-        msg.effort = self.applied.tolist()
-        self.pub_states.publish(msg)  # the lockstep's critical path first
+        self.pub_states.publish(  # the lockstep's critical path first
+            self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied))
         if self.step % self.clock_period_steps == 0:
-            self._clock.clock = stamp
+            self._clock.clock = time_msg(self.stamp_ns)
             self.pub_clock.publish(self._clock)
         self.probe.published(self.step)
 

@@ -1,0 +1,254 @@
+"""Serialized (CDR) messages on the hot paths, read and written without rclpy's converters.
+
+rclpy turns every message into a Python object field by field (``convert_to_py`` /
+``convert_from_py``); on the 1 kHz lockstep loop that costs more than the control law. The
+few message shapes the loop carries are read and written here directly in their OMG CDR
+(XCDR1) form, as ``rmw_serialize`` lays them out:
+
+* bytes 0-3: the encapsulation header (``00 01 00 00``: plain CDR, little endian);
+* then the fields in declaration order, every primitive aligned to its own size counted from
+  byte 4; a ``string`` is ``uint32 length`` (NUL included) + bytes + NUL; a sequence is
+  ``uint32 count`` + its elements (a ``float64`` element aligned to 8, so an empty sequence
+  carries no padding).
+
+Writers publish with ``Publisher.publish(bytes)`` and readers take ``raw=True`` subscriptions;
+``test_raw_cdr.py`` checks every writer byte for byte against ``serialize_message`` and every
+reader against ``deserialize_message``. Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import struct
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+NS_PER_S = 1_000_000_000
+_ENCAPSULATION_LE = b'\x00\x01\x00\x00'
+_STAMP_LE = struct.Struct('<iI')
+_U32_LE = struct.Struct('<I')
+
+
+class _Writer:
+    """Builds a CDR template: fields appended with the alignment rules, offsets recorded."""
+
+    def __init__(self):
+        self.buf = bytearray(_ENCAPSULATION_LE)
+        self.padding: list[int] = []  # byte positions that are alignment padding
+
+    @property
+    def offset(self) -> int:
+        return len(self.buf)
+
+    def align(self, size: int) -> None:
+        pad = (-(len(self.buf) - 4)) % size
+        self.padding += range(len(self.buf), len(self.buf) + pad)
+        self.buf += b'\x00' * pad
+
+    def u32(self, value: int) -> int:
+        self.align(4)
+        at = len(self.buf)
+        self.buf += _U32_LE.pack(value)
+        return at
+
+    def string(self, text: str) -> None:
+        data = text.encode()
+        self.u32(len(data) + 1)
+        self.buf += data + b'\x00'
+
+    def float64s(self, n: int) -> int:
+        """A float64 sequence of ``n`` zeros; returns the offset of its first element."""
+        self.u32(n)
+        if n:
+            self.align(8)
+        at = len(self.buf)
+        self.buf += b'\x00' * (8 * n)
+        return at
+
+    def stamp(self) -> int:
+        at = len(self.buf)
+        self.buf += _STAMP_LE.pack(0, 0)
+        return at
+
+
+def _stamp_fields(stamp_ns: int) -> tuple[int, int]:
+    return stamp_ns // NS_PER_S, stamp_ns % NS_PER_S
+
+
+class JointStateWriter:
+    """``sensor_msgs/JointState`` with fixed names and fixed sequence lengths, serialized.
+
+    The bytes around the values (frame id, names, counts, padding) are laid out once;
+    :meth:`serialize` writes the stamp and the values into a copy.
+    """
+
+    def __init__(self, names: Sequence[str], n_position: int, n_velocity: int,
+                 n_effort: int, frame_id: str = ''):
+        w = _Writer()
+        self._stamp_at = w.stamp()
+        w.string(frame_id)
+        w.u32(len(names))
+        for name in names:
+            w.string(name)
+        self._at = [(w.float64s(n), n) for n in (n_position, n_velocity, n_effort)]
+        self._template = bytes(w.buf)
+        self.padding = tuple(w.padding)  # free bytes (rmw leaves them uninitialised)
+
+    def serialize(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
+        """The message's CDR bytes; each value sequence must have its declared length."""
+        buf = bytearray(self._template)
+        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(stamp_ns))
+        for (at, n), values in zip(self._at, (position, velocity, effort)):
+            if len(values) != n:
+                raise ValueError(f'{len(values)} values for a sequence of {n}')
+            if n:
+                buf[at:at + 8 * n] = np.asarray(values, dtype='<f8').tobytes()
+        return bytes(buf)
+
+
+class Float64MultiArrayWriter:
+    """``std_msgs/Float64MultiArray`` with a fixed one-dimension layout, serialized."""
+
+    def __init__(self, label: str, size: int, stride: int):
+        w = _Writer()
+        w.u32(1)            # layout.dim: one MultiArrayDimension
+        w.string(label)
+        w.u32(size)
+        w.u32(stride)
+        w.u32(0)            # layout.data_offset
+        self._data_at = w.float64s(size)
+        self._n = size
+        self._template = bytes(w.buf)
+        self.padding = tuple(w.padding)
+
+    def serialize(self, data: Sequence[float]) -> bytes:
+        """The message's CDR bytes for ``data`` (exactly ``size`` values)."""
+        if len(data) != self._n:
+            raise ValueError(f'{len(data)} values for an array of {self._n}')
+        buf = bytearray(self._template)
+        buf[self._data_at:] = np.asarray(data, dtype='<f8').tobytes()
+        return bytes(buf)
+
+
+# --- readers -------------------------------------------------------------------------------
+
+_CDR_BE = struct.Struct('>iI')
+_CDR_LE = _STAMP_LE
+_U32_BE = struct.Struct('>I')
+_F64_LE, _F64_BE = struct.Struct('<d'), struct.Struct('>d')
+
+
+def header_stamp_ns_from_cdr(raw: bytes) -> int:
+    """``header.stamp`` [ns] of a serialized message whose first field is a
+    ``std_msgs/Header`` (JointState, JointTrajectory, ...), without deserializing it.
+
+    CDR: a 4-byte encapsulation header (byte 1: 1 = little endian, 0 = big endian), then
+    ``int32 sec``, ``uint32 nanosec``. For a subscription created with ``raw=True`` that only
+    needs the stamp of most messages (the master skips 4 of 5 ``/joint_states`` between task
+    ticks); decode the rest with ``rclpy.serialization.deserialize_message``.
+    :raises InvalidInputError: on a buffer too short to hold a header stamp.
+    """
+    if len(raw) < 12:
+        raise InvalidInputError(f'serialized message of {len(raw)} bytes has no header stamp')
+    sec, nanosec = (_CDR_LE if raw[1] == 1 else _CDR_BE).unpack_from(raw, 4)
+    return sec * NS_PER_S + nanosec
+
+
+class _Stamp:
+    __slots__ = ('sec', 'nanosec')
+
+    def __init__(self, sec: int, nanosec: int):
+        self.sec, self.nanosec = sec, nanosec
+
+
+class _Header:
+    __slots__ = ('stamp',)
+
+    def __init__(self, stamp: _Stamp):
+        self.stamp = stamp
+
+
+class _Float64Seq:
+    """A read-only float64 sequence inside a CDR buffer (len, index, iteration)."""
+
+    __slots__ = ('_raw', '_fmt', '_off', '_n')
+
+    def __init__(self, raw: bytes, fmt: struct.Struct, off: int, n: int):
+        self._raw, self._fmt, self._off, self._n = raw, fmt, off, n
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i: int) -> float:
+        if not 0 <= i < self._n:
+            raise IndexError(i)
+        return self._fmt.unpack_from(self._raw, self._off + 8 * i)[0]
+
+    def __iter__(self):
+        return (self[i] for i in range(self._n))
+
+
+class JointStateView:
+    """The fields of a serialized ``sensor_msgs/JointState`` a slave reads, without
+    deserializing the message (issue 6: ~57 µs per 10-joint message here).
+
+    Duck-types the message: ``header.stamp.sec/nanosec``, ``name`` (a list), ``position``,
+    ``velocity``, ``effort`` (lazy float64 sequences: ``len`` and indexing, bit-identical
+    values). The layout of the names is parsed once and reused while the bytes from the
+    frame id to the last name are unchanged (``cache``: a dict the caller keeps).
+    :raises InvalidInputError: on a truncated or malformed buffer.
+    """
+
+    __slots__ = ('header', 'name', 'position', 'velocity', 'effort')
+
+    def __init__(self, raw: bytes, cache: dict):
+        try:
+            self._parse(raw, cache)
+        except (struct.error, IndexError, UnicodeDecodeError, ValueError) as err:
+            raise InvalidInputError(f'malformed serialized JointState: {err}') from err
+
+    def _parse(self, raw: bytes, cache: dict) -> None:
+        little = raw[1] == 1
+        u32 = _U32_LE if little else _U32_BE
+        f64 = _F64_LE if little else _F64_BE
+        sec, nanosec = (_CDR_LE if little else _CDR_BE).unpack_from(raw, 4)
+        self.header = _Header(_Stamp(sec, nanosec))
+        key = cache.get('key')
+        if key is not None and raw[12:12 + len(key)] == key and cache['little'] == little:
+            names, o = cache['names'], cache['after_names']
+        else:
+            names, o = self._names(raw, u32)
+            cache.update(key=raw[12:4 + o], names=names, after_names=o, little=little)
+        self.name = names
+        seqs = []
+        for _ in range(3):  # position, velocity, effort
+            o = (o + 3) & ~3
+            n = u32.unpack_from(raw, 4 + o)[0]
+            o += 4
+            if n:
+                o = (o + 7) & ~7
+            if 4 + o + 8 * n > len(raw):
+                raise ValueError('sequence beyond the end of the buffer')
+            seqs.append(_Float64Seq(raw, f64, 4 + o, n))
+            o += 8 * n
+        self.position, self.velocity, self.effort = seqs
+
+    @staticmethod
+    def _names(raw: bytes, u32: struct.Struct) -> tuple[list[str], int]:
+        """The names and the payload offset just after them (CDR alignment from byte 4)."""
+        o = 8
+        o += 4 + u32.unpack_from(raw, 4 + o)[0]          # frame_id (length includes NUL)
+        o = (o + 3) & ~3
+        count = u32.unpack_from(raw, 4 + o)[0]
+        o += 4
+        names = []
+        for _ in range(count):
+            o = (o + 3) & ~3
+            length = u32.unpack_from(raw, 4 + o)[0]
+            if length < 1 or 4 + o + 4 + length > len(raw):
+                raise ValueError('string beyond the end of the buffer')
+            names.append(raw[4 + o + 4:4 + o + 4 + length - 1].decode())
+            o += 4 + length
+        return names, o
+
