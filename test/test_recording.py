@@ -52,7 +52,7 @@ def run(tmp_path_factory):
     def started(_context, nodes):
         for j in RIGHT:
             node = nodes[f'{j}_slave']
-            node.alive.publishers[1] = _Tap(node.pub_state, live[j])
+            node.pub_state = _Tap(node.pub_state, live[j])
 
     spec = StackSpec(duration_s=0.25, settle_s=0.05, record=str(path))
     nodes = run_inprocess(spec, timeout_s=120, started=started)

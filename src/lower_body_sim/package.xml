@@ -10,6 +10,8 @@
   <exec_depend>lower_body_msgs_py</exec_depend>
   <exec_depend>lower_body_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-pybullet</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -1,14 +1,14 @@
 """The joint slave node: a thin shell around :class:`~joint_slave.servo.JointServo`.
 
 Subscribes ``/joint_states`` (its joint's reading) and its set-point topic; publishes its
-effort command, its servo state and ``/diagnostics``. In lockstep it answers every sim step
-exactly once, after the set-point that step needs has arrived.
+effort command, its servo state (while anyone subscribes) and ``/diagnostics``. In lockstep
+it answers every sim step exactly once, after the set-point that step needs has arrived.
 
 It is a lifecycle node: the joint is energised only once configured and activated
 (``autostart`` does both at start-up, like a lifecycle manager would); deactivation latches
-the damped brake. Its effort-command and state publishers carry MANUAL_BY_TOPIC liveliness,
-asserted from the control loop, so the sim and the master notice within one lease when it
-dies, freezes or hangs; it watches the master's liveliness the same way.
+the damped brake. Its heartbeat topic carries MANUAL_BY_TOPIC liveliness, asserted from the
+control loop, so the sim and the master notice within one lease when it dies, freezes or
+hangs; it watches the master's liveliness (on the set-points) the same way.
 
 Run: ``ros2 run joint_slave slave --ros-args -p joint:=right_knee_pitch`` (or the ``slave``
 console script of the pip install).
@@ -24,14 +24,13 @@ from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointStateView, Join
 from lower_body_msgs_py.conversions import setpoint_from_msg, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.supervision import KeepAlive
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading, Setpoint
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .config import declare_and_load
@@ -67,10 +66,13 @@ class SlaveNode(LifecycleNode):
 
         supervised = qos.supervised(self.settings.lease_s)
         self.pub_effort = self.create_publisher(
-            JointState, topics.effort_command(self.joint), supervised)
+            JointState, topics.effort_command(self.joint), qos.CONTROL)
         self.pub_state = self.create_publisher(
-            Float64MultiArray, topics.state(self.joint), supervised)
-        self.alive = KeepAlive([self.pub_effort, self.pub_state])
+            Float64MultiArray, topics.state(self.joint), qos.CONTROL)
+        # Liveliness on a topic of its own: the sim and the master watch it without taking
+        # a sample per tick, and the 1 kHz writers above carry no liveliness bookkeeping.
+        self.pub_heartbeat = self.create_publisher(Empty, topics.heartbeat(self.joint),
+                                                   supervised)
         # Both go out every servo tick: serialized here (cdr.py), not through rclpy's converters.
         self._effort_cdr = JointStateWriter([self.joint], 0, 0, 1)
         n = len(SERVO_STATE_FIELDS)
@@ -85,7 +87,7 @@ class SlaveNode(LifecycleNode):
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
-        self.create_timer(self.settings.lease_s / 3, self._assert_alive, clock=wall)
+        self.create_timer(self.settings.lease_s / 4, self._assert_alive, clock=wall)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         if self.settings.autostart:
             self.trigger_configure()
@@ -128,10 +130,9 @@ class SlaveNode(LifecycleNode):
             self.get_logger().warning(f'{self.joint}: lifecycle deactivate skipped: {err}')
 
     def _assert_alive(self) -> None:
-        """Liveliness from the control loop: this timer only runs while no callback hangs.
-        Each servo tick's publish asserts already; this covers the waits between ticks."""
+        """Liveliness from the control loop: this timer only runs while no callback hangs."""
         try:
-            self.alive.beat()
+            self.pub_heartbeat.assert_liveliness()
         except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
             pass
 
@@ -168,7 +169,7 @@ class SlaveNode(LifecycleNode):
             return
         t = stamp_ns(msg.header.stamp)
         if t == self._last_stamp and self._last_command is not None:
-            self.alive.publish(0, self._last_command)  # the sim asked again: same answer
+            self.pub_effort.publish(self._last_command)  # the sim asked again: same answer
             return
         if t < self._last_stamp:
             return  # stale or duplicated older sample
@@ -222,8 +223,9 @@ class SlaveNode(LifecycleNode):
         self._last_output = out
         self._last_command = self._effort_cdr.serialize(out.command.stamp_ns,
                                                         effort=(out.command.effort_nm,))
-        self.alive.publish(0, self._last_command)
-        self.alive.publish(1, self._state_cdr.serialize(out.state.as_tuple()))
+        self.pub_effort.publish(self._last_command)
+        if self.pub_state.get_subscription_count():  # for the recorder and tools only
+            self.pub_state.publish(self._state_cdr.serialize(out.state.as_tuple()))
         self.ticks += 1
         self.saturated_ticks += out.state.saturated
 

@@ -5,7 +5,7 @@ task tick it publishes one set-point per joint; it serves start/stop/hold/enable
 (std_srvs/Trigger), accepts ``trajectory_msgs/JointTrajectory`` on
 ``/lower_body/joint_trajectory`` and supervises every slave.
 
-Supervision: each slave's state topic carries MANUAL_BY_TOPIC liveliness asserted from the
+Supervision: each slave's heartbeat topic carries MANUAL_BY_TOPIC liveliness asserted from the
 slave's control loop. When one lapses the master stops the motion — every joint holds its
 current desired position — reports it on ``/diagnostics`` and in the log, and after
 ``brake_after_s`` of sim time deactivates every slave (lifecycle), which latches their
@@ -34,7 +34,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -60,7 +60,6 @@ class MasterNode(Node):
         self._pending_trajectory = None
         self.rejected = 0
         self.ticks = 0
-        self.slave_seen = {j: 0.0 for j in s.joints}
 
         supervised = qos.supervised(s.lease_s)
         self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), supervised)
@@ -83,12 +82,12 @@ class MasterNode(Node):
                                  qos.CONTROL, raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
-        for j in s.joints:
+        for j in s.joints:  # liveliness only: no samples, so no wake-up per servo tick
             self.create_subscription(
-                Float64MultiArray, topics.state(j), lambda m, j=j: self._on_slave_state(j),
-                supervised, event_callbacks=SubscriptionEventCallbacks(
+                Empty, topics.heartbeat(j), lambda _m: None, supervised,
+                event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)),
-                raw=True)  # only its arrival and liveliness matter here: no deserialization
+                raw=True)
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
@@ -193,9 +192,6 @@ class MasterNode(Node):
             return
         self._done_since_ns = None
         self.get_logger().info(f'master: trajectory of {len(msg.points)} points accepted')
-
-    def _on_slave_state(self, joint: str) -> None:
-        self.slave_seen[joint] = time.monotonic()
 
     # --- supervision -----------------------------------------------------------------------
 
@@ -329,8 +325,7 @@ class MasterNode(Node):
                                   throttle_duration_sec=1.0)
 
     def _publish_diagnostics(self) -> None:
-        now = time.monotonic()
-        silent = [j for j, seen in self.slave_seen.items() if now - seen > 1.0]
+        silent = sorted(self.watch.silent - self.lost)  # lease lapsed, not yet declared lost
         values = {'task': self.planner.task_name, 'ticks': self.ticks,
                   'rejected_inputs': self.rejected, 'silent_slaves': ','.join(silent),
                   'lost_slaves': ','.join(sorted(self.lost)), 'braked': self._braked}

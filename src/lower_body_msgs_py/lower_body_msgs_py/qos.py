@@ -49,9 +49,9 @@ def tf_static(depth: int = 1) -> QoSProfile:
 def supervised(lease_s: float) -> QoSProfile:
     """CONTROL plus MANUAL_BY_TOPIC liveliness with a lease of ``lease_s``.
 
-    Used on the topics whose publisher's health matters (set-points, effort commands,
-    servo states). The publisher asserts liveliness from its control loop (every publish,
-    and a wall-clock timer while it waits), so a killed, frozen or hung node is reported
+    Used on the topics whose publisher's health matters (the master's set-points, each
+    slave's heartbeat). The publisher asserts liveliness from its control loop (every
+    publish, and a wall-clock timer while it waits), so a killed, frozen or hung node is reported
     lost one lease after its last assertion; AUTOMATIC liveliness would only notice a dead
     process. Subscribers requesting the same lease get a liveliness-changed event.
     """

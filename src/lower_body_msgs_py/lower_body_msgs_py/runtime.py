@@ -34,6 +34,9 @@ def use_stack_dds_profile() -> None:
 EXECUTOR_ENV = 'LOWER_BODY_EXECUTOR'
 
 
+_UNREADABLE = object()
+
+
 class LeanExecutor(rclpy.executors.Executor):
     """A single-threaded executor with a short path per wake-up (issue 6).
 
@@ -102,6 +105,24 @@ class LeanExecutor(rclpy.executors.Executor):
             timeout_ns = min(timeout_ns, timeout_sec_to_nsec(timeout_sec))
         self._wake(self._hot_ws, False, timeout_ns)
 
+    def _take_event(self, waitable):
+        """A waitable's data, or ``_UNREADABLE`` if rclpy cannot convert it.
+
+        rclpy 7.1 builds the event's Python object in C++; for an event it has no type for
+        (seen once here: two slaves' ``RuntimeError: Unable to convert call argument '0' to
+        Python object`` while stacks of another build were on the same domain) that raises
+        and would end the node. The event is dropped with one log line instead.
+        """
+        try:
+            return waitable.take_data()
+        except RuntimeError as err:
+            if not getattr(self, '_event_error_logged', False):
+                self._event_error_logged = True
+                nodes = self.get_nodes()
+                if nodes:
+                    nodes[0].get_logger().error(f'a QoS event could not be read, ignored: {err}')
+            return _UNREADABLE
+
     def _wake(self, ws, cold: bool, timeout_ns: int) -> None:
         """Wait on ``ws`` (with the cold entities if ``cold``), then run what is ready."""
         subs, timers, services, clients, guards, waitables = self._lists
@@ -130,8 +151,8 @@ class LeanExecutor(rclpy.executors.Executor):
                 return
             if not self._context.ok():
                 raise ExternalShutdownException()
-            ready_waitables = [w for w in waitables if w.is_ready(ws)]
-            data = [(w, w.take_data()) for w in ready_waitables]
+            data = [(w, d) for w in waitables if w.is_ready(ws)
+                    and (d := self._take_event(w)) is not _UNREADABLE]
             ready_guards = ws.get_ready_entities('guard_condition')
             ready_timers = ws.get_ready_entities('timer')
             ready_subs = ws.get_ready_entities('subscription')

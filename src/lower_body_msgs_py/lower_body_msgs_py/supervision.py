@@ -40,6 +40,11 @@ class LivelinessWatch:
         self.lost.add(key)
         return 'lost'
 
+    @property
+    def silent(self) -> set[str]:
+        """Keys whose liveliness has lapsed (lost or within the grace period)."""
+        return set(self._silent_since)
+
     def poll(self, now_s: float) -> list[str]:
         """Keys newly declared lost at ``now_s``."""
         return [k for k in list(self._silent_since) if self.poll_one(k, now_s) == 'lost']

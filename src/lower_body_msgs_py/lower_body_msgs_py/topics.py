@@ -6,7 +6,8 @@
 | ``/clock`` | rosgraph_msgs/Clock | sim -> every node with use_sim_time |
 | ``/lower_body/<joint>/setpoint`` | trajectory_msgs/JointTrajectory | master -> slave |
 | ``/lower_body/<joint>/effort_command`` | sensor_msgs/JointState | slave -> sim |
-| ``/lower_body/<joint>/state`` | std_msgs/Float64MultiArray | slave -> master |
+| ``/lower_body/<joint>/state`` | std_msgs/Float64MultiArray | slave -> recorder, tools |
+| ``/lower_body/<joint>/heartbeat`` | std_msgs/Empty (liveliness only) | slave -> master, sim |
 | ``/lower_body/joint_trajectory`` | trajectory_msgs/JointTrajectory | user -> master |
 | ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | every node -> anyone |
 | ``/robot_description`` | std_msgs/String (transient local) | state_publisher -> anyone |
@@ -51,5 +52,11 @@ def effort_command(joint: str) -> str:
 
 
 def state(joint: str) -> str:
-    """Servo state report of one joint (slave -> master)."""
+    """Servo state report of one joint, every servo tick (slave -> recorder, tools)."""
     return f'{NAMESPACE}/{check_joint(joint)}/state'
+
+
+def heartbeat(joint: str) -> str:
+    """Liveliness of one joint's slave (slave -> master, sim): no samples are published;
+    the slave asserts MANUAL_BY_TOPIC liveliness on it from its control loop."""
+    return f'{NAMESPACE}/{check_joint(joint)}/heartbeat'

@@ -31,6 +31,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
 
 from .lockstep import StepBarrier
 from .physics import PybulletLowerBody
@@ -148,7 +149,9 @@ class SimNode(Node):
         for joint in self.driven:
             self.create_subscription(
                 JointState, topics.effort_command(joint),
-                lambda m, j=joint: self._on_command_raw(j, m), qos.supervised(lease),
+                lambda m, j=joint: self._on_command_raw(j, m), qos.CONTROL, raw=True)
+            self.create_subscription(  # liveliness only: the slave publishes no samples
+                Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=joint: self._on_liveliness(j, info)),
                 raw=True)

@@ -5,11 +5,12 @@ This stack keeps everything that costs per message and drops only the physics: a
 process with a mock backend (the joints stay where they are: only the messages matter),
 publishing one ``sensor_msgs/JointState`` of all N joints and ``/clock`` per step and waiting
 for every joint's effort command (the same barrier); a master that sends every joint a
-one-point ``JointTrajectory`` set-point every 5th step and listens to every servo state; and
-N slave processes that each run a real :class:`~joint_slave.servo.JointServo` (joint i uses
-the actuator of table joint i mod 10), wait for their set-point as the real slave does and
-answer with a ``JointState`` effort and a ``Float64MultiArray`` state. Same message types,
-QoS, conversions and executor as the real nodes; topics under ``/bench_synth``.
+one-point ``JointTrajectory`` set-point every 5th step; and N slave processes that each run a
+real :class:`~joint_slave.servo.JointServo` (joint i uses the actuator of table joint i mod
+10), wait for their set-point as the real slave does and answer with a ``JointState`` effort
+(their state topic, like the real one, is published only while subscribed: nobody does
+here). Same message types, QoS, hand-written CDR (``cdr.py``) and executor as the real
+nodes; topics under ``/bench_synth``; no liveliness.
 
     python -m lower_body_master.bench.synthetic sim|master|slave N [index] [probe.npz]
 """
@@ -21,10 +22,9 @@ import numpy as np
 import rclpy
 from joint_slave.servo import JointServo, servo_config
 from lower_body_msgs_py import qos
+from lower_body_msgs_py.cdr import JointStateView, JointStateWriter
 from lower_body_msgs_py.conversions import (
     effort_command_from_msg,
-    effort_command_msg,
-    servo_state_msg,
     setpoint_from_msg,
     setpoint_msg,
     stamp_ns,
@@ -38,7 +38,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 NS = '/bench_synth'
@@ -66,13 +65,13 @@ class SynthSim(Node):
         self.probe_path = probe_path
         self.pub = self.create_publisher(JointState, STATES, qos.CONTROL)
         self.pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
-        self.msg = JointState()
-        self.msg.name = self.names
+        self.writer = JointStateWriter(self.names, n, n, n)
         self.clock = ClockMsg()
+        self.layouts = [{} for _ in self.names]
         for i, name in enumerate(self.names):
             self.create_subscription(JointState, f'{NS}/{name}/effort_command',
                                      lambda m, i=i, j=name: self._on_command(i, j, m),
-                                     qos.CONTROL)
+                                     qos.CONTROL, raw=True)
         self.started = False
         self.matched = 0
         self.seen = 0
@@ -90,8 +89,8 @@ class SynthSim(Node):
             self._publish()  # start, or re-send: nobody answered for 50 ms
         self.seen = self.step
 
-    def _on_command(self, i: int, joint: str, msg: JointState) -> None:
-        cmd = effort_command_from_msg(msg, joint)
+    def _on_command(self, i: int, joint: str, raw: bytes) -> None:
+        cmd = effort_command_from_msg(JointStateView(raw, self.layouts[i]), joint)
         self.probe.answered(cmd.stamp_ns)
         if cmd.stamp_ns != self.step * DT_NS:
             return
@@ -103,14 +102,10 @@ class SynthSim(Node):
             self._publish()
 
     def _publish(self) -> None:
-        stamp = time_msg(self.step * DT_NS)
-        self.msg.header.stamp = stamp
-        self.msg.position = self.q.tolist()
-        self.msg.velocity = self.v.tolist()
-        self.msg.effort = self.tau.tolist()
-        self.clock.clock = stamp
-        self.pub_clock.publish(self.clock)
-        self.pub.publish(self.msg)
+        self.pub.publish(self.writer.serialize(self.step * DT_NS, self.q, self.v, self.tau))
+        if self.step % 10 == 0:  # as the real sim's clock_period_steps
+            self.clock.clock = time_msg(self.step * DT_NS)
+            self.pub_clock.publish(self.clock)
         self.probe.published(self.step)
 
     def destroy_node(self):
@@ -119,7 +114,7 @@ class SynthSim(Node):
 
 
 class SynthMaster(Node):
-    """Hold set-points for every joint every TASK_STEPS steps; listens to every state."""
+    """Hold set-points for every joint every TASK_STEPS steps."""
 
     def __init__(self, n: int):
         super().__init__('synth_master',
@@ -127,13 +122,12 @@ class SynthMaster(Node):
         self.names = _names(n)
         self.pubs = [self.create_publisher(JointTrajectory, f'{NS}/{j}/setpoint', qos.CONTROL)
                      for j in self.names]
-        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL)
-        for j in self.names:
-            self.create_subscription(Float64MultiArray, f'{NS}/{j}/state', lambda m: None,
-                                     qos.CONTROL)
+        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL, raw=True)
+        self.layout: dict = {}
         self.last = -1
 
-    def _on_states(self, msg: JointState) -> None:
+    def _on_states(self, raw: bytes) -> None:
+        msg = JointStateView(raw, self.layout)
         t = stamp_ns(msg.header.stamp)
         if t == self.last:
             for pub, m in zip(self.pubs, self.cached, strict=True):  # the sim re-sent this step
@@ -142,7 +136,7 @@ class SynthMaster(Node):
         if t % (TASK_STEPS * DT_NS):
             return
         self.last = t
-        q = np.array(msg.position)
+        q = np.array(list(msg.position))
         self.cached = [setpoint_msg(j, Setpoint(t, float(q[k]), 0.0, 0.0, 0.0,
                                                 TASK_STEPS * DT_NS))
                        for k, j in enumerate(self.names)]
@@ -164,13 +158,14 @@ class SynthSlave(Node):
         self.last = -1
         self.pub_effort = self.create_publisher(JointState, f'{NS}/{self.joint}/effort_command',
                                                 qos.CONTROL)
-        self.pub_state = self.create_publisher(Float64MultiArray, f'{NS}/{self.joint}/state',
-                                               qos.CONTROL)
-        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL)
+        self.writer = JointStateWriter([self.joint], 0, 0, 1)
+        self.layout: dict = {}
+        self.create_subscription(JointState, STATES, self._on_states, qos.CONTROL, raw=True)
         self.create_subscription(JointTrajectory, f'{NS}/{self.joint}/setpoint',
                                  self._on_setpoint, qos.CONTROL)
 
-    def _on_states(self, msg: JointState) -> None:
+    def _on_states(self, raw: bytes) -> None:
+        msg = JointStateView(raw, self.layout)
         i = self.index
         t = stamp_ns(msg.header.stamp)
         if t == self.last:
@@ -193,9 +188,8 @@ class SynthSlave(Node):
             return
         out = self.servo.update(r, sp)
         self.last = r.stamp_ns
-        self.cmd = effort_command_msg(self.joint, out.command)
+        self.cmd = self.writer.serialize(out.command.stamp_ns, effort=(out.command.effort_nm,))
         self.pub_effort.publish(self.cmd)
-        self.pub_state.publish(servo_state_msg(out.state))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,8 +28,10 @@ def topic_list(node: Node, show_types: bool = False, spin_time_s: float = 5.0,
 
 def node_list(node: Node, spin_time_s: float = 5.0, include_hidden: bool = False) -> list[str]:
     """``ros2 node list`` lines: fully qualified names, sorted; hidden nodes only with -a."""
+    # Node names travel on their own discovery topic after the participants; on a loaded
+    # machine they come in bursts more than 0.8 s apart (CI), so wait longer for quiet.
     found = settle(node, lambda: sorted(node.get_node_names_and_namespaces()),
-                   max_s=spin_time_s)
+                   max_s=spin_time_s, stable_s=1.5)
     names = []
     for name, ns in found:
         if name.startswith('_') and not include_hidden:
@@ -100,7 +102,9 @@ def hz(node: Node, executor, topic: str, *, window: int = 10000,
     Python decoder. Returns the window (for ``duration_s`` runs)."""
     types = wait_for_topic(node, topic, spin_time_s, publisher=True)
     rates = RateWindow(window)
-    profile = choose_qos(node, topic)
+    # A deep queue: on a best-effort topic a subscriber that falls behind for a moment
+    # (a busy machine) would otherwise drop samples and report a rate below the real one.
+    profile = choose_qos(node, topic, depth=1000)
     sub = node.create_subscription(message_class(types[0]), topic,
                                    lambda _data: rates.add(time.monotonic()), profile, raw=True)
     start = time.monotonic()
