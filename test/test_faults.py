@@ -191,7 +191,9 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         # the two timeouts measured from the same expiry differ by exactly 0.2 s.
         assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002
         assert abs((brake_s - hold_s) - 0.2) <= 0.002
-        assert modes[-1, 1] in (1.0, 2.0), modes[-1]  # tracking/holding again after enable
+        # tracking/holding again after enable
+        assert modes[-1, 1] in (1.0, 2.0), (modes[-1], '\n'.join(
+            line for line in log.lines if 'master' in line or joint in line)[-6000:])
 
 
 def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):

@@ -26,7 +26,7 @@ from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, setpoint_ms
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch
+from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch, StallMonitor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -69,7 +69,8 @@ class MasterNode(Node):
                                      if s.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
         self._suspect: dict[str, float] = {}  # lapses seen while this node was stalled
-        self._last_poll = time.monotonic()
+        self.stall = StallMonitor(gap_s=3 * s.lease_s, settle_s=4 * s.lease_s,
+                                  now_s=time.monotonic())
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         self._lost_at_ns: int | None = None
         self._braked = False
@@ -204,9 +205,10 @@ class MasterNode(Node):
     def _on_slave_liveliness(self, joint: str, info) -> None:
         now = time.monotonic()
         alive = info.alive_count > 0
-        if not alive and now - self._last_poll > 3 * self.settings.lease_s:
-            # This node was not running (frozen, starved): the lapse may be its own. Decide
-            # once it runs again, if the slave stays silent for two more leases.
+        if not alive and self.stall.stalled(now):
+            # This node was not running (frozen, starved) or has just resumed: the lapse may
+            # be its own. Decide once it runs again, if the slave stays silent for two more
+            # leases.
             self._suspect[joint] = now
             return
         if alive:
@@ -215,7 +217,7 @@ class MasterNode(Node):
 
     def _poll_watch(self) -> None:
         now = time.monotonic()
-        self._last_poll = now
+        self.stall.tick(now)
         for joint, since in list(self._suspect.items()):
             if now - since > 2 * self.settings.lease_s:
                 del self._suspect[joint]
@@ -239,6 +241,22 @@ class MasterNode(Node):
             self.get_logger().info(f'master: slave {joint} is back (call enable to resume)')
             self._publish_diagnostics()
 
+    def _why_not_enable(self, now: float) -> str:
+        """Why the slaves cannot be re-enabled now ('' if they can): the master enables only
+        on a settled view of every slave (none lost, none silent, no lapse still undecided,
+        not itself just resumed from a stall, every lifecycle service reachable)."""
+        if self.lost:
+            return f'slaves still lost: {sorted(self.lost)}'
+        unsure = sorted(self.watch.silent | set(self._suspect))
+        if unsure:
+            return f'liveliness of {unsure} not settled yet'
+        if self.stall.stalled(now):
+            return 'the master has just resumed from a stall: its supervision is settling'
+        unreachable = sorted(j for j, c in self._lifecycle.items() if not c.service_is_ready())
+        if unreachable:
+            return f'lifecycle service of {unreachable} not reachable'
+        return ''
+
     def _set_slaves_active(self, active: bool) -> None:
         """Lifecycle activate/deactivate every slave (asynchronous)."""
         transition = Transition.TRANSITION_ACTIVATE if active else \
@@ -252,8 +270,8 @@ class MasterNode(Node):
                                   ('activated' if active else 'deactivated: damped brakes'))
 
     def _srv_enable(self, _req, res):
-        if self.lost:
-            res.success, res.message = False, f'slaves still lost: {sorted(self.lost)}'
+        res.success, res.message = False, self._why_not_enable(time.monotonic())
+        if res.message:
             return res
         self._set_slaves_active(True)
         self._lost_at_ns = None

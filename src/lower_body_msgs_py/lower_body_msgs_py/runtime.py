@@ -56,7 +56,7 @@ class LeanExecutor(rclpy.executors.Executor):
     rest is polled (a zero-timeout wait on everything) every :attr:`cold_period_s` of wall
     time, so a service request, a lifecycle transition or a liveliness change is served
     within that period. Measured on the 5-slave lockstep stack: the cost outside the
-    callbacks fell from ~160 to ~XX µs per wake of a slave.
+    callbacks fell from ~160 to ~100 µs per wake of a slave (py-spy, issue 6).
     """
 
     #: Longest wait for a service, client or QoS event [s].

@@ -1,5 +1,7 @@
-"""Liveliness: asserting our own (:class:`KeepAlive`) and deciding that a peer is lost from
-DDS liveliness events, with a grace period (:class:`LivelinessWatch`).
+"""Liveliness: asserting our own (:class:`KeepAlive`), deciding that a peer is lost from
+DDS liveliness events, with a grace period (:class:`LivelinessWatch`), and knowing when our
+own view of the peers cannot be trusted because we ourselves were stalled
+(:class:`StallMonitor`).
 
 In real time a lapsed lease is acted on at once. In lockstep sim time stands still while a
 peer is silent, so nothing can move; a lapse is only acted on once it has lasted
@@ -79,3 +81,35 @@ class KeepAlive:
             else:
                 pub.assert_liveliness()
                 self.asserted += 1
+
+
+class StallMonitor:
+    """Whether this node was itself stalled (frozen by SIGSTOP, starved of CPU) lately.
+
+    A node that did not run for a while finds every peer's lease lapsed when it resumes: the
+    lapse is its own, not theirs. Call :meth:`tick` from a periodic wall-clock timer; a gap
+    between ticks longer than ``gap_s`` is a stall, and the node's view of its peers is
+    trusted again ``settle_s`` after it resumed (time for their next liveliness events).
+    """
+
+    def __init__(self, gap_s: float, settle_s: float, now_s: float):
+        if not (gap_s > 0 and settle_s >= 0):
+            raise ValueError(f'StallMonitor: gap_s must be > 0 and settle_s >= 0, '
+                             f'got {gap_s} and {settle_s}')
+        self.gap_s, self.settle_s = gap_s, settle_s
+        self._last_tick_s = now_s
+        self._resumed_s = float('-inf')
+        self.stalls = 0
+
+    def tick(self, now_s: float) -> bool:
+        """Record that the node runs at ``now_s``; True if it has just resumed from a stall."""
+        resumed = now_s - self._last_tick_s > self.gap_s
+        if resumed:
+            self._resumed_s = now_s
+            self.stalls += 1
+        self._last_tick_s = now_s
+        return resumed
+
+    def stalled(self, now_s: float) -> bool:
+        """True while the node is (still, or was until less than ``settle_s`` ago) stalled."""
+        return now_s - self._last_tick_s > self.gap_s or now_s - self._resumed_s < self.settle_s

@@ -1,7 +1,8 @@
 """Liveliness bookkeeping: what is asserted, and when a silent peer counts as lost."""
 from __future__ import annotations
 
-from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch
+import pytest
+from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch, StallMonitor
 
 
 class FakePublisher:
@@ -50,3 +51,29 @@ def test_without_grace_a_lapse_is_lost_at_once_and_unknown_keys_are_ignored():
     assert watch.changed('a', False, 1.0) == 'lost'
     assert watch.changed('zz', False, 1.0) is None
     assert watch.changed('a', False, 2.0) is None   # reported once
+
+
+def test_a_node_that_ticks_on_time_is_never_stalled():
+    stall = StallMonitor(gap_s=0.15, settle_s=0.2, now_s=0.0)
+    for k in range(1, 100):
+        assert not stall.tick(k * 0.05)
+        assert not stall.stalled(k * 0.05 + 0.01)
+    assert stall.stalls == 0
+
+
+def test_a_frozen_node_is_stalled_until_it_has_run_for_the_settle_time_after_resuming():
+    stall = StallMonitor(gap_s=0.15, settle_s=0.2, now_s=0.0)
+    stall.tick(0.05)
+    assert stall.stalled(3.0)              # frozen: no tick for 2.95 s
+    assert stall.tick(3.05)                # resumed
+    assert stall.stalled(3.05 + 0.19)      # still settling
+    stall.tick(3.10)
+    stall.tick(3.15)
+    stall.tick(3.20)
+    assert not stall.stalled(3.05 + 0.21)  # settled
+    assert stall.stalls == 1
+
+
+def test_a_stall_monitor_refuses_meaningless_periods():
+    with pytest.raises(ValueError, match='gap_s'):
+        StallMonitor(gap_s=0.0, settle_s=0.1, now_s=0.0)
