@@ -20,6 +20,16 @@ Asserted, per (clock mode, loss):
   command of the step arrived, so loss can delay it, never change it (RMS ratio exactly 1);
 * real time at 5 %: RMS tracking error ≤ 1.5× the lossless run's (the issue's goal).
 
+What makes these hold: the servo loop reads the 1 kHz streams best effort
+(``qos.LOOP_READER``), so a lost datagram is skipped instead of holding every later sample
+back until a reliable repair; in real time the next step's sample arrives on time, and in
+lockstep the sim re-sends a step that is not fully answered (``lockstep.ResendBackoff``,
+5 ms). Before that (reliable readers, 20 ms heartbeats) lockstep advanced 237 steps in 45 s
+at 5 % and real time went unstable (RMS 0.4-0.9 rad).
+
+At 20 % loss in real time, liveliness leases (50 ms) lapse now and then: the master stops
+the motion (hold, then brake) and the run ends stopped, which is the safe outcome asked for.
+
 The RMS ratios are printed (``-s``) for the closing note. Every iptables rule and namespace
 is removed whatever happens.
 """
@@ -46,7 +56,7 @@ from .netns import TwoHosts, iptables_available, netns_available, run_stack
 pytestmark = pytest.mark.dds
 DURATION_S = 1.0
 LOSSES = (0.05, 0.20)
-TIMEOUT_S = {'lockstep': 45.0, 'realtime': 25.0}
+TIMEOUT_S = {'lockstep': 90.0, 'realtime': 25.0}  # measured: 12.6 s at 5 %, 37 s at 20 %
 JOINTS = leg_joints('right')
 
 
@@ -169,16 +179,8 @@ def test_lossless_baseline_completes(loss_runs, clock_mode):
     assert base.tracking.steps >= 900 * DURATION_S
 
 
-REALTIME_UNSAFE = ('real time under loss: joints end beyond their URDF limits (measured: '
-                   'right_hip_roll -1.00005 < -1.0 rad, right_hip_yaw 2.00036 > 2.0 rad) after '
-                   'the motion went unstable (RMS error 0.9 rad); not strict: the overshoot size '
-                   'varies with load')
-
-
 @pytest.mark.parametrize('loss', LOSSES)
-@pytest.mark.parametrize('clock_mode', [
-    'lockstep', pytest.param('realtime', marks=pytest.mark.xfail(strict=False,
-                                                                 reason=REALTIME_UNSAFE))])
+@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
 def test_lossy_run_completes_or_stops_safely(loss_runs, clock_mode, loss):
     res = loss_runs(clock_mode, loss)
     run = res.run
@@ -200,11 +202,6 @@ def test_lossy_run_completes_or_stops_safely(loss_runs, clock_mode, loss):
               f'timed_out={run.timed_out}')
 
 
-@pytest.mark.xfail(strict=False, reason='lockstep under UDP loss is slow to repair: with the '
-                   'stack\'s 20 ms heartbeat profile it advanced 237 steps (5 %) and 743 steps '
-                   '(20 %) in 45 s, up from 34 and 24 with Fast DDS\'s 3 s default; it stays '
-                   'safe (joints held while waiting) but does not finish within the test\'s '
-                   'time limit')
 @pytest.mark.parametrize('loss', LOSSES)
 def test_lockstep_with_loss_is_identical_to_lossless(loss_runs, loss):
     res, base = loss_runs('lockstep', loss), loss_runs('lockstep', 0.0)
@@ -215,10 +212,6 @@ def test_lockstep_with_loss_is_identical_to_lossless(loss_runs, loss):
     assert _ratio(res, base) == 1.0
 
 
-@pytest.mark.xfail(strict=False, reason='real time at 5 % loss: measured RMS 0.43-0.90 rad vs '
-                   '3.1e-3 rad lossless: the sim cannot step at 1 kHz on this 2-core machine '
-                   '(real-time factor about 0.25, see make bench), so a late or repaired '
-                   'command is applied for up to command_timeout_s and the servo loses it')
 def test_realtime_at_5_percent_loss_tracks_within_1_5x_of_lossless(loss_runs):
     res, base = loss_runs('realtime', 0.05), loss_runs('realtime', 0.0)
     assert res.run.master_finished, 'real-time run did not complete at 5 % loss'

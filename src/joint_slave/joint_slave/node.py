@@ -81,7 +81,7 @@ class SlaveNode(LifecycleNode):
                                               qos.DIAGNOSTICS)
         self._joint_states_layout: dict = {}
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
-                                 qos.CONTROL, raw=True)
+                                 qos.LOOP_READER, raw=True)
         self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint, supervised,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))

@@ -80,7 +80,7 @@ class MasterNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
-                                 qos.CONTROL, raw=True)
+                                 qos.LOOP_READER, raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         for j in s.joints:  # liveliness only: no samples, so no wake-up per servo tick

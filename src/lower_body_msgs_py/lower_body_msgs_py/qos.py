@@ -1,7 +1,9 @@
 """The QoS profile of every topic, defined once.
 
-Lockstep needs every control message delivered, so control topics are RELIABLE; history
-depth covers bursts. ``/clock`` uses the profile rclpy's TimeSource subscribes with.
+Control topics are published RELIABLE (what ROS tools, robot_state_publisher and the
+recorder expect); history depth covers bursts. The control loop itself reads the 1 kHz
+streams (``/joint_states``, effort commands) with :data:`LOOP_READER`, BEST_EFFORT: see
+there. ``/clock`` uses the profile rclpy's TimeSource subscribes with.
 """
 from __future__ import annotations
 
@@ -18,6 +20,19 @@ from rclpy.qos import (
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
+
+#: How the servo loop subscribes to the 1 kHz streams (/joint_states in the slaves and the
+#: master, effort commands in the sim). A RELIABLE writer serves a BEST_EFFORT reader without
+#: acknowledgements, while reliable readers of the same topic (the recorder, ROS tools) keep
+#: reliable delivery. For control, the newest sample beats a complete history: a reliable
+#: reader delivers in order, so one lost datagram held every later sample back until its
+#: repair (a heartbeat period, 20 ms), far longer than the 1 ms the sample was worth; best
+#: effort skips it and the next step's sample arrives on time. Lockstep repairs a loss
+#: itself: the sim re-sends a step nobody answered (``resend_period_s``) and the slaves and
+#: the master answer a re-sent step again, identically.
+LOOP_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=CONTROL.depth,
+                         reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.VOLATILE)
 
 #: What rclpy's TimeSource subscribes /clock with (time_source.py): best effort, depth 1.
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -242,9 +242,9 @@ def spin_until_shutdown(*nodes: Node) -> int:
                 # rcl refusing one request (e.g. a lifecycle transition invalid in the
                 # current state, raised inside rclpy's own service handler) must not take a
                 # control node down: report it and keep spinning.
-                nodes[0].get_logger().error(f'callback failed, node keeps running: {err}')
                 if not nodes[0].context.ok():
-                    break
+                    break  # shutting down: a publish raced with the context's end
+                nodes[0].get_logger().error(f'callback failed, node keeps running: {err}')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -278,6 +278,27 @@ def _clean_up(nodes) -> None:
     rclpy.try_shutdown()
 
 
+def stop_between_callbacks_on_sigint() -> None:
+    """Make Ctrl-C stop the node between callbacks, never inside one.
+
+    Call before ``rclpy.init``. rclpy's own SIGINT handler (installed by init, chained to
+    the one found) shuts the context down, and the executor returns after the callback in
+    progress; Python's default handler would also raise ``KeyboardInterrupt`` at whatever
+    bytecode runs then. Inside the recorder's ``Writer.add_message`` that left half a record
+    in the MCAP chunk, which ``finish()`` then wrote out: a recording unreadable past that
+    chunk (seen in the packet-loss test). SIGTERM already behaves this way.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _sigint_seen)
+
+
+def _sigint_seen(_signum, _frame) -> None:
+    """rclpy's handler has shut the context down: nothing to do at the Python level."""
+
+
 def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     """``main()`` of every node: init, build, spin, exit code — never a traceback for bad
     input.
@@ -293,6 +314,7 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     from .errors import LowerBodyError
 
     use_stack_dds_profile()
+    stop_between_callbacks_on_sigint()
     try:
         rclpy.init(args=args)
     except RCLError as err:

@@ -37,3 +37,48 @@ def test_a_keyboard_interrupt_during_clean_up_is_not_a_crash():
         runtime.make_executor = saved
         signal.signal(signal.SIGINT, sigint)  # the clean-up ignores SIGINT from then on
     assert node.destroyed == 1      # destroyed once, not twice
+
+
+BUSY_NODE = '''
+import os, signal, sys, threading, time
+from lower_body_msgs_py.runtime import run_node
+from rclpy.node import Node
+
+
+class Busy(Node):
+    """A callback that runs Python for 0.5 s; SIGINT arrives in the middle of it."""
+
+    def __init__(self):
+        super().__init__('busy')
+        self.create_timer(0.05, self._busy)
+        self.fired = False
+
+    def _busy(self):
+        if self.fired:
+            return
+        self.fired = True
+        threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            pass
+        print('callback completed', flush=True)
+
+
+sys.exit(run_node('busy', Busy))
+'''
+
+
+def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
+    """The recorder wrote half an MCAP record when Ctrl-C raised inside its callback."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    script = tmp_path / 'busy.py'
+    script.write_text(BUSY_NODE)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert 'callback completed' in done.stdout
+    assert 'Traceback' not in done.stderr and 'KeyboardInterrupt' not in done.stderr

@@ -58,3 +58,39 @@ class StepBarrier:
     def efforts(self) -> np.ndarray:
         """Efforts for all joints (0 for joints nobody drives), in joint-table order."""
         return self._efforts.copy()
+
+
+class ResendBackoff:
+    """When to re-send a lockstep step that has not been fully answered.
+
+    The servo loop reads the 1 kHz streams best effort (``qos.LOOP_READER``): a lost
+    datagram is dropped, not repaired, so the lockstep repairs it itself by re-sending the
+    step, which every slave and the master answer again identically. The first re-send
+    comes ``first_s`` of wall time after the last progress (the step advancing, or a new
+    answer to it), then at doubling intervals up to ``max_s`` while nothing arrives: on a
+    lossy link every round brings answers and the interval stays short; a machine that is
+    merely slow (starved, not lossy) gets a handful of re-sends per step, not a flood.
+    """
+
+    def __init__(self, first_s: float, max_s: float, now_s: float):
+        if not (0 < first_s <= max_s):
+            raise ValueError(f'ResendBackoff: need 0 < first_s <= max_s, got {first_s}, '
+                             f'{max_s}')
+        self.first_s, self.max_s = first_s, max_s
+        self.resent = 0
+        self.progressed(now_s)
+
+    def progressed(self, now_s: float) -> None:
+        """The step advanced or got an answer at ``now_s``: the next re-send is ``first_s``
+        away."""
+        self._interval = self.first_s
+        self._due_s = now_s + self.first_s
+
+    def due(self, now_s: float) -> bool:
+        """True (once) when a re-send is due; the one after comes twice as late."""
+        if now_s < self._due_s:
+            return False
+        self._interval = min(2.0 * self._interval, self.max_s)
+        self._due_s = now_s + self._interval
+        self.resent += 1
+        return True

@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 
-from .lockstep import StepBarrier
+from .lockstep import ResendBackoff, StepBarrier
 from .physics import PybulletLowerBody
 from .probe import StepProbe
 from .sensor import Sensor, SensorModel
@@ -73,9 +73,18 @@ class SimNode(Node):
             'Publish /clock every this many steps (10: 100 Hz at dt = 1 ms). use_sim_time '
             'nodes only stamp logs and diagnostics with it; control runs on the message '
             'stamps, exact at every step. 1 = every step, as Gazebo does.', minimum=1)
-        self.resend_s = params.number(self, 'resend_period_s', 0.05,
-                                      'Lockstep: re-send the current step if nobody answered '
-                                      'within this wall time [s].', strictly_positive=True)
+        self.resend_s = params.number(
+            self, 'resend_period_s', 0.005,
+            'Lockstep: re-send the current step when it has not been fully answered within '
+            'this wall time [s] (a datagram lost by a best-effort reader), then at doubling '
+            'intervals up to resend_max_s.', strictly_positive=True)
+        resend_max_s = params.number(self, 'resend_max_s', 0.1,
+                                     'Lockstep: longest interval between re-sends [s].',
+                                     strictly_positive=True)
+        if resend_max_s < self.resend_s:
+            raise ConfigError(src, 'resend_max_s', f'>= resend_period_s ({self.resend_s})',
+                              resend_max_s)
+        self.resend = ResendBackoff(self.resend_s, resend_max_s, time.monotonic())
         self.max_steps = params.integer(self, 'max_steps', 0,
                                         'Stop after this many steps (0 = run until stopped).')
         self.command_timeout_s = params.number(
@@ -130,7 +139,6 @@ class SimNode(Node):
         self._true_q, self._true_v = self.physics.read()
         self._latest = np.zeros(len(ALL_JOINTS))
         self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
-        self._last_progress = time.monotonic()
         self.probe = StepProbe(len(self.driven), self.dt_ns)
         self._true_v = self.physics.read()[1]  # the real-time brake may act before a publish
 
@@ -149,7 +157,7 @@ class SimNode(Node):
         for joint in self.driven:
             self.create_subscription(
                 JointState, topics.effort_command(joint),
-                lambda m, j=joint: self._on_command_raw(j, m), qos.CONTROL, raw=True)
+                lambda m, j=joint: self._on_command_raw(j, m), qos.LOOP_READER, raw=True)
             self.create_subscription(  # liveliness only: the slave publishes no samples
                 Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
@@ -197,9 +205,13 @@ class SimNode(Node):
         i = self._index[joint]
         self._latest[i] = cmd.effort_nm
         self._latest_stamp[i] = cmd.stamp_ns
-        if self.clock_mode == 'lockstep' and self.barrier.offer(joint, cmd.stamp_ns,
-                                                                 cmd.effort_nm):
+        if self.clock_mode != 'lockstep':
+            return
+        ignored = self.barrier.ignored
+        if self.barrier.offer(joint, cmd.stamp_ns, cmd.effort_nm):
             self._advance(self.barrier.efforts())
+        elif self.barrier.ignored == ignored:  # a new answer: the loop is alive, not starved
+            self.resend.progressed(time.monotonic())
 
     def _on_liveliness(self, joint: str, info) -> None:
         self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
@@ -239,7 +251,7 @@ class SimNode(Node):
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1
-        self._last_progress = time.monotonic()
+        self.resend.progressed(time.monotonic())
         if self.max_steps and self.step >= self.max_steps:
             self.get_logger().info(f'sim: {self.step} steps done')
             self.exit_code = 0
@@ -258,8 +270,7 @@ class SimNode(Node):
                 return
             self._started = True
             self.get_logger().info('sim: every subscriber is here, starting')
-        if self.clock_mode == 'lockstep' and \
-                time.monotonic() - self._last_progress > self.resend_s:
+        if self.clock_mode == 'lockstep' and self.resend.due(time.monotonic()):
             self._publish_state()
 
     def _on_realtime_tick(self) -> None:

@@ -23,7 +23,6 @@ import sys
 import time
 
 import foxglove
-import rclpy
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from lower_body_description.frames import FrameSolver, LinkTransform
@@ -181,10 +180,8 @@ class LiveViewNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point ``lower_body_foxglove``."""
-    rclpy.init(args=args)
-    node = LiveViewNode()
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    return spin_until_shutdown(node)
+    from lower_body_msgs_py.runtime import run_node
+    return run_node('lower_body_foxglove', LiveViewNode, args)
 
 
 if __name__ == '__main__':

@@ -15,7 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
 import yaml
 from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.joints import ALL_JOINTS
@@ -208,6 +207,7 @@ class RecorderNode(Node):
             self._writer.finish()
             self._stream.close()
             self._stream = None
+            print(f'recorder: {self.count} messages -> {self.path}', file=sys.stderr)
 
     def destroy_node(self):
         self.close()
@@ -216,12 +216,8 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``lower_body_record --ros-args -p output:=run.mcap``)."""
-    rclpy.init(args=args)
-    node = RecorderNode()
-    from lower_body_msgs_py.runtime import spin_until_shutdown
-    code = spin_until_shutdown(node)
-    print(f'recorder: {node.count} messages -> {node.path}', file=sys.stderr)
-    return code
+    from lower_body_msgs_py.runtime import run_node
+    return run_node('lower_body_record', RecorderNode, args)
 
 
 if __name__ == '__main__':
