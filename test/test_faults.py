@@ -161,7 +161,8 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
             executor.spin_until_future_complete(future, timeout_sec=10)
             if future.result() is not None and future.result().success:
                 break
-            assert time.monotonic() < end, future.result()
+            assert time.monotonic() < end, (future.result(), '\n'.join(
+                line for line in log.lines if 'master' in line or 'QoS' in line)[-5000:])
             time.sleep(0.2)
         time.sleep(2.0)
     finally:
@@ -179,8 +180,11 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         during = modes[(modes[:, 2] > stamps[gap]) & (modes[:, 2] < stamps[gap + 1])]
         held = during[during[:, 1] == 2.0]                         # ServoMode.HOLD
         latched = during[during[:, 1] == 4.0]                      # ServoMode.LATCHED
-        assert len(held), f'{joint} never held'
-        assert len(latched), f'{joint} never braked'
+        seen = (f'longest set-point gap {stamps[gap]:.3f}-{stamps[gap + 1]:.3f} s sim time; '
+                f'modes then: {np.unique(during[:, 1], return_counts=True)}; '
+                f'{len(modes)} states from {modes[0, 2]:.3f} to {modes[-1, 2]:.3f} s')
+        assert len(held), f'{joint} never held: {seen}'
+        assert len(latched), f'{joint} never braked: {seen}'
         hold_s, brake_s = held[0, 2] - expired, latched[0, 2] - expired
         print(f'\nfreeze master: {joint} held {hold_s * 1e3:.0f} ms and braked '
               f'{brake_s * 1e3:.0f} ms of sim time after its last set-point expired '

@@ -25,8 +25,8 @@ from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, setpoint_msg, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
-from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.supervision import KeepAlive, LivelinessWatch, StallMonitor
+from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
+from lower_body_msgs_py.supervision import AliveCount, KeepAlive, LivelinessWatch, StallMonitor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -83,8 +83,9 @@ class MasterNode(Node):
                                  qos.LOOP_READER, raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
+        self._heartbeats = {}
         for j in s.joints:  # liveliness only: no samples, so no wake-up per servo tick
-            self.create_subscription(
+            self._heartbeats[j] = self.create_subscription(
                 Empty, topics.heartbeat(j), lambda _m: None, supervised,
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)),
@@ -218,6 +219,9 @@ class MasterNode(Node):
     def _poll_watch(self) -> None:
         now = time.monotonic()
         self.stall.tick(now)
+        for joint in sorted(self.lost | set(self._suspect)):  # in case a 'back' event was lost
+            if liveliness_alive_count(self._heartbeats[joint]):
+                self._on_slave_liveliness(joint, AliveCount(1))
         for joint, since in list(self._suspect.items()):
             if now - since > 2 * self.settings.lease_s:
                 del self._suspect[joint]

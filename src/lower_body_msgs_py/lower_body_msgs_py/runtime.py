@@ -208,6 +208,33 @@ class LeanExecutor(rclpy.executors.Executor):
                 self.create_task(coro)  # it awaits: the stock path resumes it
 
 
+def liveliness_alive_count(subscription) -> int | None:
+    """The current ``alive_count`` of a subscription's liveliness, read now (None if the
+    subscription has no liveliness event handler or rclpy cannot read it).
+
+    rclpy reports liveliness only as events. A supervisor that missed the event of a peer
+    coming back (an event dropped as unreadable, see :meth:`LeanExecutor._take_event`) would
+    keep that peer lost forever, so the master and the sim re-read the status of the peers
+    they hold lost. Reads rclpy 7.1's event handle (a private attribute of
+    ``rclpy.event_handler.EventHandler``); the read also clears the pending change counts,
+    which nothing here uses.
+    """
+    from rclpy.event_handler import QoSSubscriptionEventType
+
+    for handler in getattr(subscription, 'event_handlers', ()):
+        if handler.event_type != QoSSubscriptionEventType.RCL_SUBSCRIPTION_LIVELINESS_CHANGED:
+            continue
+        event = getattr(handler, '_EventHandler__event', None)
+        if event is None:
+            return None
+        try:
+            with event:
+                return int(event.take_event().alive_count)
+        except (RuntimeError, AttributeError):
+            return None
+    return None
+
+
 def make_executor(context=None):
     """The executor every process uses.
 

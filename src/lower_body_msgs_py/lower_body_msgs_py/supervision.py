@@ -11,6 +11,14 @@ detected, one grace period later.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
+
+class AliveCount(NamedTuple):
+    """The one field of rclpy's liveliness-changed status the supervisors read."""
+
+    alive_count: int
+
 
 class LivelinessWatch:
     """Tracks which peers are alive; reports each loss and return once."""

@@ -24,8 +24,8 @@ from lower_body_msgs_py.cdr import JointStateView, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
-from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.supervision import LivelinessWatch
+from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
+from lower_body_msgs_py.supervision import AliveCount, LivelinessWatch
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -154,11 +154,12 @@ class SimNode(Node):
         self.watch = LivelinessWatch(driven, grace if self.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
+        self._heartbeats = {}
         for joint in self.driven:
             self.create_subscription(
                 JointState, topics.effort_command(joint),
                 lambda m, j=joint: self._on_command_raw(j, m), qos.LOOP_READER, raw=True)
-            self.create_subscription(  # liveliness only: the slave publishes no samples
+            self._heartbeats[joint] = self.create_subscription(  # liveliness only, no samples
                 Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=joint: self._on_liveliness(j, info)),
@@ -217,6 +218,9 @@ class SimNode(Node):
         self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
 
     def _poll_watch(self) -> None:
+        for joint in sorted(self.lost):  # in case the event of its return was lost
+            if liveliness_alive_count(self._heartbeats[joint]):
+                self._on_liveliness(joint, AliveCount(1))
         for joint in self.watch.poll(time.monotonic()):
             self._apply(joint, 'lost')
 
