@@ -7,6 +7,7 @@ from contextlib import ExitStack
 
 import rclpy
 import rclpy.executors
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -198,6 +199,10 @@ class LeanExecutor(rclpy.executors.Executor):
                     gc.callback()
         except InvalidHandle:
             self._lists = None  # destroyed by a callback of this wake-up: collect again
+        except RCLError:
+            if self._context.ok():
+                raise
+            return  # a callback of this wake-up shut the context down; the rest is moot
         for w, d in data:
             coro = w.execute(d)
             try:

@@ -82,3 +82,36 @@ def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
     assert done.returncode == 0, done.stderr
     assert 'callback completed' in done.stdout
     assert 'Traceback' not in done.stderr and 'KeyboardInterrupt' not in done.stderr
+
+
+def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_the_spin():
+    """The master shuts down from a callback; the /joint_states already taken in the same
+    wake made it publish on the dead context (RCLError out of spin, seen in test_stack)."""
+    import os
+    import time
+
+    from lower_body_msgs_py.runtime import LeanExecutor
+    from std_msgs.msg import Empty
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('shuts_down_mid_wake', context=context)
+    pub = node.create_publisher(Empty, '/shutdown_mid_wake', 10)
+    seen = []
+
+    def on_message(_msg):
+        seen.append(1)
+        if len(seen) == 1:
+            context.try_shutdown()
+        else:
+            pub.publish(Empty())  # on a dead context: RCLError
+
+    node.create_subscription(Empty, '/shutdown_mid_wake', on_message, 10)
+    for _ in range(5):
+        pub.publish(Empty())
+    time.sleep(0.5)  # all five queued before the first wake
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    executor.spin()  # returns; before the fix it raised RCLError
+    assert len(seen) == 2 and not context.ok()
