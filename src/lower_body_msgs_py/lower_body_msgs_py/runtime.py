@@ -263,8 +263,6 @@ def spin_until_shutdown(*nodes: Node) -> int:
     executor = make_executor()
     for node in nodes:
         executor.add_node(node)
-    from rclpy._rclpy_pybind11 import RCLError
-
     try:
         while True:
             try:
@@ -340,8 +338,6 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     the problem and returns 2.
     """
     import sys
-
-    from rclpy._rclpy_pybind11 import RCLError
 
     from .errors import LowerBodyError
 

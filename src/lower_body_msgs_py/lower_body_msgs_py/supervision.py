@@ -107,14 +107,12 @@ class StallMonitor:
         self.gap_s, self.settle_s = gap_s, settle_s
         self._last_tick_s = now_s
         self._resumed_s = float('-inf')
-        self.stalls = 0
 
     def tick(self, now_s: float) -> bool:
         """Record that the node runs at ``now_s``; True if it has just resumed from a stall."""
         resumed = now_s - self._last_tick_s > self.gap_s
         if resumed:
             self._resumed_s = now_s
-            self.stalls += 1
         self._last_tick_s = now_s
         return resumed
 

@@ -58,7 +58,6 @@ def test_a_node_that_ticks_on_time_is_never_stalled():
     for k in range(1, 100):
         assert not stall.tick(k * 0.05)
         assert not stall.stalled(k * 0.05 + 0.01)
-    assert stall.stalls == 0
 
 
 def test_a_frozen_node_is_stalled_until_it_has_run_for_the_settle_time_after_resuming():
@@ -67,11 +66,8 @@ def test_a_frozen_node_is_stalled_until_it_has_run_for_the_settle_time_after_res
     assert stall.stalled(3.0)              # frozen: no tick for 2.95 s
     assert stall.tick(3.05)                # resumed
     assert stall.stalled(3.05 + 0.19)      # still settling
-    stall.tick(3.10)
-    stall.tick(3.15)
-    stall.tick(3.20)
+    assert not any(stall.tick(t) for t in (3.10, 3.15, 3.20))  # one stall, reported once
     assert not stall.stalled(3.05 + 0.21)  # settled
-    assert stall.stalls == 1
 
 
 def test_a_stall_monitor_refuses_meaningless_periods():
