@@ -71,7 +71,12 @@ def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
     log = Capture()
     launcher = Launcher(spec, log=log)
     launcher.start()
-    assert log.wait_for('every subscriber is here', 60), '\n'.join(log.lines[-30:])
+    # A fault injected before the graph is complete would test discovery, not supervision:
+    # wait for the master to have started the task with every slave up, and for the recorder
+    # to hear every topic of the loop.
+    for ready in ('every subscriber is here', 'every slave is up',
+                  'every topic of the loop has its publisher'):
+        assert log.wait_for(ready, 60), (ready, '\n'.join(log.lines[-30:]))
     return launcher, log, path
 
 
@@ -155,10 +160,10 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         assert client.wait_for_service(timeout_sec=10)
         # Frozen, the master missed every slave's lease: it reports them back within a
         # lease or two after SIGCONT, and refuses to enable while any is still lost.
-        end = time.monotonic() + 10
+        end = time.monotonic() + 20
         while True:
             future = client.call_async(Trigger.Request())
-            executor.spin_until_future_complete(future, timeout_sec=10)
+            executor.spin_until_future_complete(future, timeout_sec=2)
             if future.result() is not None and future.result().success:
                 break
             assert time.monotonic() < end, (future.result(), '\n'.join(
@@ -169,6 +174,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         node.destroy_node()
         context.try_shutdown()
         launcher.stop()
+        (tmp_path / 'launcher.log').write_text(''.join(log.lines))
     for joint in ('right_hip_pitch', 'right_knee_pitch'):
         # Everything on the hardware's (sim) clock, which the slave's watchdog runs on: the
         # freeze is the longest gap between the joint's set-points; the last one before it
@@ -193,8 +199,9 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
         # got (the recorder may have seen one or two more the frozen master had in flight);
         # the two timeouts measured from the same expiry differ by exactly 0.2 s.
-        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002
-        assert abs((brake_s - hold_s) - 0.2) <= 0.002
+        story = '\n'.join(line for line in log.lines if 'master' in line or joint in line)
+        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002, (seen, story[-6000:])
+        assert abs((brake_s - hold_s) - 0.2) <= 0.002, (seen, story[-6000:])
         # tracking/holding again after enable
         assert modes[-1, 1] in (1.0, 2.0), (modes[-1], '\n'.join(
             line for line in log.lines if 'master' in line or joint in line)[-6000:])

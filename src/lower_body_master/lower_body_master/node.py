@@ -69,6 +69,13 @@ class MasterNode(Node):
                                      if s.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
         self._suspect: dict[str, float] = {}  # lapses seen while this node was stalled
+        self._seen_alive: set[str] = set()
+        # Real time: the sim's clock runs whatever the graph does, so the task waits until
+        # every slave is up (subscribed to its set-points, liveliness seen). Lockstep needs no
+        # wait (the barrier holds the sim), and waiting would make the start time depend on
+        # discovery, i.e. the runs differ.
+        self._awaiting_slaves = s.autostart and s.clock_mode == 'realtime'
+        self._next_wait_log_s = time.monotonic() + 2.0
         self.stall = StallMonitor(gap_s=3 * s.lease_s, settle_s=4 * s.lease_s,
                                   now_s=time.monotonic())
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
@@ -137,7 +144,7 @@ class MasterNode(Node):
         self._q, self._v = q, v
         if self._next_tick_ns is None:
             self._next_tick_ns = t
-            if self.settings.autostart:
+            if self.settings.autostart and not self._awaiting_slaves:
                 self._start_task(t)
         self._tick(t, q, v)
         self._next_tick_ns += self.settings.task_period_ns
@@ -206,6 +213,8 @@ class MasterNode(Node):
     def _on_slave_liveliness(self, joint: str, info) -> None:
         now = time.monotonic()
         alive = info.alive_count > 0
+        if alive:
+            self._seen_alive.add(joint)
         if not alive and self.stall.stalled(now):
             # This node was not running (frozen, starved) or has just resumed: the lapse may
             # be its own. Decide once it runs again, if the slave stays silent for two more
@@ -228,9 +237,40 @@ class MasterNode(Node):
                 self._apply(joint, self.watch.changed(joint, False, now))
         for joint in self.watch.poll(now):
             self._apply(joint, 'lost')
+        if self._awaiting_slaves and self._q is not None:
+            self._start_when_slaves_are_up(now)
+
+    def _slaves_not_up(self) -> list[str]:
+        """Slaves not yet subscribed to their set-points or not yet seen alive."""
+        fmt = self.settings.slave_name_format
+        missing = []
+        for joint in self.settings.joints:
+            name = fmt.format(joint=joint)
+            subscribed = any(info.node_name == name for info in
+                             self.get_subscriptions_info_by_topic(topics.setpoint(joint)))
+            if not subscribed or joint not in self._seen_alive or joint in self.watch.silent:
+                missing.append(joint)
+        return missing
+
+    def _start_when_slaves_are_up(self, now: float) -> None:
+        missing = self._slaves_not_up()
+        if missing:
+            if now >= self._next_wait_log_s:
+                self._next_wait_log_s = now + 2.0
+                self.get_logger().info(f'master: waiting for slaves {missing} before the task')
+            return
+        self._awaiting_slaves = False
+        self._start_task(self._last_tick_ns)
+        self.get_logger().info(f'master: every slave is up: task {self.settings.task!r} '
+                               f'started at {self._last_tick_ns * 1e-9:.3f} s')
 
     def _apply(self, joint: str, what: str | None) -> None:
         """Act on a slave declared lost or back by the liveliness watch."""
+        if what and self._awaiting_slaves:  # no motion yet to stop: the start waits for it
+            self.events.append((time.time(), joint, what))
+            self.get_logger().warning(f'master: slave {joint} {what} before the task started')
+            self._publish_diagnostics()
+            return
         if what == 'lost':
             self.events.append((time.time(), joint, 'lost'))
             self.get_logger().error(f'master: slave {joint} lost: stopping the motion (hold, '
@@ -263,12 +303,13 @@ class MasterNode(Node):
 
     def _set_slaves_active(self, active: bool) -> None:
         """Lifecycle activate/deactivate every slave (asynchronous)."""
-        transition = Transition.TRANSITION_ACTIVATE if active else \
-            Transition.TRANSITION_DEACTIVATE
+        # By label: a slave already in the target state answers success=False (rclpy raises
+        # inside the service for an id the current state has no transition for).
+        label = 'activate' if active else 'deactivate'
         for joint, client in self._lifecycle.items():
             if joint in self.lost or not client.service_is_ready():
                 continue
-            client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+            client.call_async(ChangeState.Request(transition=Transition(label=label)))
         self._braked = not active
         self.get_logger().warning('master: slaves ' +
                                   ('activated' if active else 'deactivated: damped brakes'))
@@ -288,6 +329,7 @@ class MasterNode(Node):
         if self._q is None:
             res.success, res.message = False, 'no joint state received yet'
             return res
+        self._awaiting_slaves = False
         self._start_task(self._last_tick_ns)
         res.success, res.message = True, f'task {self.settings.task!r} started'
         return res

@@ -30,7 +30,13 @@ CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 #: effort skips it and the next step's sample arrives on time. Lockstep repairs a loss
 #: itself: the sim re-sends a step nobody answered (``resend_period_s``) and the slaves and
 #: the master answer a re-sent step again, identically.
-LOOP_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=CONTROL.depth,
+#:
+#: Depth 1 for the same reason: a reader that fell behind (a starved core in real time)
+#: takes the newest step, not a queue of stale ones, each answered too late to matter
+#: (seen: a master 0.3 s of sim time behind the sim, its set-points stale on arrival). In
+#: lockstep at most one new step is in flight per topic (the sim waits for its answers), so
+#: nothing the loop needs is overwritten.
+LOOP_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.VOLATILE)
 

@@ -122,8 +122,14 @@ class RecorderNode(Node):
         self._seq: dict[str, int] = {}
         self._first_ns = self._last_ns = None
         self.count = 0
+        self._recorded: dict[str, object] = {}
         for topic, datatype in known_topics(joints).items():
             self._subscribe(topic, datatype)
+        # The loop's topics: once each has its publisher, the recording is complete (logged
+        # once, so a test or a user knows when a fault can be injected and seen).
+        self._awaited = sorted(t for t in known_topics(joints)
+                               if t not in (topics.JOINT_TRAJECTORY, topics.DIAGNOSTICS,
+                                            topics.CLOCK))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._scan_graph, clock=wall)
 
@@ -134,9 +140,9 @@ class RecorderNode(Node):
         message_definition(datatype)  # fails here (skipped topic) if it cannot be described
         self._types[topic] = datatype
         self._seq[topic] = 0
-        self.create_subscription(msg_class, topic,
-                                 lambda data, t=topic: self._write(t, data),
-                                 _qos_for(topic), raw=True)
+        self._recorded[topic] = self.create_subscription(
+            msg_class, topic, lambda data, t=topic: self._write(t, data), _qos_for(topic),
+            raw=True)
 
     def _channel(self, topic: str) -> int:
         """The topic's MCAP channel, registered at its first message (by then its publishers
@@ -170,6 +176,11 @@ class RecorderNode(Node):
         self.count += 1
 
     def _scan_graph(self) -> None:
+        if self._awaited:
+            self._awaited = [t for t in self._awaited
+                             if not self._recorded[t].get_publisher_count()]
+            if not self._awaited:
+                self.get_logger().info('recorder: every topic of the loop has its publisher')
         for topic, types in self.get_topic_names_and_types():
             if topic not in self._types and types and topic.count('/') >= 1:
                 try:
