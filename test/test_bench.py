@@ -39,3 +39,13 @@ def test_main_writes_json_and_markdown(tmp_path, monkeypatch):
     data = json.loads((tmp_path / 'bench.json').read_text())
     assert data['schema'] == SCHEMA and 'compute_us' in data
     assert (tmp_path / 'bench.md').read_text().startswith('# Benchmark')
+
+
+def test_peer_position_motors_follow_the_paper_motion():
+    """pybullet's POSITION_CONTROL peer is a stiff first-order loop on a plant without our
+    rotor inertia: it must track to well under a milliradian (a peer that never moved, e.g.
+    from reading a stale cached state, shows errors of the whole motion, ~1 rad)."""
+    from lower_body_master.bench.peer import run_peer
+
+    res = run_peer(duration_s=1.0)
+    assert max(res['rms_error_rad'].values()) < 1e-3, res['rms_error_rad']

@@ -282,6 +282,21 @@ class PybulletLowerBody:
         self._state = None
         return StepResult(limited, clamped)
 
+    def step_position_motors(self, joints: Iterable[str], targets, velocities,
+                             position_gains, velocity_gains, forces) -> None:
+        """One step with pybullet's own POSITION_CONTROL motors on ``joints`` instead of our
+        torque control (the peer of ``make bench``); every argument in ``joints`` order."""
+        rows = [ALL_JOINTS.index(check_joint(j)) for j in joints]
+        self._p.setJointMotorControlArray(
+            self._body, [self._index[i] for i in rows], self._p.POSITION_CONTROL,
+            targetPositions=list(map(float, targets)),
+            targetVelocities=list(map(float, velocities)),
+            positionGains=list(map(float, position_gains)),
+            velocityGains=list(map(float, velocity_gains)), forces=list(map(float, forces)),
+            physicsClientId=self._client)
+        self._p.stepSimulation(physicsClientId=self._client)
+        self._state = None
+
     def hold_passive(self, joints: Iterable[str], positions: Mapping[str, float] | None = None,
                      max_force_nm: float | None = None) -> None:
         """Hold ``joints`` (driven by no one) with pybullet position motors.

@@ -241,8 +241,10 @@ def tables(res: dict) -> str:
                        f"{rms['ppd'][j]:.2e} | {rms['ctc'][j]:.2e} |")
         g = t['peer_gains']
         out += ['', 'Peer gains: positionGain = ω_n·dt (ω_n the designed servo frequency of '
-                'the joint), velocityGain = 1, force = peak link torque: ' + ', '.join(
-                    f"{j} {g['position_gain'][j]:.3f}" for j in g['position_gain'])]
+                'the joint), velocityGain = 1, force = peak link torque. Per joint '
+                '(positionGain, force [N·m]): ' + ', '.join(
+                    f"{j} ({g['position_gain'][j]:.3f}, {g['force_limit_nm'][j]:.0f})"
+                    for j in g['position_gain'])]
     return '\n'.join(out) + '\n'
 
 

@@ -25,8 +25,6 @@ def run_peer(legs: str = 'right', duration_s: float = 5.0) -> dict[str, object]:
     spec = StackSpec(legs=legs, duration_s=duration_s)
     joints = spec.joints
     physics, sensor = make_plant(joints, spec.initial_positions())
-    p, body, cid = physics._p, physics._body, physics._client
-    index = [physics._index[ALL_JOINTS.index(j)] for j in joints]
     rows = [ALL_JOINTS.index(j) for j in joints]
     dt = DT_NS * 1e-9
     omega = np.array([servo_config(j).gains.natural_frequency_rad_s for j in joints])
@@ -41,11 +39,7 @@ def run_peer(legs: str = 'right', duration_s: float = 5.0) -> dict[str, object]:
         q, v = physics.read()
         q_m, _ = sensor.read(q, v)
         err[k] = q_d - q_m[rows]
-        p.setJointMotorControlArray(body, index, p.POSITION_CONTROL,
-                                    targetPositions=q_d.tolist(),
-                                    targetVelocities=v_d.tolist(), positionGains=kp,
-                                    velocityGains=kv, forces=forces, physicsClientId=cid)
-        p.stepSimulation(physicsClientId=cid)
+        physics.step_position_motors(joints, q_d, v_d, kp, kv, forces)
     physics.close()
     return {'rms_error_rad': {j: float(np.sqrt(np.mean(err[:, c] ** 2)))
                               for c, j in enumerate(joints)},
