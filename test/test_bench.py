@@ -49,3 +49,16 @@ def test_peer_position_motors_follow_the_paper_motion():
 
     res = run_peer(duration_s=1.0)
     assert max(res['rms_error_rad'].values()) < 1e-3, res['rms_error_rad']
+
+
+def test_context_switches_count_this_process_sleeping():
+    """Each sleep is one voluntary context switch of the sleeping thread."""
+    import os
+    import time
+
+    from lower_body_master.bench.procstat import context_switches
+
+    before = sum(context_switches(os.getpid()).values())
+    for _ in range(20):
+        time.sleep(0.001)
+    assert sum(context_switches(os.getpid()).values()) - before >= 20

@@ -78,6 +78,8 @@ def _stack_summary(runs) -> dict[str, object]:
             'window_s': runs[0].window_s,
             'cpu_percent': {n: summary([r.cpu_percent[n] for r in runs]) for n in nodes},
             'peak_rss_mb': {n: max(r.peak_rss_mb[n] for r in runs) for n in nodes},
+            'wakes_per_step': {n: summary([r.wakes_per_step[n] for r in runs])
+                               for n in nodes if all(n in r.wakes_per_step for r in runs)},
             'errors': sorted({e for r in runs for e in r.errors})}
 
 
@@ -218,13 +220,16 @@ def tables(res: dict) -> str:
             out.append(f"| {k[1:]} | {_ms(v['steps_per_s'])} | "
                        f"{v['us_per_step'] or float('nan'):.0f} | "
                        f"{lat['p50']['median']:.0f} |" if lat else f"| {k[1:]} | 0 | – | – |")
-        out += ['', '### Cost per node (lockstep; CPU % of one core over the window, peak RSS)',
-                '', '| config | node | CPU % | peak RSS [MB] |', '|---|---|---|---|']
+        out += ['', '### Cost per node (CPU % of one core over the window, peak RSS, '
+                'wake-ups per step: voluntary context switches of all its threads)', '',
+                '| config | node | CPU % | peak RSS [MB] | wakes/step |', '|---|---|---|---|---|']
         for group in ('lockstep', 'realtime', 'scaling'):
             for k, v in res[group].items():
+                wakes = v.get('wakes_per_step', {})
                 for node, cpu in v['cpu_percent'].items():
+                    w = f"{wakes[node]['median']:.1f}" if node in wakes else '–'
                     out.append(f"| {group} {k} | {node} | {cpu['median']:.0f} | "
-                               f"{v['peak_rss_mb'][node]:.0f} |")
+                               f"{v['peak_rss_mb'][node]:.0f} | {w} |")
     else:
         out += ['### Monolithic baseline', '', '| config | steps/s |', '|---|---|']
         out += [f"| {k} | {_ms(v['steps_per_s'])} |" for k, v in res['monolithic'].items()]

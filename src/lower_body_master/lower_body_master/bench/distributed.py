@@ -19,7 +19,7 @@ import numpy as np
 
 from ..bringup.launcher import Launcher
 from ..bringup.stack import StackSpec
-from .procstat import cpu_seconds, peak_rss_mb
+from .procstat import context_switches, cpu_seconds, peak_rss_mb
 
 
 class _StartWatch:
@@ -55,6 +55,9 @@ class StackRun:
     cpu_percent: dict[str, float] = field(default_factory=dict)
     peak_rss_mb: dict[str, float] = field(default_factory=dict)
     errors: list[str] = field(default_factory=list)
+    #: Voluntary context switches of all a node's threads (Python, Fast DDS's shared-memory
+    #: listener and event threads) per step: how often the node went to sleep and woke.
+    wakes_per_step: dict[str, float] = field(default_factory=dict)
 
 
 def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockstep',
@@ -91,10 +94,12 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
             time.sleep(warmup_s)
             pids = {c.spec.name: c.process.pid for c in launcher.children}
             cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
+            ctx0 = {n: sum(context_switches(p).values()) for n, p in pids.items()}
             w0 = time.perf_counter_ns()
             time.sleep(window_s)
             w1 = time.perf_counter_ns()
             cpu1 = {n: cpu_seconds(p) for n, p in pids.items()}
+            ctx1 = {n: sum(context_switches(p).values()) for n, p in pids.items()}
             rss = {n: peak_rss_mb(p) for n, p in pids.items()}
         finally:
             launcher.stop()
@@ -115,8 +120,9 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
     stats = ({'p50': float(np.percentile(lat_us, 50)), 'p99': float(np.percentile(lat_us, 99)),
               'max': float(lat_us.max())} if lat_us.size else {})
     cpu = {n: 100.0 * (cpu1[n] - cpu0[n]) / wall for n in pids}
+    wakes = {n: (ctx1[n] - ctx0[n]) / steps if steps else float('nan') for n in pids}
     return StackRun(legs, mode, clock_mode, dt_s, wall, steps, steps / wall, stats, miss,
-                    cpu, rss, watch.errors[-5:])
+                    cpu, rss, watch.errors[-5:], wakes)
 
 
 def run_synthetic(n: int, warmup_s: float = 1.0, window_s: float = 4.0,

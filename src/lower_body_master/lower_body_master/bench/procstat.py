@@ -45,3 +45,24 @@ def peak_rss_mb(pid: int) -> float:
         except (OSError, ValueError):
             pass
     return best
+
+
+def context_switches(pid: int) -> dict[str, int]:
+    """Voluntary context switches of every thread of ``pid`` and its descendants, by thread
+    name (summed over threads of one name): how often each thread went to sleep, i.e. the
+    wake-ups a step costs."""
+    out: dict[str, int] = {}
+    for p in descendants(pid):
+        try:
+            tids = os.listdir(f'/proc/{p}/task')
+        except OSError:
+            continue
+        for tid in tids:
+            try:
+                with open(f'/proc/{p}/task/{tid}/status', encoding='ascii') as f:
+                    fields = dict(line.split(':', 1) for line in f if ':' in line)
+                name = fields['Name'].strip()
+                out[name] = out.get(name, 0) + int(fields['voluntary_ctxt_switches'])
+            except (OSError, KeyError, ValueError):
+                pass
+    return out
