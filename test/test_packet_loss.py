@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from lower_body_description.limits import load_joint_limits
 from lower_body_master.bringup.report import read_joint_states
 from lower_body_master.bringup.stack import StackSpec
@@ -82,18 +83,29 @@ def read_setpoints(path: Path, joint: str):
     return out
 
 
+def task_start_ns(path: Path) -> int:
+    """Sim time at which the master started the paper task, from its /diagnostics."""
+    with open(path, 'rb') as f:
+        for _s, _c, message in make_reader(f).iter_messages(topics=[topics.DIAGNOSTICS]):
+            for status in deserialize_message(message.data, DiagnosticArray).status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name == 'lower_body_master' and values.get('task') == 'paper':
+                    return int(values['task_start_ns'])
+    raise ValueError(f'{path}: the master never reported the paper task started')
+
+
 def tracking(path: Path) -> Tracking:
     """e = q_plan − q over the task for every driven joint.
 
-    q_plan is the paper trajectory the master runs, started at the stamp of its first
-    set-point (the master starts the task at the first joint state it sees). Measuring
-    against the plan, not the master's later set-points, counts a stopped motion as the
-    tracking error it is.
+    q_plan is the paper trajectory the master runs, started when the master says it
+    started it (``task_start_ns`` on /diagnostics: in real time the master waits until every
+    slave is up, holding the posture meanwhile). Measuring against the plan, not the
+    master's later set-points, counts a stopped motion as the tracking error it is.
     """
     t, q, _v, names = read_joint_states(path)
     t_ns = np.round(t * 1e9).astype(np.int64)
     plan = paper_experiment(joints=JOINTS, duration_s=DURATION_S)
-    t0 = min(read_setpoints(path, j)[0].stamp_ns for j in JOINTS)
+    t0 = task_start_ns(path)
     window = (t_ns >= t0) & (t_ns <= t0 + round(DURATION_S * 1e9))
     q_plan = plan.sample((t_ns[window] - t0) * 1e-9)[0]
     errors = {j: q_plan[:, k] - q[window, names.index(j)] for k, j in enumerate(JOINTS)}
@@ -223,8 +235,9 @@ def test_lockstep_with_loss_is_identical_to_lossless(loss_runs, loss):
     assert _ratio(res, base) == 1.0
 
 
-@pytest.mark.xfail(strict=False, reason='real time at 5 % loss, measured 1.007x the lossless '
-                   'RMS alone and 37x in a full make test run: the sim steps at a real-time '
+@pytest.mark.xfail(strict=False, reason='real time at 5 % loss, measured 1.00x the lossless '
+                   'RMS in 4 of 6 runs alone, outliers 6.5x and 32x, and 37x in a full make '
+                   'test run: the sim steps at a real-time '
                    'factor well below 1 on this 2-core machine (see make bench), so how much a '
                    'lost or late sample costs depends on the load; the goal is met only on a '
                    'quiet machine')

@@ -83,7 +83,8 @@ class SlaveNode(LifecycleNode):
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
                                  qos.LOOP_READER, raw=True)
         self.create_subscription(
-            JointTrajectory, topics.setpoint(self.joint), self._on_setpoint, supervised,
+            JointTrajectory, topics.setpoint(self.joint), self._on_setpoint,
+            qos.setpoint_reader(self.settings.lease_s, self.lockstep),
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
@@ -168,12 +169,14 @@ class SlaveNode(LifecycleNode):
             self._reject(f'/joint_states without a usable entry for {self.joint}')
             return
         t = stamp_ns(msg.header.stamp)
+        if t < self._last_stamp:
+            return  # stale or duplicated older sample
+        # A re-sent step is sensor data too: the sim is there, waiting for a slower peer (at
+        # 20 % loss three slaves once latched 'sensor data lost' after 5 s of re-sends).
+        self._last_reading_wall = time.monotonic()
         if t == self._last_stamp and self._last_command is not None:
             self.pub_effort.publish(self._last_command)  # the sim asked again: same answer
             return
-        if t < self._last_stamp:
-            return  # stale or duplicated older sample
-        self._last_reading_wall = time.monotonic()
         if self.sensor_lost:
             self.sensor_lost = False
             self.get_logger().warning(f'{self.joint}: sensor data is back (brake stays latched '

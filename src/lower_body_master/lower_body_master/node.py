@@ -186,6 +186,7 @@ class MasterNode(Node):
         if task is not None:
             self.planner.run(task, t, self.settings.task)
             self._done_since_ns = None
+            self._publish_diagnostics()  # the task's start (sim time) on record at once
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -390,7 +391,8 @@ class MasterNode(Node):
 
     def _publish_diagnostics(self) -> None:
         silent = sorted(self.watch.silent - self.lost)  # lease lapsed, not yet declared lost
-        values = {'task': self.planner.task_name, 'ticks': self.ticks,
+        start = self.planner.task_start_ns if self.planner.task is not None else None
+        values = {'task': self.planner.task_name, 'task_start_ns': start, 'ticks': self.ticks,
                   'rejected_inputs': self.rejected, 'silent_slaves': ','.join(silent),
                   'lost_slaves': ','.join(sorted(self.lost)), 'braked': self._braked}
         level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK

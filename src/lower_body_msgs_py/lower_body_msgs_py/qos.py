@@ -82,5 +82,29 @@ def supervised(lease_s: float) -> QoSProfile:
                       liveliness_lease_duration=Duration(nanoseconds=round(lease_s * 1e9)))
 
 
+def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
+    """How a slave reads its set-points: :func:`supervised`, best effort in lockstep.
+
+    Lockstep repairs a loss itself: the sim re-sends the step and the master answers it with
+    its cached set-points. A reliable reader delivers in order, so it held that re-send back
+    until Fast DDS repaired the lost original at a writer heartbeat, seconds apart: at 20 %
+    loss a slave once waited 5.4 s for the first set-point of the run. Best effort takes the
+    re-send as it comes (MANUAL_BY_TOPIC liveliness works the same on a best-effort reader
+    of a reliable writer: lapse reported 50 ms after the last write, measured). In real time
+    nothing is re-sent and DDS's repair is the only one, so the reader stays reliable there
+    (at 5 % loss, three runs each: RMS 1.00x the lossless run's in most runs either way, one
+    outlier each, 6.5x reliable, 32x best effort; not a measured difference, so the
+    behaviour real time was validated with is kept). The writer stays reliable for the
+    recorder and ROS tools.
+    """
+    profile = supervised(lease_s)
+    if not lockstep:
+        return profile
+    return QoSProfile(history=profile.history, depth=profile.depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=profile.durability, liveliness=profile.liveliness,
+                      liveliness_lease_duration=profile.liveliness_lease_duration)
+
+
 #: Default liveliness lease of the supervised topics [s].
 LEASE_S = 0.05

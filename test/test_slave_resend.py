@@ -1,0 +1,84 @@
+"""A slave in lockstep treats the sim's re-sent step as sensor data.
+
+The sim re-sends a step that some slave has not answered yet (packet loss, a slow peer).
+A slave that has already answered it answers again, identically, and must not conclude
+from the stamp not advancing that the actuator side is gone: at 20 % loss three slaves once
+latched 'sensor data lost' after 5 s of re-sends while a fourth waited for its set-point.
+Silence, on the other hand, is sensor loss.
+"""
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+import rclpy.executors
+from joint_slave.node import SlaveNode
+from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py.conversions import setpoint_msg
+from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.values import Setpoint
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.dds
+JOINT = 'right_knee_pitch'
+TIMEOUT_S = 0.4
+
+
+@pytest.fixture
+def graph():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    slave = SlaveNode(context=context, parameter_overrides=[
+        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S)])
+    peer = rclpy.create_node('fake_sim_and_master', context=context)
+    states = peer.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
+    setpoints = peer.create_publisher(JointTrajectory, topics.setpoint(JOINT),
+                                      qos.supervised(slave.settings.lease_s))
+    answers = []
+    peer.create_subscription(JointState, topics.effort_command(JOINT), answers.append,
+                             qos.CONTROL)
+    for node in (slave, peer):
+        executor.add_node(node)
+    deadline = time.monotonic() + 10
+    while (states.get_subscription_count() == 0 or setpoints.get_subscription_count() == 0
+           or slave.pub_effort.get_subscription_count() == 0) and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+
+    def step_zero() -> JointState:
+        return JointState(name=list(ALL_JOINTS), position=[0.0] * len(ALL_JOINTS),
+                          velocity=[0.0] * len(ALL_JOINTS))
+
+    def spin(seconds: float, resend_every_s: float | None) -> None:
+        end = time.monotonic() + seconds
+        next_send = time.monotonic()
+        while time.monotonic() < end:
+            if resend_every_s is not None and time.monotonic() >= next_send:
+                states.publish(step_zero())
+                next_send += resend_every_s
+            executor.spin_once(timeout_sec=0.01)
+
+    # Step 0 with its set-point: the slave answers once.
+    setpoints.publish(setpoint_msg(JOINT, Setpoint(0, 0.0, 0.0, 0.0, 0.0, 5_000_000)))
+    spin(0.3, resend_every_s=0.1)
+    assert answers, 'the slave never answered step 0'
+    yield slave, spin, answers
+    executor.shutdown()
+    context.try_shutdown()
+
+
+def test_re_sent_steps_keep_the_sensor_alive(graph):
+    slave, spin, answers = graph
+    before = len(answers)
+    spin(3 * TIMEOUT_S, resend_every_s=0.1)  # the sim stuck on step 0, asking again
+    assert not slave.sensor_lost and not slave.servo.latched
+    assert len(answers) > before  # and each re-send is answered again
+
+
+def test_silence_is_sensor_loss(graph):
+    slave, spin, _answers = graph
+    spin(3 * TIMEOUT_S, resend_every_s=None)
+    assert slave.sensor_lost and slave.servo.latched
