@@ -5,6 +5,9 @@ the process id), so parallel runs on one machine never see each other.
 """
 import os
 
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+# Always our own, even if the shell exported one for a stack of its own (that stack and the
+# tests must not see each other); LOWER_BODY_TEST_DOMAIN_ID picks it explicitly.
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('LOWER_BODY_TEST_DOMAIN_ID',
+                                             str(1 + os.getpid() % 100))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('MPLBACKEND', 'Agg')

@@ -125,7 +125,9 @@ def test_topic_info_counts_match_the_graph(stack):
     verbose = cli('topic', 'info', topics.setpoint('right_knee_pitch'), '-v')
     assert 'Publisher count: 1' in verbose and 'Subscription count: 1' in verbose
     assert 'Node name: master' in verbose and 'Node name: right_knee_pitch_slave' in verbose
-    assert verbose.count('Reliability: RELIABLE') == 2
+    # the master's writer reliable (tools, recorder), the lockstep slave's reader best effort
+    assert verbose.count('Reliability: RELIABLE') == 1
+    assert verbose.count('Reliability: BEST_EFFORT') == 1
     assert 'Endpoint type: PUBLISHER' in verbose and 'Endpoint type: SUBSCRIPTION' in verbose
 
 

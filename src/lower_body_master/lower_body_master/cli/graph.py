@@ -35,15 +35,16 @@ def _spin_once(node: Node, executor, timeout: float) -> None:
         time.sleep(timeout)
 
 
-def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float = 0.8,
+def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float = 1.5,
            quiet_s: float | None = None) -> Any:
     """Wait until discovery of the graph has settled and return ``probe()``'s last value.
 
     A fresh participant hears nothing for a while (~0.7 s here), then learns the others'
     nodes and endpoints over a few hundred milliseconds (``ros2`` hides this behind its
-    daemon). So: return once the view has changed and then stayed unchanged for
-    ``stable_s``; or if it never changed within ``quiet_s`` (default ``max_s``: nothing else
-    there); at most after ``max_s``.
+    daemon). On a loaded machine the bursts come more than a second apart (seen: `topic
+    info` counting 4 of 7 subscribers with 0.8 s). So: return once the view has changed and
+    then stayed unchanged for ``stable_s``; or if it never changed within ``quiet_s``
+    (default ``max_s``: nothing else there); at most after ``max_s``.
     """
     quiet_s = max_s if quiet_s is None else quiet_s
     start = time.monotonic()

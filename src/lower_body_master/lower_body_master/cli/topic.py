@@ -31,7 +31,7 @@ def node_list(node: Node, spin_time_s: float = 5.0, include_hidden: bool = False
     # Node names travel on their own discovery topic after the participants; on a loaded
     # machine they come in bursts more than 0.8 s apart (CI), so wait longer for quiet.
     found = settle(node, lambda: sorted(node.get_node_names_and_namespaces()),
-                   max_s=spin_time_s, stable_s=1.5)
+                   max_s=spin_time_s)
     names = []
     for name, ns in found:
         if name.startswith('_') and not include_hidden:
