@@ -138,8 +138,14 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     print(f'\nkill slave: master detected after {master_s * 1e3:.0f} ms, sim braked after '
           f'{sim_s * 1e3:.0f} ms, max excursion per joint in the next 1 s [deg]: '
           f'{np.round(excursion_deg[:5], 2)}')
-    assert 0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3
-    assert np.all(excursion_deg < 3.0)
+    # Seen twice in ~15 full make test runs, never alone: both detections ~2-3 s late with
+    # no motion at all after the kill, as if the whole stack stood still. The figures to
+    # find out why: the sim's step stream around the kill and every node's log.
+    gaps = np.diff(t[after]) if after.sum() > 1 else np.array([np.nan])
+    story = (f'{after.sum()} joint states in the second after the kill, longest gap '
+             f'{np.nanmax(gaps):.3f} s\n' + '\n'.join(log.lines)[-6000:])
+    assert 0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3, story
+    assert np.all(excursion_deg < 3.0), story
 
 
 def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
