@@ -167,12 +167,21 @@ def _table(runs: dict[str, Recording]) -> str:
     for mode, rec in runs.items():
         for m in metrics(rec):
             n = paper_number(m.joint)
-            paper = PAPER_REPORTED_FINAL_ERROR_RAD.get(n) if _is_paper(rec) else None
             lines.append(f'| {m.joint} | {n} | {mode} | {m.final_error_rad:.2e} | '
-                         f'{paper if paper is not None else "–"} | {m.rms_error_rad:.2e} | '
+                         f'{_paper_cell(n) if _is_paper(rec) else "–"} | '
+                         f'{m.rms_error_rad:.2e} | '
                          f'{m.max_error_rad:.2e} | {m.peak_torque_nm:.1f} | '
                          f'{m.peak_current_a:.2f} | {m.saturation_time_s:.3f} |')
     return '\n'.join(lines)
+
+
+def _paper_cell(n: int) -> str:
+    """The paper's final error of joint ``n`` as the table shows it; joint 1 has no figure,
+    only 'achieves 0.7875 rad without any oscillation' (recorded as 0.0)."""
+    paper = PAPER_REPORTED_FINAL_ERROR_RAD.get(n)
+    if paper is None:
+        return '–'
+    return 'reached (no figure)' if n == 1 and paper == 0.0 else f'{paper}'
 
 
 def _is_paper(rec: Recording) -> bool:
