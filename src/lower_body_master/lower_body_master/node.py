@@ -187,6 +187,8 @@ class MasterNode(Node):
             self.planner.run(task, t, self.settings.task)
             self._done_since_ns = None
             self._publish_diagnostics()  # the task's start (sim time) on record at once
+            self.get_logger().info(f'master: task {self.settings.task!r} started at '
+                                   f'{t * 1e-9:.3f} s')
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -261,9 +263,8 @@ class MasterNode(Node):
                 self.get_logger().info(f'master: waiting for slaves {missing} before the task')
             return
         self._awaiting_slaves = False
+        self.get_logger().info('master: every slave is up')
         self._start_task(self._last_tick_ns)
-        self.get_logger().info(f'master: every slave is up: task {self.settings.task!r} '
-                               f'started at {self._last_tick_ns * 1e-9:.3f} s')
 
     def _apply(self, joint: str, what: str | None) -> None:
         """Act on a slave declared lost or back by the liveliness watch."""

@@ -269,7 +269,7 @@ def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path
 Final error: |q_d − q| at the end of the task (t = {t_end:g} s), as
 the paper reports it (Section 5); RMS and max over the whole task. Errors are those each
 slave servoed on (measured through its encoder). """ + ("""The paper
-gives no final error for joint 1 beyond "reached without oscillation" (recorded as 0).
+gives no final error for joint 1 beyond "reached without oscillation" (shown as reached).
 """ if _is_paper(first) else 'The paper reports no errors for this task.\n') + f"""
 
 {_table(runs)}
