@@ -46,6 +46,11 @@ class StepBarrier:
             self.expected.add(joint)
 
     @property
+    def answered(self) -> int:
+        """How many joints have answered this step."""
+        return len(self._have)
+
+    @property
     def complete(self) -> bool:
         """Every expected joint has answered."""
         return self.expected <= self._have

@@ -208,10 +208,10 @@ class SimNode(Node):
         self._latest_stamp[i] = cmd.stamp_ns
         if self.clock_mode != 'lockstep':
             return
-        ignored = self.barrier.ignored
+        answered = self.barrier.answered
         if self.barrier.offer(joint, cmd.stamp_ns, cmd.effort_nm):
             self._advance(self.barrier.efforts())
-        elif self.barrier.ignored == ignored:  # a new answer: the loop is alive, not starved
+        elif self.barrier.answered > answered:  # a new answer: the loop is alive, not starved
             self.resend.progressed(time.monotonic())
 
     def _on_liveliness(self, joint: str, info) -> None:

@@ -14,7 +14,9 @@ def test_a_step_completes_only_with_every_answer_for_that_step():
     assert not barrier.offer('a', 1_000_000, 1.5)
     assert not barrier.offer('b', 0, 9.0)          # an answer to an older step
     assert not barrier.offer('a', 1_000_000, 7.0)  # a duplicate (a re-sent step answered again)
+    assert barrier.answered == 1                   # neither counted as an answer
     assert barrier.offer('b', 1_000_000, -2.0)
+    assert barrier.answered == 2
     assert np.array_equal(barrier.efforts(), [1.5, -2.0, 0.0])
     assert barrier.ignored == 2
 
