@@ -94,13 +94,16 @@ def joint_states_with_wall_time(path: str):
     return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
 
 
-def setpoint_stamps(path: str, joint: str) -> np.ndarray:
-    """Sim-time stamps [s] of a joint's set-points in a recording."""
+def setpoint_stamps(path: str, joint: str, received_before: float) -> np.ndarray:
+    """Sim-time stamps [s] of a joint's set-points the recorder received before the wall
+    time ``received_before``."""
     from trajectory_msgs.msg import JointTrajectory
 
     out = []
     with open(path, 'rb') as f:
         for _s, _c, message in make_reader(f).iter_messages(topics=[topics.setpoint(joint)]):
+            if message.log_time * 1e-9 >= received_before:
+                continue
             msg = deserialize_message(message.data, JointTrajectory)
             out.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
     return np.unique(out)
@@ -161,6 +164,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         t_stop = time.time()
         master.process.send_signal(signal.SIGSTOP)
         time.sleep(3.0)  # > 0.4 s of sim time even at a real-time factor of 0.15
+        t_cont = time.time()
         master.process.send_signal(signal.SIGCONT)
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
         assert client.wait_for_service(timeout_sec=10)
@@ -183,16 +187,17 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         (tmp_path / 'launcher.log').write_text(''.join(log.lines))
     for joint in ('right_hip_pitch', 'right_knee_pitch'):
         # Everything on the hardware's (sim) clock, which the slave's watchdog runs on: the
-        # freeze is the longest gap between the joint's set-points; the last one before it
-        # expired 5 ms (one task period) after its stamp.
-        stamps = setpoint_stamps(path, joint)
-        gap = int(np.argmax(np.diff(stamps)))
-        expired = stamps[gap] + 0.005
+        # last set-point the master got out before the freeze expired 5 ms (one task period)
+        # after its stamp. Set-points recorded after SIGCONT do not count, whatever their
+        # stamps: a master that resumes may first send a few stale ones it had computed
+        # (seen: stamps 0.17 s past the slaves' last one, arriving 3 s late).
+        last = setpoint_stamps(path, joint, received_before=t_cont)[-1]
+        expired = last + 0.005
         modes = servo_modes(path, joint)
-        during = modes[(modes[:, 2] > stamps[gap]) & (modes[:, 2] < stamps[gap + 1])]
+        during = modes[(modes[:, 2] > last) & (modes[:, 2] < last + 0.4)]  # > brake timeout
         held = during[during[:, 1] == 2.0]                         # ServoMode.HOLD
         latched = during[during[:, 1] == 4.0]                      # ServoMode.LATCHED
-        seen = (f'longest set-point gap {stamps[gap]:.3f}-{stamps[gap + 1]:.3f} s sim time; '
+        seen = (f'last set-point before the freeze {last:.3f} s sim time; '
                 f'modes then: {np.unique(during[:, 1], return_counts=True)}; '
                 f'{len(modes)} states from {modes[0, 2]:.3f} to {modes[-1, 2]:.3f} s')
         assert len(held), f'{joint} never held: {seen}'
