@@ -76,7 +76,11 @@ def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
     # to hear every topic of the loop.
     for ready in ('every subscriber is here', 'every slave is up',
                   'every topic of the loop has its publisher'):
-        assert log.wait_for(ready, 60), (ready, '\n'.join(log.lines[-30:]))
+        if not log.wait_for(ready, 60):
+            launcher.stop()  # a stack left running would feed every later test of the session
+            (tmp_path / 'launcher.log').write_text(''.join(log.lines))
+            raise AssertionError(f'{ready!r} not logged within 60 s:\n' +
+                                 '\n'.join(log.lines[-30:]))
     return launcher, log, path
 
 
@@ -211,8 +215,8 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         # got (the recorder may have seen one or two more the frozen master had in flight);
         # the two timeouts measured from the same expiry differ by exactly 0.2 s.
         story = '\n'.join(line for line in log.lines if 'master' in line or joint in line)
-        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002, (seen, story[-6000:])
-        assert abs((brake_s - hold_s) - 0.2) <= 0.002, (seen, story[-6000:])
+        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002 + 1e-9, (seen, story[-6000:])
+        assert abs((brake_s - hold_s) - 0.2) <= 0.002 + 1e-9, (seen, story[-6000:])
         # tracking/holding again after enable
         assert modes[-1, 1] in (1.0, 2.0), (modes[-1], '\n'.join(
             line for line in log.lines if 'master' in line or joint in line)[-6000:])

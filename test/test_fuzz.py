@@ -46,6 +46,7 @@ from joint_slave.servo import (
     ServoMode,
     servo_config,
 )
+from joint_slave.setpoints import SetpointBuffer
 from lower_body_description.limits import load_joint_limits
 from lower_body_master.tasks import trajectory_from_msg
 from lower_body_master.trajectory import JointSpaceTrajectory
@@ -230,26 +231,6 @@ def oracle(spec: MsgSpec, joint: str, msg: JointTrajectory) -> Setpoint | None:
     return Setpoint(_stamp_ns(msg.header.stamp), *fields, validity)
 
 
-class SetpointQueue:
-    """What the slave node keeps: accepted set-points with increasing stamps; a tick uses the
-    newest one stamped at or before it (``joint_slave.node``)."""
-
-    def __init__(self):
-        self.items: list[Setpoint] = []
-
-    def offer(self, sp: Setpoint) -> None:
-        if self.items and sp.stamp_ns <= self.items[-1].stamp_ns:
-            return  # older or repeated stamp: ignored (stale)
-        self.items.append(sp)
-        del self.items[:-8]
-
-    def at(self, t_ns: int) -> Setpoint | None:
-        for sp in reversed(self.items):
-            if sp.stamp_ns <= t_ns:
-                return sp
-        return None
-
-
 # --- the per-tick checks --------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -394,7 +375,8 @@ def run_scenario(joint: str, mode: str, steps: list[StepSpec]) -> None:
     """Feed one scenario through the validator and two servos (see the module doc)."""
     cfg = _config(joint, mode)
     servo, reference = JointServo(cfg), JointServo(cfg)
-    queue, ref_queue = SetpointQueue(), SetpointQueue()
+    queue, ref_queue = SetpointBuffer(), SetpointBuffer()
+    last_tick = -1
     now = T0_NS
     prev: Tick | None = None
     brake_position: float | None = None
@@ -413,8 +395,8 @@ def run_scenario(joint: str, mode: str, steps: list[StepSpec]) -> None:
         assert (sp is None) == (expected is None), (step.msg, sp, expected)
         if sp is not None:
             assert sp == expected
-            queue.offer(sp)
-            ref_queue.offer(expected)
+            queue.offer(sp, last_tick)
+            ref_queue.offer(expected, last_tick)
         if step.enable:
             servo.enable()
             reference.enable()
@@ -440,6 +422,7 @@ def run_scenario(joint: str, mode: str, steps: list[StepSpec]) -> None:
                 brake_position = qk  # where the latched brake engaged
             prev = check_tick(cfg, servo, out, reading, current, prev, brake_position)
             COUNTS['ticks'] += 1
+            last_tick = now
             now += TICK_NS
 
 

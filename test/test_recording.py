@@ -112,25 +112,37 @@ def test_every_message_decodes_and_counts_match_the_run(run):
     assert {t: len(v) for t, v in decoded.items()} == {
         summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
     sim = nodes['lower_body_sim']
-    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in decoded[topics.JOINT_STATES]}
-    assert len(stamps) == sim.step + 1  # steps 0..N, each published (re-sends share a stamp)
+    stamps = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+              for m in decoded[topics.JOINT_STATES]}
+    # Steps 0..N each published (re-sends share a stamp); the master ends the run in the
+    # middle of an executor pass, so step N, published last, may still be in flight then.
+    recorded = len(stamps)
+    assert stamps == {k * 1_000_000 for k in range(recorded)}
+    assert recorded in (sim.step, sim.step + 1)
     assert all(list(m.name) == list(ALL_JOINTS) for m in decoded[topics.JOINT_STATES])
     clock_ns = {m.clock.sec * 10**9 + m.clock.nanosec for m in decoded[topics.CLOCK]}
-    assert max(clock_ns) == sim.step * 1_000_000
+    last_clock = max(clock_ns)  # /clock every 10 steps, the last possibly in flight
+    assert clock_ns == set(range(0, last_clock + 1, 10_000_000))
+    assert (sim.step - 10) * 1_000_000 <= last_clock <= sim.step * 1_000_000
     for j in spec.joints:
+        ticks = nodes[f'{j}_slave'].ticks
         states = {m.data[0] for m in decoded[topics.state(j)]}
-        assert len(states) == nodes[f'{j}_slave'].ticks
-        assert len(decoded[topics.effort_command(j)]) >= nodes[f'{j}_slave'].ticks
+        assert len(states) in (ticks, ticks - 1)  # the last may be in flight, as above
+        assert len(decoded[topics.effort_command(j)]) >= ticks - 1
         assert all(list(m.joint_names) == [j] for m in decoded[topics.setpoint(j)])
     assert any(s.status for s in decoded[topics.DIAGNOSTICS])
 
 
 def test_report_from_the_recording_equals_the_live_metrics(run, tmp_path):
     spec, _nodes, path, live = run
-    from_file = {m.joint: m for m in report.metrics(report.read_recording(path))}
+    recording = report.read_recording(path)
+    from_file = {m.joint: m for m in report.metrics(recording)}
     t_end = spec.duration_s
     for j in spec.joints:
-        rows = sorted({s.stamp_ns: s for s in live[j]}.values(), key=lambda s: s.stamp_ns)
+        # every state the slave published, but the last if it was in flight at the end
+        last_ns = round(recording.joints[j].t_s[-1] * 1e9)
+        rows = sorted({s.stamp_ns: s for s in live[j] if s.stamp_ns <= last_ns}.values(),
+                      key=lambda s: s.stamp_ns)
         series = report.JointSeries(
             np.array([s.stamp_ns * 1e-9 for s in rows]),
             np.array([s.position_rad for s in rows]), np.array([s.error_rad for s in rows]),

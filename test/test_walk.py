@@ -152,7 +152,9 @@ def test_turn_moves_hip_yaw_and_it_returns_within_its_duration(walks, mode):
         s = rec.joints[f'{leg}_hip_yaw']
         moving = s.t_s[np.abs(s.desired_rad) > 1e-9]
         start, end = moving[0], moving[-1]
-        assert start == pytest.approx(TURN_AT_S, abs=0.011)   # a task tick or two (service)
+        # The service is served within the executor's 10 ms (wall) poll of services, a few
+        # ms of sim time, and takes effect after the period already planned (look-ahead 1).
+        assert start == pytest.approx(TURN_AT_S, abs=0.025)
         assert end - start <= TURN_S + 0.006    # + the last set-point's 5-ms extrapolation
         assert np.max(s.position_rad) == pytest.approx(TURN_RAD, abs=0.003)
         before = s.t_s < start

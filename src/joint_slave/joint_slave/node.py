@@ -24,7 +24,7 @@ from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointStateView, Join
 from lower_body_msgs_py.conversions import setpoint_from_msg, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
-from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading, Setpoint
+from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -35,6 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .config import declare_and_load
 from .servo import JointServo, ServoMode
+from .setpoints import SetpointBuffer
 
 
 class SlaveNode(LifecycleNode):
@@ -51,7 +52,7 @@ class SlaveNode(LifecycleNode):
         self._index: int | None = None
         self._names: list[str] = []
         self._reading: JointReading | None = None
-        self._setpoints: list[Setpoint] = []
+        self._setpoints = SetpointBuffer()
         self._last_stamp = -1
         self._last_command = None
         self._last_output = None
@@ -191,28 +192,21 @@ class SlaveNode(LifecycleNode):
         except InvalidInputError as err:
             self._reject(f'set-point rejected: {err}')
             return
-        if self._setpoints and sp.stamp_ns <= self._setpoints[-1].stamp_ns:
-            if sp.stamp_ns < self._setpoints[-1].stamp_ns:
-                self._reject('stale set-point (older stamp than the last one) ignored')
+        if not self._setpoints.offer(sp, self._last_stamp):
+            if self._setpoints.is_stale(sp, self._last_stamp):
+                self._reject('stale set-point (older than the newest, its interval is over) '
+                             'ignored')
             return
-        self._setpoints.append(sp)
-        del self._setpoints[:-8]
         self._master_lost = False
         self._try_tick()
 
     # --- the tick --------------------------------------------------------------------------
 
-    def _setpoint_for(self, t_ns: int) -> Setpoint | None:
-        for sp in reversed(self._setpoints):
-            if sp.stamp_ns <= t_ns:
-                return sp
-        return None
-
     def _try_tick(self) -> None:
         reading = self._reading
         if reading is None or reading.stamp_ns == self._last_stamp:
             return
-        sp = self._setpoint_for(reading.stamp_ns)
+        sp = self._setpoints.at(reading.stamp_ns)
         due = sp is None or reading.stamp_ns >= sp.expires_ns
         if self.lockstep and due and not self._master_lost:
             if self._waiting_since is None and self._setpoints:  # not before the first one

@@ -39,6 +39,7 @@ class MasterSettings:
     slave_name_format: str = '{joint}_slave'
     gait: GaitParams = GaitParams()
     turn_time_s: float = 1.6
+    setpoint_lookahead: int = 1
 
 
 def servo_model_for(joints: tuple[str, ...], mode: str, omega_n: float = 0.0,
@@ -72,6 +73,15 @@ def declare_and_load(node: Node) -> MasterSettings:
     if period_ns % 1_000_000 and clock_mode == 'lockstep':
         raise ConfigError(src, 'task_rate_hz', 'a rate whose period is a whole number of '
                           'milliseconds (lockstep ticks on the 1 ms sim grid)', rate)
+    lookahead = params.integer(
+        node, 'setpoint_lookahead', 1,
+        'Task periods the master plans ahead: at the tick at t it sends the set-points for '
+        '[t + L·T, t + (L+1)·T), so they are at the slaves before they are due and no servo '
+        'tick waits for the master (1 hides one period of latency; 0: each period\'s '
+        'set-points leave at its own tick and the slaves wait for them).', minimum=0)
+    if lookahead > 4:
+        raise ConfigError(src, 'setpoint_lookahead', 'at most 4 periods (a slave keeps 8 '
+                          'set-points)', lookahead)
     autostart = params.flag(node, 'autostart', True, 'Start the task at the first joint state.')
     exit_when_done = params.flag(node, 'exit_when_done', False,
                                  'Shut down once the task is done and settled.')
@@ -107,7 +117,7 @@ def declare_and_load(node: Node) -> MasterSettings:
                           servo_model=servo_model_for(joints, mode, omega_n, zeta),
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
-                          lockstep_grace_s=grace)
+                          lockstep_grace_s=grace, setpoint_lookahead=lookahead)
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:

@@ -54,7 +54,8 @@ class MasterNode(Node):
         self.exit_code = 0
         self._next_tick_ns: int | None = None
         self._last_tick_ns = -1
-        self._cached: list = []
+        self._next_plan_ns: int | None = None  # stamp of the next set-point not yet sent
+        self._cached: list[list] = []  # the set-points sent that cover the last tick onward
         self._q = self._v = None
         self._done_since_ns: int | None = None
         self._pending_trajectory = None
@@ -128,8 +129,9 @@ class MasterNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         t = stamp_ns(msg.header.stamp)
         if t == self._last_tick_ns:
-            for k, m in enumerate(self._cached):  # the sim re-sent this step
-                self.alive.publish(k, m)
+            for batch in self._cached:  # the sim re-sent this step: a set-point may be lost
+                for k, m in enumerate(batch):
+                    self.alive.publish(k, m)
             return
         if self._next_tick_ns is not None and t < self._next_tick_ns:
             return
@@ -152,22 +154,48 @@ class MasterNode(Node):
             self._next_tick_ns += self.settings.task_period_ns
 
     def _tick(self, t: int, q: np.ndarray, v: np.ndarray) -> None:
+        """Plan and send the set-points of the period ``setpoint_lookahead`` periods ahead
+        (at the first tick, of every period from ``t`` to there), from the state at ``t``."""
+        period = self.settings.task_period_ns
+        horizon = t + self.settings.setpoint_lookahead * period
+        plan_ns = self._plan_start(t)
         if self._pending_trajectory is not None:
             traj, self._pending_trajectory = self._pending_trajectory, None
-            self.planner.run(traj, t, 'trajectory')
+            self.planner.run(traj, plan_ns, 'trajectory')
         if self._pending_period_s is not None and isinstance(self.planner.task, GaitTask):
-            self.planner.task.set_period(self.planner.task_time_s(t), self._pending_period_s)
+            self.planner.task.set_period(self.planner.task_time_s(plan_ns),
+                                         self._pending_period_s)
         self._pending_period_s = None
         if self._lost_at_ns is not None and not self._braked and \
                 (t - self._lost_at_ns) * 1e-9 >= self.settings.brake_after_s:
             self._set_slaves_active(False)
-        sps = self.planner.setpoints(t, q, v)
-        self._cached = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
-        for k, m in enumerate(self._cached):
-            self.alive.publish(k, m)
+        self._cached = [batch for batch in self._cached
+                        if stamp_ns(batch[0].header.stamp) + period > t]
+        while plan_ns <= horizon:
+            sps = self.planner.setpoints(plan_ns, q, v, measured_ns=t)
+            batch = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
+            for k, m in enumerate(batch):
+                self.alive.publish(k, m)
+            self._cached.append(batch)
+            plan_ns += period
+        self._next_plan_ns = plan_ns
         self._last_tick_ns = t
         self.ticks += 1
         self._check_done(t)
+
+    def _plan_start(self, t: int) -> int:
+        """The stamp of the next set-point to send: the one after the last sent, or ``t``
+        if none was sent yet or the sent ones no longer reach ``t`` (the state stream
+        skipped ticks, real time)."""
+        if self._next_plan_ns is None or self._next_plan_ns <= t:
+            return t
+        return self._next_plan_ns
+
+    @property
+    def _next_change_ns(self) -> int:
+        """The earliest stamp a new task, hold or turn can still take effect at (set-points
+        before it are sent already)."""
+        return self._last_tick_ns if self._next_plan_ns is None else self._next_plan_ns
 
     def _check_done(self, t: int) -> None:
         if self.planner.task_name in ('idle', 'hold') or not self.planner.task_done(t):
@@ -248,6 +276,8 @@ class MasterNode(Node):
         fmt = self.settings.slave_name_format
         missing = []
         for joint in self.settings.joints:
+            if joint not in self._seen_alive and liveliness_alive_count(self._heartbeats[joint]):
+                self._seen_alive.add(joint)  # its 'alive' event was missed (seen under load)
             name = fmt.format(joint=joint)
             subscribed = any(info.node_name == name for info in
                              self.get_subscriptions_info_by_topic(topics.setpoint(joint)))
@@ -264,7 +294,7 @@ class MasterNode(Node):
             return
         self._awaiting_slaves = False
         self.get_logger().info('master: every slave is up')
-        self._start_task(self._last_tick_ns)
+        self._start_task(self._next_change_ns)
 
     def _apply(self, joint: str, what: str | None) -> None:
         """Act on a slave declared lost or back by the liveliness watch."""
@@ -332,17 +362,17 @@ class MasterNode(Node):
             res.success, res.message = False, 'no joint state received yet'
             return res
         self._awaiting_slaves = False
-        self._start_task(self._last_tick_ns)
+        self._start_task(self._next_change_ns)
         res.success, res.message = True, f'task {self.settings.task!r} started'
         return res
 
     def _srv_turn(self, _req, res):
         task = self.planner.task
-        if not isinstance(task, GaitTask) or self.planner.task_done(self._last_tick_ns):
+        if not isinstance(task, GaitTask) or self.planner.task_done(self._next_change_ns):
             res.success, res.message = False, 'not walking: no turn'
             return res
         try:
-            bump = task.trigger_turn(self.planner.task_time_s(self._last_tick_ns))
+            bump = task.trigger_turn(self.planner.task_time_s(self._next_change_ns))
         except InvalidInputError as err:
             res.success, res.message = False, str(err)
             return res

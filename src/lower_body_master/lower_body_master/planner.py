@@ -11,9 +11,17 @@ m_i·u_i (m_i its constant nominal inertia, recomputed at 1 kHz in the slave) an
 feed-forward share τ_ff,i = (M u)_i − m_i u_i + H_i + G_i sent here. M, H, G are the
 rigid-body terms; the drive train's own η²I_a·u + (B + η²B_a)·q̇ is the slave's (it knows its
 actuator), so m_i is the rigid-body M_ii at the home posture.
+
+Planned ahead (the master sends the set-points of t + L·T at the tick at t, L its
+``setpoint_lookahead``), the state at t + L·T is not measured yet. It is predicted as the
+desired state there plus the tracking error measured at t, against the desired motion the
+slaves were tracking at t (the set-point sent for t, extrapolated as they do). So u carries
+the error measured at t, and M, H, G are evaluated where the joint is expected to be. For a
+trajectory the slaves track exactly this is the measured-state law itself.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Protocol, Sequence
 
@@ -74,6 +82,7 @@ class Planner:
         self.task_name = 'idle'
         self.task_start_ns = 0
         self.last_desired: np.ndarray | None = None
+        self._sent: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=8)
 
     # --- tasks -----------------------------------------------------------------------------
 
@@ -95,16 +104,44 @@ class Planner:
 
     # --- the tick --------------------------------------------------------------------------
 
-    def setpoints(self, t_ns: int, q_all: np.ndarray, v_all: np.ndarray) -> list[Setpoint]:
-        """One set-point per driven joint for [t_ns, t_ns + period)."""
+    def setpoints(self, t_ns: int, q_all: np.ndarray, v_all: np.ndarray,
+                  measured_ns: int | None = None) -> list[Setpoint]:
+        """One set-point per driven joint for [t_ns, t_ns + period), from the state
+        (``q_all``, ``v_all``) measured at ``measured_ns`` (default: ``t_ns``)."""
         if self.task is None:
             self.hold(q_all[self.index], t_ns)
         q_d, v_d, a_d = self.task.sample(max(self.task_time_s(t_ns), 0.0))
         self.last_desired = q_d
-        ff = self._feedforward(q_all, v_all, q_d, v_d, a_d) if self.mode == 'ctc' else None
+        ff = None
+        if self.mode == 'ctc':
+            q_at, v_at = self._predicted_state(t_ns, q_all, v_all, measured_ns, q_d, v_d)
+            ff = self._feedforward(q_at, v_at, q_d, v_d, a_d)
+        self._sent.append((t_ns, q_d, v_d, a_d))
         return [Setpoint(t_ns, float(q_d[k]), float(v_d[k]), float(a_d[k]),
                          0.0 if ff is None else float(ff[k]), self.period_ns)
                 for k in range(len(self.joints))]
+
+    def desired_at(self, t_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The desired (q, q̇) of the driven joints at ``t_ns`` as the slaves track it: the
+        newest set-point sent with a stamp at or before it, extrapolated with its
+        acceleration (None if none was sent)."""
+        for stamp, q_d, v_d, a_d in reversed(self._sent):
+            if stamp <= t_ns:
+                tau = (t_ns - stamp) * 1e-9
+                return q_d + v_d * tau + 0.5 * a_d * tau * tau, v_d + a_d * tau
+        return None
+
+    def _predicted_state(self, t_ns, q_all, v_all, measured_ns, q_d, v_d):
+        """The state at ``t_ns``: measured if it was measured then, else the desired state
+        at ``t_ns`` plus the error measured at ``measured_ns``."""
+        then = None if measured_ns is None or measured_ns >= t_ns else \
+            self.desired_at(measured_ns)
+        if then is None:
+            return q_all, v_all
+        q_at, v_at = np.array(q_all, float), np.array(v_all, float)
+        q_at[self.index] += q_d - then[0]
+        v_at[self.index] += v_d - then[1]
+        return q_at, v_at
 
     def _feedforward(self, q_all, v_all, q_d, v_d, a_d) -> np.ndarray:
         """τ_ff,i = (M u)_i − m_i u_i + H_i + G_i at the measured state (driven joints)."""

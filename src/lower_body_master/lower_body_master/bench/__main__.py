@@ -98,20 +98,36 @@ def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
     return out
 
 
-def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
-    """N = 5 ppd lockstep with rclpy's SingleThreadedExecutor vs the LeanExecutor,
-    alternating runs so that drifting machine load hits both alike."""
+def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
+             mode: str = 'ppd') -> dict[str, dict]:
+    """N = 5 lockstep, one run per variant in turn (``run_stack`` keyword arguments), so
+    that drifting machine load hits every variant alike; ``ratio`` is the last variant's
+    median steps/s over the first's."""
     from .distributed import run_stack
-    runs: dict[str, list] = {'single': [], 'lean': []}
+    runs: dict[str, list] = {name: [] for name in variants}
     for _ in range(repeat):
-        for name in runs:
-            _log(f'executor A/B: {name} ...')
-            runs[name].append(run_stack('right', 'ppd', window_s=window_s,
-                                        env={'LOWER_BODY_EXECUTOR': name}))
+        for name, kwargs in variants.items():
+            _log(f'{what} A/B: {name} ...')
+            runs[name].append(run_stack('right', mode, window_s=window_s, **kwargs))
     out = {name: _stack_summary(r) for name, r in runs.items()}
-    out['ratio_lean_over_single'] = (out['lean']['steps_per_s']['median']
-                                     / max(out['single']['steps_per_s']['median'], 1e-9))
+    first, last = list(variants)[0], list(variants)[-1]
+    out['ratio'] = (out[last]['steps_per_s']['median']
+                    / max(out[first]['steps_per_s']['median'], 1e-9))
     return out
+
+
+def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """rclpy's SingleThreadedExecutor vs the LeanExecutor (N5-ppd lockstep)."""
+    return bench_ab('executor', {name: {'env': {'LOWER_BODY_EXECUTOR': name}}
+                                 for name in ('single', 'lean')}, repeat, window_s)
+
+
+def bench_lookahead_ab(repeat: int, window_s: float, mode: str) -> dict[str, dict]:
+    """The master sending each period's set-points at its own tick (look-ahead 0: the
+    slaves wait for them every task tick) vs one period ahead (look-ahead 1)."""
+    return bench_ab(f'look-ahead ({mode})',
+                    {f'lookahead {k}': {'extra': {'master': {'setpoint_lookahead': k}}}
+                     for k in (0, 1)}, repeat, window_s, mode)
 
 
 def bench_scaling(ns, repeat: int, window_s: float) -> dict[str, dict]:
@@ -157,6 +173,8 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
               [('right', 'ppd', 'realtime', 1e-3), ('right', 'ppd', 'realtime', 2e-3)])
         res['realtime'] = bench_stack(rt, repeat, window)
         res['executor_ab'] = bench_executor_ab(repeat, window)
+        res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
+                               for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['scaling'] = bench_scaling((5,) if quick else (5, 10, 20), repeat, window)
         res['ratios'] = {k: v['steps_per_s']['median'] / res['monolithic'][k]['steps_per_s']
                          ['median'] for k, v in res['lockstep'].items() if k in res['monolithic']}
@@ -203,7 +221,16 @@ def tables(res: dict) -> str:
             lat = ab[name]['latency_us']
             out.append(f"| {name} | {_ms(ab[name]['steps_per_s'])} | "
                        f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – |')
-        out.append(f"\nlean / single = {ab['ratio_lean_over_single']:.2f}")
+        out.append(f"\nlean / single = {ab['ratio']:.2f}")
+        out += ['', '### Set-point look-ahead A/B (N5 lockstep, alternating runs)', '',
+                '| mode | look-ahead | steps/s | latency p50 / p99 [µs] |', '|---|---|---|---|']
+        for mode, ab in res.get('lookahead_ab', {}).items():
+            for name in ('lookahead 0', 'lookahead 1'):
+                lat = ab[name]['latency_us']
+                out.append(f"| {mode} | {name[-1]} | {_ms(ab[name]['steps_per_s'])} | "
+                           f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} |"
+                           if lat else f'| {mode} | {name[-1]} | – | – |')
+            out.append(f"| {mode} | 1 / 0 | {ab['ratio']:.2f}× | |")
         out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
                 '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
                 '|---|---|---|']
