@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from joint_slave.servo import servo_config
 from lower_body_description.limits import JointLimits, load_joint_limits
-from lower_body_msgs_py import params, qos
+from lower_body_msgs_py import params, qos, topics
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from rclpy.node import Node
@@ -40,6 +40,7 @@ class MasterSettings:
     gait: GaitParams = GaitParams()
     turn_time_s: float = 1.6
     setpoint_lookahead: int = 1
+    joint_states_topic: str = '/joint_states'
 
 
 def servo_model_for(joints: tuple[str, ...], mode: str, omega_n: float = 0.0,
@@ -82,6 +83,11 @@ def declare_and_load(node: Node) -> MasterSettings:
     if lookahead > 4:
         raise ConfigError(src, 'setpoint_lookahead', 'at most 4 periods (a slave keeps 8 '
                           'set-points)', lookahead)
+    states_topic = params.text(
+        node, 'joint_states_topic', topics.JOINT_STATES,
+        f'Where the master reads the joint states: {topics.JOINT_STATES} (every step), or '
+        f'{topics.TASK_JOINT_STATES} when the sim publishes them there at the task rate '
+        '(its task_state_period_steps; the launcher sets both).', required=True)
     autostart = params.flag(node, 'autostart', True, 'Start the task at the first joint state.')
     exit_when_done = params.flag(node, 'exit_when_done', False,
                                  'Shut down once the task is done and settled.')
@@ -117,7 +123,8 @@ def declare_and_load(node: Node) -> MasterSettings:
                           servo_model=servo_model_for(joints, mode, omega_n, zeta),
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
-                          lockstep_grace_s=grace, setpoint_lookahead=lookahead)
+                          lockstep_grace_s=grace, setpoint_lookahead=lookahead,
+                          joint_states_topic=states_topic)
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:

@@ -87,8 +87,8 @@ class MasterNode(Node):
                                                  '/change_state') for j in s.joints}
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
-                                 qos.LOOP_READER, raw=True)
+        self.create_subscription(JointState, s.joint_states_topic, self._on_joint_states_raw,
+                                 qos.master_state_reader(s.clock_mode == 'lockstep'), raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         self._heartbeats = {}

@@ -82,6 +82,25 @@ def supervised(lease_s: float) -> QoSProfile:
                       liveliness_lease_duration=Duration(nanoseconds=round(lease_s * 1e9)))
 
 
+def master_state_reader(lockstep: bool) -> QoSProfile:
+    """How the master reads the joint states: :data:`LOOP_READER` in real time (the newest);
+    in lockstep reliable, keep last 100, i.e. every state in order.
+
+    The master plans a period ahead (``setpoint_lookahead``), so in lockstep the sim runs on
+    past a task tick while the master works on it, and the set-points of a period come from
+    the state of the tick before. A tick's state lost or overwritten would make the master
+    plan from a later one: another ctc feed-forward than the lossless run's. Reliable and
+    deep enough for a task period of steps, the master sees every tick's state, so lockstep
+    stays bit-identical under loss; a repair only delays the master, and the slaves wait
+    for its set-points as for any late ones.
+    """
+    if not lockstep:
+        return LOOP_READER
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
     """How a slave reads its set-points: :func:`supervised`, best effort in lockstep.
 

@@ -3,6 +3,8 @@
 | name | type | publisher -> subscribers |
 | --- | --- | --- |
 | ``/joint_states`` | sensor_msgs/JointState | sim -> slaves, master, recorder |
+| ``/lower_body/task_joint_states`` | sensor_msgs/JointState | sim -> master (the same states at
+  the task rate, when the sim's ``task_state_period_steps`` > 0) |
 | ``/clock`` | rosgraph_msgs/Clock | sim -> every node with use_sim_time |
 | ``/lower_body/<joint>/setpoint`` | trajectory_msgs/JointTrajectory | master -> slave |
 | ``/lower_body/<joint>/effort_command`` | sensor_msgs/JointState | slave -> sim |
@@ -18,6 +20,8 @@ from __future__ import annotations
 from .joints import check_joint
 
 JOINT_STATES = '/joint_states'
+#: /joint_states at the task rate (every ``task_state_period_steps``-th step), for the master.
+TASK_JOINT_STATES = '/lower_body/task_joint_states'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 JOINT_TRAJECTORY = '/lower_body/joint_trajectory'

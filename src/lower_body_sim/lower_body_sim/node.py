@@ -73,6 +73,11 @@ class SimNode(Node):
             'Publish /clock every this many steps (10: 100 Hz at dt = 1 ms). use_sim_time '
             'nodes only stamp logs and diagnostics with it; control runs on the message '
             'stamps, exact at every step. 1 = every step, as Gazebo does.', minimum=1)
+        self.task_state_period = params.integer(
+            self, 'task_state_period_steps', 0,
+            f'Also publish every this many steps\' joint states on {topics.TASK_JOINT_STATES} '
+            '(0 = not): the master plans at the task rate, and reading them there it wakes '
+            'only at its ticks (a 200 Hz task at dt = 1 ms: 5).')
         self.resend_s = params.number(
             self, 'resend_period_s', 0.005,
             'Lockstep: re-send the current step when it has not been fully answered within '
@@ -144,6 +149,9 @@ class SimNode(Node):
 
         self.pub_states = self.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
+        self.pub_task_states = (self.create_publisher(JointState, topics.TASK_JOINT_STATES,
+                                                      qos.CONTROL)
+                                if self.task_state_period else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         n = len(ALL_JOINTS)  # published every step: serialized here, not by rclpy (cdr.py)
@@ -266,7 +274,7 @@ class SimNode(Node):
 
     def _on_resend(self) -> None:
         if not self._started:
-            if self.pub_states.get_subscription_count() < self.wait_for:
+            if self._subscriber_count() < self.wait_for:
                 return
             now = time.monotonic()
             self._matched_at = self._matched_at or now
@@ -276,6 +284,13 @@ class SimNode(Node):
             self.get_logger().info('sim: every subscriber is here, starting')
         if self.clock_mode == 'lockstep' and self.resend.due(time.monotonic()):
             self._publish_state()
+
+    def _subscriber_count(self) -> int:
+        """Subscribers of the joint states, on either topic."""
+        count = self.pub_states.get_subscription_count()
+        if self.pub_task_states is not None:
+            count += self.pub_task_states.get_subscription_count()
+        return count
 
     def _on_realtime_tick(self) -> None:
         """Wall-clock step: newest commands; late or missing ones are deadline misses."""
@@ -299,8 +314,10 @@ class SimNode(Node):
         q, v = self.physics.read()
         self._true_q, self._true_v = q, v
         q_m, v_m = self.sensor.read(q, v)
-        self.pub_states.publish(  # the lockstep's critical path first
-            self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied))
+        states = self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied)
+        self.pub_states.publish(states)  # the lockstep's critical path first
+        if self.pub_task_states is not None and self.step % self.task_state_period == 0:
+            self.pub_task_states.publish(states)
         if self.step % self.clock_period_steps == 0:
             self._clock.clock = time_msg(self.stamp_ns)
             self.pub_clock.publish(self._clock)

@@ -10,6 +10,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import ALL_JOINTS, joints_for
 
 from ..gait import start_posture
@@ -46,6 +47,10 @@ class StackSpec:
     tf: bool = False  # state_publisher: /robot_description, /tf from joint states
     foxglove: bool = False  # live view: Foxglove WebSocket server
     foxglove_port: int = 8765
+    #: The master reads the joint states at its task rate from the sim's
+    #: ``/lower_body/task_joint_states`` (when the task period is a whole number of sim
+    #: steps) instead of waking at every step of ``/joint_states``.
+    task_state_feed: bool = True
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
 
     @property
@@ -73,20 +78,33 @@ class StackSpec:
                 'clock_mode': self.clock_mode, 'task': self.task,
                 'paper_start': self.paper_start, 'duration_s': self.duration_s}
 
+    def task_state_period_steps(self) -> int:
+        """Sim steps per master task period if the master reads the task-rate feed (0: it
+        reads every step of /joint_states)."""
+        if not self.task_state_feed:
+            return 0
+        rate_hz = self.extra.get('master', {}).get('task_rate_hz', 200.0)
+        dt_ns = round(self.extra.get('sim', {}).get('dt_s', 1e-3) * 1e9)
+        period_ns = round(1e9 / rate_hz)
+        return period_ns // dt_ns if period_ns % dt_ns == 0 else 0
+
     def nodes(self) -> list[NodeSpec]:
         """Every node of the run, sim first."""
         lockstep = self.clock_mode == 'lockstep'
         joints = list(self.joints)
         n_subscribers = len(joints) + 1 + sum(map(bool, (self.record, self.tf, self.foxglove)))
         common = {'use_sim_time': lockstep}
+        feed = self.task_state_period_steps()
         specs = [NodeSpec('sim', 'lower_body_sim', 'lower_body_sim.node', {
             'joints': joints, 'clock_mode': self.clock_mode,
             'initial_positions': self.initial_positions(),
-            'wait_for_subscribers': n_subscribers, **self.extra.get('sim', {})})]
+            'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed,
+            **self.extra.get('sim', {})})]
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             **common, 'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
             'exit_when_done': self.exit_when_done,
+            'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
             **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
             **self.extra.get('master', {})}))
         for j in joints:
