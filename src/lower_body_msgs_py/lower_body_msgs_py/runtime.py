@@ -8,6 +8,7 @@ from contextlib import ExitStack
 import rclpy
 import rclpy.executors
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.event_handler import EventHandler
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -50,23 +51,34 @@ class LeanExecutor(rclpy.executors.Executor):
     of service clients) are handed to the stock implementation. Single-threaded, so callback
     groups never exclude anything.
 
-    Hot and cold entities: a node has a few subscriptions and timers that carry its loop,
-    and many entities that rarely fire: a dozen parameter and lifecycle services, clients, and
-    a QoS event handler per publisher and subscription, each a Python object visited twice
-    per wake. The blocking wait holds only subscriptions, timers and guard conditions; the
-    rest is polled (a zero-timeout wait on everything) every :attr:`cold_period_s` of wall
-    time, so a service request, a lifecycle transition or a liveliness change is served
-    within that period. Measured on the 5-slave lockstep stack: the cost outside the
-    callbacks fell from ~160 to ~100 µs per wake of a slave (py-spy, issue 6).
+    Hot, cold and slow entities: a node has a few subscriptions and timers that carry its
+    loop, and many entities that rarely fire: a dozen parameter and lifecycle services,
+    clients, and QoS event handlers, each a Python object visited twice per wake. The
+    blocking wait holds only subscriptions, timers and guard conditions. Services, clients
+    and the event handlers a node asked for (liveliness) are polled with a zero-timeout wait
+    every :attr:`cold_period_s` of wall time, so a request, a lifecycle transition or a
+    liveliness change is served within that period. rclpy also gives every publisher and
+    subscription two default handlers that only log an incompatible QoS or type (14 of a
+    slave's 15); they are polled every :attr:`slow_period_s`. Measured on the 5-slave
+    lockstep stack: the cost outside the callbacks fell from ~160 to ~100 µs per wake of a
+    slave with the cold tier (py-spy, issue 6); with the slow tier the cold polls went from
+    ~22 % of a slave's Python time to ~6 % (py-spy --gil).
+
+    The context is checked only when a guard condition fired: rclpy wakes the executor's
+    guard at shutdown, and ``Context.ok`` (a lock and a call) had been ~6 % of a slave's
+    Python time when asked at every wake.
     """
 
-    #: Longest wait for a service, client or QoS event [s].
+    #: Longest wait for a service, client or requested QoS event [s].
     cold_period_s = 0.01
+    #: Longest wait for rclpy's default QoS event handlers (warnings only) [s].
+    slow_period_s = 1.0
 
     def __init__(self, *, context=None):
         super().__init__(context=context)
         self._lists = None
         self._next_cold_ns = 0
+        self._next_slow_ns = 0
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -77,18 +89,26 @@ class LeanExecutor(rclpy.executors.Executor):
             clients += node.clients
             guards += [g for g in node.guards if g.callback is not None]
             waitables += node.waitables
-        self._lists = (subs, timers, services, clients, guards, waitables)
+        requested = [w for w in waitables if not _is_default_event_handler(w)]
+        self._lists = (subs, timers, services, clients, guards, requested)
+        self._all_waitables = waitables
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
         handle = self._context.handle
         self._hot_ws = _rclpy.WaitSet(len(subs), len(guards) + 2, len(timers), 0, 0, 0, handle)
         # Sized once for the waitables' entities too (a QoS event handler's count is fixed).
+        self._cold_ws, self._full_ws = (
+            self._wait_set(subs, timers, services, clients, guards, ws, handle)
+            for ws in (requested, waitables))
+
+    @staticmethod
+    def _wait_set(subs, timers, services, clients, guards, waitables, handle):
         count = NumberOfEntities(len(subs), len(guards) + 2, len(timers), len(clients),
                                  len(services))
         for w in waitables:
             count += w.get_num_entities()
-        self._full_ws = _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions,
-                                       count.num_timers, count.num_clients,
-                                       count.num_services, count.num_events, handle)
+        return _rclpy.WaitSet(count.num_subscriptions, count.num_guard_conditions,
+                              count.num_timers, count.num_clients, count.num_services,
+                              count.num_events, handle)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._tasks:  # coroutines and futures: the stock path
@@ -99,7 +119,11 @@ class LeanExecutor(rclpy.executors.Executor):
         now = time.monotonic_ns()
         if now >= self._next_cold_ns:
             self._next_cold_ns = now + round(self.cold_period_s * 1e9)
-            self._wake(self._full_ws, True, 0)
+            if now >= self._next_slow_ns:
+                self._next_slow_ns = now + round(self.slow_period_s * 1e9)
+                self._wake(self._full_ws, True, 0, self._all_waitables)
+            else:
+                self._wake(self._cold_ws, True, 0)
             return
         timeout_ns = self._next_cold_ns - now
         if timeout_sec is not None and timeout_sec >= 0:
@@ -124,9 +148,12 @@ class LeanExecutor(rclpy.executors.Executor):
                     nodes[0].get_logger().error(f'a QoS event could not be read, ignored: {err}')
             return _UNREADABLE
 
-    def _wake(self, ws, cold: bool, timeout_ns: int) -> None:
-        """Wait on ``ws`` (with the cold entities if ``cold``), then run what is ready."""
-        subs, timers, services, clients, guards, waitables = self._lists
+    def _wake(self, ws, cold: bool, timeout_ns: int, waitables=None) -> None:
+        """Wait on ``ws`` (with the cold entities if ``cold``, and ``waitables`` instead of
+        the requested ones if given), then run what is ready."""
+        subs, timers, services, clients, guards, requested = self._lists
+        if waitables is None:
+            waitables = requested
         if not cold:
             services = clients = waitables = ()
         with ExitStack() as stack:
@@ -150,11 +177,11 @@ class LeanExecutor(rclpy.executors.Executor):
             ws.wait(timeout_ns)
             if self._is_shutdown:
                 return
-            if not self._context.ok():
+            ready_guards = ws.get_ready_entities('guard_condition')
+            if ready_guards and not self._context.ok():  # shutdown wakes the executor's guard
                 raise ExternalShutdownException()
             data = [(w, d) for w in waitables if w.is_ready(ws)
                     and (d := self._take_event(w)) is not _UNREADABLE]
-            ready_guards = ws.get_ready_entities('guard_condition')
             ready_timers = ws.get_ready_entities('timer')
             ready_subs = ws.get_ready_entities('subscription')
             ready_services = ws.get_ready_entities('service') if cold else ()
@@ -211,6 +238,15 @@ class LeanExecutor(rclpy.executors.Executor):
                 pass
             else:
                 self.create_task(coro)  # it awaits: the stock path resumes it
+
+
+def _is_default_event_handler(waitable) -> bool:
+    """One of the QoS event handlers rclpy 7.1 adds to every publisher and subscription on
+    its own (``_default_incompatible_qos_callback``, ``_default_incompatible_type_callback``:
+    they log a warning and nothing else)."""
+    callback = getattr(waitable, 'callback', None)
+    return (isinstance(waitable, EventHandler)
+            and getattr(callback, '__name__', '').startswith('_default_'))
 
 
 def liveliness_alive_count(subscription) -> int | None:

@@ -115,3 +115,42 @@ def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_t
     executor.add_node(node)
     executor.spin()  # returns; before the fix it raised RCLError
     assert len(seen) == 2 and not context.ok()
+
+
+def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tier():
+    """A liveliness handler the node asked for is polled every cold period; the warning-only
+    handlers rclpy adds to every publisher and subscription are not in that tier."""
+    import time
+
+    from lower_body_msgs_py import qos
+    from lower_body_msgs_py.runtime import LeanExecutor, _is_default_event_handler
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from std_msgs.msg import Empty
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = Node('tiers', context=context)
+        changes = []
+        pub = node.create_publisher(Empty, '/tiers/heartbeat', qos.supervised(0.05))
+        node.create_subscription(
+            Empty, '/tiers/heartbeat', lambda _m: None, qos.supervised(0.05),
+            event_callbacks=SubscriptionEventCallbacks(
+                liveliness=lambda info: changes.append(info.alive_count)))
+        executor = LeanExecutor(context=context)
+        executor.add_node(node)
+        executor._collect()
+        requested = executor._lists[5]
+        defaults = [w for w in node.waitables if _is_default_event_handler(w)]
+        # 2 per publisher and subscription, the node's own /rosout and parameter events too
+        assert len(requested) == 1 and len(defaults) >= 4
+        assert requested[0] not in defaults
+        end = time.monotonic() + 5
+        while changes[-1:] != [0] and time.monotonic() < end:
+            if not changes:
+                pub.assert_liveliness()
+            executor.spin_once(timeout_sec=0.01)
+        assert changes[:1] == [1] and changes[-1] == 0  # alive, then the lease lapsed
+        executor.shutdown()
+    finally:
+        context.try_shutdown()
