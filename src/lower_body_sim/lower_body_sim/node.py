@@ -327,7 +327,7 @@ class SimNode(Node):
         values = {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
                   'lost_slaves': ','.join(sorted(self.lost)),
                   'deadline_misses': self.deadline_misses, 'rejected_commands': self.rejected,
-                  'ignored_answers': self.barrier.ignored,
+                  'ignored_answers': self.barrier.ignored, 'resent_steps': self.resend.resent,
                   'waiting_for': ','.join(self.barrier.missing),
                   'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
                   **self.probe.values()}
