@@ -119,9 +119,12 @@ def test_echo_field_and_best_effort_override(stack):
 def test_topic_info_counts_match_the_graph(stack):
     text = cli('topic', 'info', topics.JOINT_STATES)
     assert text.splitlines() == ['Type: sensor_msgs/msg/JointState', 'Publisher count: 1',
-                                 f'Subscription count: {len(RIGHT) + 1}']  # slaves + master
+                                 f'Subscription count: {len(RIGHT)}']  # the slaves
     sim = stack['nodes']['lower_body_sim']
-    assert sim.count_subscribers(topics.JOINT_STATES) == len(RIGHT) + 1
+    assert sim.count_subscribers(topics.JOINT_STATES) == len(RIGHT)
+    text = cli('topic', 'info', topics.TASK_JOINT_STATES)  # the master, at the task rate
+    assert text.splitlines() == ['Type: sensor_msgs/msg/JointState', 'Publisher count: 1',
+                                 'Subscription count: 1']
     verbose = cli('topic', 'info', topics.setpoint('right_knee_pitch'), '-v')
     assert 'Publisher count: 1' in verbose and 'Subscription count: 1' in verbose
     assert 'Node name: master' in verbose and 'Node name: right_knee_pitch_slave' in verbose

@@ -9,6 +9,7 @@ lower_body_sim:
     clock_mode: lockstep
     initial_positions: [-0.2625, 0.0, -0.7875, 0.0, -0.35, 0.0, 0.0, 0.0, 0.0, 0.0]
     wait_for_subscribers: 6
+    task_state_period_steps: 5
 master:
   ros__parameters:
     use_sim_time: true
@@ -19,6 +20,7 @@ master:
     duration_s: 5.0
     settle_s: 0.2
     exit_when_done: false
+    joint_states_topic: /lower_body/task_joint_states
 right_hip_yaw_slave:
   ros__parameters: {use_sim_time: true, joint: right_hip_yaw, mode: ppd, clock_mode: lockstep}
 right_hip_roll_slave:

@@ -255,11 +255,14 @@ class SimNode(Node):
                 - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
 
     def _advance(self, efforts: np.ndarray) -> None:
-        for i, braked in enumerate(self.braked):
-            if braked:
-                efforts[i] = self._brake_torque(i)
-            else:
-                self._brake_at[i] = np.nan
+        if self.braked.any():
+            for i, braked in enumerate(self.braked):
+                if braked:
+                    efforts[i] = self._brake_torque(i)
+                else:
+                    self._brake_at[i] = np.nan
+        else:
+            self._brake_at[:] = np.nan
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1

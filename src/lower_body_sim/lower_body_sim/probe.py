@@ -14,6 +14,7 @@ import numpy as np
 
 _RING = 64            # steps kept in flight (a command older than that is not timed)
 _SAMPLES = 1 << 16    # latency samples kept (a ring of the newest)
+_RECENT = 4096        # the newest samples the diagnostics' percentiles are taken over
 
 
 class StepProbe:
@@ -77,8 +78,10 @@ class StepProbe:
                'steps_per_wall_s': f'{self.steps_per_s():.1f}',
                'latency_samples': str(self.samples)}
         n = min(self.samples, _SAMPLES)
-        if n:
-            lat = self._lat_ns[:n] * 1e-3
+        if n:  # over the newest _RECENT steps (every 0.5 s in the sim's loop: kept short)
+            k = self.samples % _SAMPLES
+            newest = np.arange(k - min(n, _RECENT), k) % _SAMPLES
+            lat = self._lat_ns[newest] * 1e-3
             p50, p99 = np.percentile(lat, [50, 99])
             out.update(latency_p50_us=f'{p50:.1f}', latency_p99_us=f'{p99:.1f}',
                        latency_max_us=f'{lat.max():.1f}')

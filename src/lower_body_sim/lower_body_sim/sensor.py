@@ -37,6 +37,8 @@ class Sensor:
     def __init__(self, model: SensorModel):
         self.model = model
         self._rng = np.random.default_rng(model.seed)
+        self._quantised = np.flatnonzero(np.asarray(model.position_step_rad) > 0)
+        self._steps = np.asarray(model.position_step_rad, float)[self._quantised]
 
     def read(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (position, velocity) for the true (q, v)."""
@@ -45,6 +47,6 @@ class Sensor:
             q = q + self._rng.normal(0.0, m.position_noise_rad, q.shape)
         if m.velocity_noise_rad_s:
             v = v + self._rng.normal(0.0, m.velocity_noise_rad_s, v.shape)
-        steps = m.position_step_rad
-        q = np.where(steps > 0, np.round(q / np.where(steps > 0, steps, 1.0)) * steps, q)
+        q = np.array(q, float)  # (read every step: only the quantised joints are touched)
+        q[self._quantised] = np.rint(q[self._quantised] / self._steps) * self._steps
         return q, v
