@@ -130,6 +130,15 @@ def bench_lookahead_ab(repeat: int, window_s: float, mode: str) -> dict[str, dic
                      for k in (0, 1)}, repeat, window_s, mode)
 
 
+def bench_feed_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """The master reading every step of /joint_states vs the sim's task-rate copy
+    (``task_state_period_steps``), N5-ppd lockstep."""
+    every_step = {'sim': {'task_state_period_steps': 0},
+                  'master': {'joint_states_topic': '/joint_states'}}
+    return bench_ab('master state feed', {'every step': {'extra': every_step},
+                                          'task rate': {}}, repeat, window_s)
+
+
 def bench_scaling(ns, repeat: int, window_s: float) -> dict[str, dict]:
     """The synthetic N-joint stack."""
     from .distributed import run_synthetic
@@ -175,6 +184,7 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
         res['executor_ab'] = bench_executor_ab(repeat, window)
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
                                for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
+        res['feed_ab'] = bench_feed_ab(repeat, window)
         res['scaling'] = bench_scaling((5,) if quick else (5, 10, 20), repeat, window)
         res['ratios'] = {k: v['steps_per_s']['median'] / res['monolithic'][k]['steps_per_s']
                          ['median'] for k, v in res['lockstep'].items() if k in res['monolithic']}
@@ -231,6 +241,16 @@ def tables(res: dict) -> str:
                            f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} |"
                            if lat else f'| {mode} | {name[-1]} | – | – |')
             out.append(f"| {mode} | 1 / 0 | {ab['ratio']:.2f}× | |")
+        if 'feed_ab' in res:
+            ab = res['feed_ab']
+            out += ['', '### Master state feed A/B (N5-ppd lockstep, alternating runs)', '',
+                    '| the master reads | steps/s | master CPU % |', '|---|---|---|']
+            for name in ('every step', 'task rate'):
+                cpu = ab[name].get('cpu_percent', {}).get('master')
+                out.append(f"| {name} | {_ms(ab[name]['steps_per_s'])} | "
+                           f"{cpu['median']:.0f} |" if cpu else
+                           f"| {name} | {_ms(ab[name]['steps_per_s'])} | – |")
+            out.append(f"\ntask rate / every step = {ab['ratio']:.2f}")
         out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
                 '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
                 '|---|---|---|']
