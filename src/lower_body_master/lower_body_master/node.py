@@ -271,18 +271,24 @@ class MasterNode(Node):
         if self._awaiting_slaves and self._q is not None:
             self._start_when_slaves_are_up(now)
 
-    def _slaves_not_up(self) -> list[str]:
-        """Slaves not yet subscribed to their set-points or not yet seen alive."""
+    def _slaves_not_up(self) -> dict[str, str]:
+        """Slaves not yet subscribed to their set-points or not yet seen alive, and why."""
         fmt = self.settings.slave_name_format
-        missing = []
+        missing = {}
         for joint in self.settings.joints:
             if joint not in self._seen_alive and liveliness_alive_count(self._heartbeats[joint]):
                 self._seen_alive.add(joint)  # its 'alive' event was missed (seen under load)
             name = fmt.format(joint=joint)
-            subscribed = any(info.node_name == name for info in
-                             self.get_subscriptions_info_by_topic(topics.setpoint(joint)))
-            if not subscribed or joint not in self._seen_alive or joint in self.watch.silent:
-                missing.append(joint)
+            readers = [info.node_name for info in
+                       self.get_subscriptions_info_by_topic(topics.setpoint(joint))]
+            # A reader whose node rmw has not associated yet (its discovery info is late)
+            # is named _NODE_NAME_UNKNOWN_; only the slave reads its set-points besides tools.
+            if name not in readers and '_NODE_NAME_UNKNOWN_' not in readers:
+                missing[joint] = f'no set-point reader of {name} (readers: {readers})'
+            elif joint not in self._seen_alive:
+                missing[joint] = 'liveliness not seen yet'
+            elif joint in self.watch.silent:
+                missing[joint] = 'liveliness lapsed'
         return missing
 
     def _start_when_slaves_are_up(self, now: float) -> None:
@@ -290,7 +296,8 @@ class MasterNode(Node):
         if missing:
             if now >= self._next_wait_log_s:
                 self._next_wait_log_s = now + 2.0
-                self.get_logger().info(f'master: waiting for slaves {missing} before the task')
+                self.get_logger().info(f'master: waiting for slaves {sorted(missing)} before '
+                                       f'the task: {missing}')
             return
         self._awaiting_slaves = False
         self.get_logger().info('master: every slave is up')
