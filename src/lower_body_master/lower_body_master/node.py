@@ -259,7 +259,8 @@ class MasterNode(Node):
     def _poll_watch(self) -> None:
         now = time.monotonic()
         self.stall.tick(now)
-        for joint in sorted(self.lost | set(self._suspect)):  # in case a 'back' event was lost
+        # in case a 'back' event was lost (a lapsed, suspect or lost slave that is alive again)
+        for joint in sorted(self.lost | set(self._suspect) | self.watch.silent):
             if liveliness_alive_count(self._heartbeats[joint]):
                 self._on_slave_liveliness(joint, AliveCount(1))
         for joint, since in list(self._suspect.items()):
