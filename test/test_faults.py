@@ -224,16 +224,28 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
 
 def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
     launcher, log, _path = start(tmp_path, 'kill_sim')
+
+    def reporters() -> set[str]:
+        return {line.split(']')[0].strip('[ ') for line in log.lines
+                if 'no /joint_states for' in line}
+
     try:
         time.sleep(1.0)
+        killed = time.monotonic()
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
         assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
-        time.sleep(2.0)
+        # Every slave must notice. One may be held up for a while in a publish to the dead
+        # sim's shared-memory port (Fast DDS frees a dead process's port after its health
+        # check): wait for all five, up to 8 s after the kill.
+        while len(reporters()) < 5 and time.monotonic() - killed < 8.0:
+            time.sleep(0.05)
+        print(f'\nkill sim: {len(reporters())} slaves reported it within '
+              f'{time.monotonic() - killed:.2f} s')
     finally:
         launcher.stop()
-    reports = [line for line in log.lines if 'no /joint_states for' in line]
-    assert {r.split(':')[1].strip().split()[0] for r in reports if '_slave' in r} or reports
-    assert len({line.split(']')[0] for line in reports}) == 5  # every slave reported it
+        (tmp_path / 'launcher.log').write_text(''.join(log.lines))
+    names = {c.spec.name for c in launcher.children if c.spec.name.endswith('_slave')}
+    assert reporters() == names, (names - reporters(), '\n'.join(log.lines[-30:]))
     for c in launcher.children:
         with pytest.raises(ProcessLookupError):
             os.kill(c.process.pid, 0)
