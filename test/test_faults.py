@@ -204,8 +204,9 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         seen = (f'last set-point before the freeze {last:.3f} s sim time; '
                 f'modes then: {np.unique(during[:, 1], return_counts=True)}; '
                 f'{len(modes)} states from {modes[0, 2]:.3f} to {modes[-1, 2]:.3f} s')
-        assert len(held), f'{joint} never held: {seen}'
-        assert len(latched), f'{joint} never braked: {seen}'
+        story = '\n'.join(line for line in log.lines if 'master' in line or joint in line)
+        assert len(held), (f'{joint} never held: {seen}', story[-6000:])
+        assert len(latched), (f'{joint} never braked: {seen}', story[-6000:])
         hold_s, brake_s = held[0, 2] - expired, latched[0, 2] - expired
         print(f'\nfreeze master: {joint} held {hold_s * 1e3:.0f} ms and braked '
               f'{brake_s * 1e3:.0f} ms of sim time after its last set-point expired '
@@ -214,7 +215,6 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
         # got (the recorder may have seen one or two more the frozen master had in flight);
         # the two timeouts measured from the same expiry differ by exactly 0.2 s.
-        story = '\n'.join(line for line in log.lines if 'master' in line or joint in line)
         assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002 + 1e-9, (seen, story[-6000:])
         assert abs((brake_s - hold_s) - 0.2) <= 0.002 + 1e-9, (seen, story[-6000:])
         # tracking/holding again after enable
