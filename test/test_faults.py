@@ -66,6 +66,25 @@ class Capture:
 
 
 def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
+    """The stack, ready and tracking for 1 s (mid-trajectory), with no supervision event
+    yet. On this 2-core machine under a full test run a 50 ms lease can lapse on its own
+    (the supervisors then stop the motion, by design); a fault injected after that would
+    not start from a healthy stack, so the start is tried once more, and said so."""
+    for attempt in (1, 2):
+        launcher, log, path = _start_once(tmp_path, name if attempt == 1 else f'{name}_2',
+                                          **extra)
+        time.sleep(1.0)  # mid-trajectory
+        lapses = [line.strip() for line in log.lines if ' lost' in line]
+        if not lapses:
+            return launcher, log, path
+        launcher.stop()
+        (tmp_path / f'launcher_{attempt}.log').write_text(''.join(log.lines))
+        print(f'\n{name}: a lease lapsed before the fault (attempt {attempt}): {lapses[0]}')
+    raise AssertionError(f'{name}: a lease lapsed before the fault in both attempts:\n' +
+                         '\n'.join(lapses[:10]))
+
+
+def _start_once(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
     path = str(tmp_path / f'{name}.mcap')
     spec = StackSpec(clock_mode='realtime', record=path, exit_when_done=False, extra=extra)
     log = Capture()
@@ -127,7 +146,6 @@ def servo_modes(path: str, joint: str):
 def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     launcher, log, path = start(tmp_path, 'kill_slave')
     try:
-        time.sleep(1.0)  # mid-trajectory
         victim = child(launcher, 'right_knee_pitch_slave')
         t_kill = time.time()
         victim.process.send_signal(signal.SIGKILL)
@@ -164,7 +182,6 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        time.sleep(1.0)
         t_stop = time.time()
         master.process.send_signal(signal.SIGSTOP)
         time.sleep(3.0)  # > 0.4 s of sim time even at a real-time factor of 0.15
@@ -230,7 +247,6 @@ def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
                 if 'no /joint_states for' in line}
 
     try:
-        time.sleep(1.0)
         killed = time.monotonic()
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
         assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
