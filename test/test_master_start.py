@@ -102,3 +102,18 @@ def test_lockstep_task_starts_at_the_first_joint_state(lockstep):
     lockstep.run(0.5)
     assert lockstep.master.planner.task_name == 'paper'
     assert lockstep.master.planner.task_start_ns == 1_000_000
+
+
+def test_realtime_a_slave_whose_liveliness_is_never_seen_gets_a_new_reader(realtime):
+    """The slave subscribes to its set-points but its liveliness does not reach the master
+    (here: it never asserts). After 3 s the master subscribes to its heartbeat anew; once
+    the liveliness arrives the task starts."""
+    heartbeat = realtime.add_slave()
+    first = realtime.master._heartbeats[JOINT]
+    realtime.run(4.0)  # subscribed, silent
+    assert realtime.master.planner.task_name == 'hold'
+    assert realtime.master._heartbeats[JOINT] is not first
+    deadline = time.monotonic() + 10
+    while realtime.master.planner.task_name != 'paper' and time.monotonic() < deadline:
+        realtime.run(0.1, slave=heartbeat)
+    assert realtime.master.planner.task_name == 'paper'

@@ -91,13 +91,8 @@ class MasterNode(Node):
                                  qos.master_state_reader(s.clock_mode == 'lockstep'), raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
-        self._heartbeats = {}
-        for j in s.joints:  # liveliness only: no samples, so no wake-up per servo tick
-            self._heartbeats[j] = self.create_subscription(
-                Empty, topics.heartbeat(j), lambda _m: None, supervised,
-                event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=lambda info, j=j: self._on_slave_liveliness(j, info)),
-                raw=True)
+        self._heartbeats = {j: self._watch_heartbeat(j) for j in s.joints}
+        self._unseen_since: dict[str, float] = {}
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
@@ -272,6 +267,29 @@ class MasterNode(Node):
         if self._awaiting_slaves and self._q is not None:
             self._start_when_slaves_are_up(now)
 
+    def _watch_heartbeat(self, joint: str):
+        """Liveliness of a slave's heartbeat topic (no samples: no wake-up per servo tick)."""
+        return self.create_subscription(
+            Empty, topics.heartbeat(joint), lambda _m: None,
+            qos.supervised(self.settings.lease_s),
+            event_callbacks=SubscriptionEventCallbacks(
+                liveliness=lambda info: self._on_slave_liveliness(joint, info)),
+            raw=True)
+
+    def _rewatch_unseen(self, joint: str, now: float) -> None:
+        """A slave that is up but whose liveliness this node has not seen for 3 s gets a
+        new heartbeat reader. Seen in full test runs: the sim saw the slave alive while the
+        master's reader stayed at alive_count 0 for a whole minute; a fresh reader makes
+        DDS match it anew."""
+        since = self._unseen_since.setdefault(joint, now)
+        if now - since < 3.0:
+            return
+        self.get_logger().warning(f'master: liveliness of {joint} not seen for '
+                                  f'{now - since:.1f} s: subscribing to its heartbeat anew')
+        self.destroy_subscription(self._heartbeats[joint])
+        self._heartbeats[joint] = self._watch_heartbeat(joint)
+        self._unseen_since[joint] = now
+
     def _slaves_not_up(self) -> dict[str, str]:
         """Slaves not yet subscribed to their set-points or not yet seen alive, and why."""
         fmt = self.settings.slave_name_format
@@ -288,6 +306,7 @@ class MasterNode(Node):
                 missing[joint] = f'no set-point reader of {name} (readers: {readers})'
             elif joint not in self._seen_alive:
                 missing[joint] = 'liveliness not seen yet'
+                self._rewatch_unseen(joint, time.monotonic())
             elif joint in self.watch.silent:
                 missing[joint] = 'liveliness lapsed'
         return missing
