@@ -55,7 +55,8 @@ class MasterNode(Node):
         self._next_tick_ns: int | None = None
         self._last_tick_ns = -1
         self._next_plan_ns: int | None = None  # stamp of the next set-point not yet sent
-        self._cached: list[list] = []  # the set-points sent that cover the last tick onward
+        self._cached: list[tuple[int, list]] = []  # (stamp, messages) sent that cover the
+        # last tick onward
         self._q = self._v = None
         self._done_since_ns: int | None = None
         self._pending_trajectory = None
@@ -124,7 +125,7 @@ class MasterNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         t = stamp_ns(msg.header.stamp)
         if t == self._last_tick_ns:
-            for batch in self._cached:  # the sim re-sent this step: a set-point may be lost
+            for _stamp, batch in self._cached:  # the sim re-sent this step: one may be lost
                 for k, m in enumerate(batch):
                     self.alive.publish(k, m)
             return
@@ -164,14 +165,13 @@ class MasterNode(Node):
         if self._lost_at_ns is not None and not self._braked and \
                 (t - self._lost_at_ns) * 1e-9 >= self.settings.brake_after_s:
             self._set_slaves_active(False)
-        self._cached = [batch for batch in self._cached
-                        if stamp_ns(batch[0].header.stamp) + period > t]
+        self._cached = [(stamp, batch) for stamp, batch in self._cached if stamp + period > t]
         while plan_ns <= horizon:
             sps = self.planner.setpoints(plan_ns, q, v, measured_ns=t)
             batch = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
             for k, m in enumerate(batch):
                 self.alive.publish(k, m)
-            self._cached.append(batch)
+            self._cached.append((plan_ns, batch))
             plan_ns += period
         self._next_plan_ns = plan_ns
         self._last_tick_ns = t

@@ -82,7 +82,7 @@ class Planner:
         self.task_name = 'idle'
         self.task_start_ns = 0
         self.last_desired: np.ndarray | None = None
-        self._sent: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=8)
+        self._sent: deque[list[Setpoint]] = deque(maxlen=8)  # the newest sent, per tick
 
     # --- tasks -----------------------------------------------------------------------------
 
@@ -116,19 +116,20 @@ class Planner:
         if self.mode == 'ctc':
             q_at, v_at = self._predicted_state(t_ns, q_all, v_all, measured_ns, q_d, v_d)
             ff = self._feedforward(q_at, v_at, q_d, v_d, a_d)
-        self._sent.append((t_ns, q_d, v_d, a_d))
-        return [Setpoint(t_ns, float(q_d[k]), float(v_d[k]), float(a_d[k]),
-                         0.0 if ff is None else float(ff[k]), self.period_ns)
-                for k in range(len(self.joints))]
+        sps = [Setpoint(t_ns, float(q_d[k]), float(v_d[k]), float(a_d[k]),
+                        0.0 if ff is None else float(ff[k]), self.period_ns)
+               for k in range(len(self.joints))]
+        self._sent.append(sps)
+        return sps
 
     def desired_at(self, t_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
         """The desired (q, q̇) of the driven joints at ``t_ns`` as the slaves track it: the
         newest set-point sent with a stamp at or before it, extrapolated with its
-        acceleration (None if none was sent)."""
-        for stamp, q_d, v_d, a_d in reversed(self._sent):
-            if stamp <= t_ns:
-                tau = (t_ns - stamp) * 1e-9
-                return q_d + v_d * tau + 0.5 * a_d * tau * tau, v_d + a_d * tau
+        acceleration (:meth:`Setpoint.desired_at`; None if none was sent)."""
+        for sps in reversed(self._sent):
+            if sps[0].stamp_ns <= t_ns:
+                q, v, _a = zip(*(sp.desired_at(t_ns) for sp in sps))
+                return np.array(q), np.array(v)
         return None
 
     def _predicted_state(self, t_ns, q_all, v_all, measured_ns, q_d, v_d):

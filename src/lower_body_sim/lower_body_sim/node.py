@@ -255,14 +255,9 @@ class SimNode(Node):
                 - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
 
     def _advance(self, efforts: np.ndarray) -> None:
-        if self.braked.any():
-            for i, braked in enumerate(self.braked):
-                if braked:
-                    efforts[i] = self._brake_torque(i)
-                else:
-                    self._brake_at[i] = np.nan
-        else:
-            self._brake_at[:] = np.nan
+        self._brake_at[~self.braked] = np.nan  # a brake released forgets where it engaged
+        for i in np.flatnonzero(self.braked):
+            efforts[i] = self._brake_torque(i)
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1
