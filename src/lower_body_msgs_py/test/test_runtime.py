@@ -154,3 +154,50 @@ def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tie
         executor.shutdown()
     finally:
         context.try_shutdown()
+
+
+def test_a_reader_replaced_by_a_callback_is_watched_anew_without_a_crash():
+    """The master replaces a slave's heartbeat reader from a callback (_rewatch_unseen). The
+    destroyed reader's liveliness handler was still in the executor's lists, and the next
+    wake-up ended the master with InvalidHandle (seen in test_faults). The new reader must
+    be served: its liveliness 'alive' arrives (the writer asserts only once it is replaced:
+    a participant that saw the writer alive already would not report it again)."""
+    import time
+
+    from lower_body_msgs_py import qos
+    from lower_body_msgs_py.runtime import LeanExecutor
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from std_msgs.msg import Empty
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = Node('replaces_a_reader', context=context)
+        pub = node.create_publisher(Empty, '/replaced/heartbeat', qos.supervised(0.5))
+        alive = {}
+
+        def watch(name):
+            return node.create_subscription(
+                Empty, '/replaced/heartbeat', lambda _m: None, qos.supervised(0.5),
+                event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info: alive.__setitem__(name, info.alive_count)))
+
+        readers = {'reader': watch('first')}
+
+        def replace():
+            if 'second' not in readers:
+                node.destroy_subscription(readers['reader'])
+                readers['reader'] = readers['second'] = watch('second')
+
+        node.create_timer(0.05, replace)
+        executor = LeanExecutor(context=context)
+        executor.add_node(node)
+        end = time.monotonic() + 5
+        while alive.get('second') != 1 and time.monotonic() < end:
+            if 'second' in readers:
+                pub.assert_liveliness()
+            executor.spin_once(timeout_sec=0.01)
+        assert alive == {'second': 1}
+        executor.shutdown()
+    finally:
+        context.try_shutdown()
