@@ -91,6 +91,7 @@ class LeanExecutor(rclpy.executors.Executor):
             waitables += node.waitables
         requested = [w for w in waitables if not _is_default_event_handler(w)]
         self._lists = (subs, timers, services, clients, guards, requested)
+        self._fresh_lists = True  # until a wait with them succeeded
         self._all_waitables = waitables
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
         handle = self._context.handle
@@ -194,12 +195,18 @@ class LeanExecutor(rclpy.executors.Executor):
         try:
             ready = self._wait(ws, cold, timeout_ns, subs, timers, services, clients, guards,
                                waitables)
-        except InvalidHandle:
+        except (InvalidHandle, RCLError):
             # A callback destroyed an entity after the lists were collected (the master
             # replaces a heartbeat reader): rclpy has woken the guard, but the lists are used
-            # before the next wait would show it. Collect again, serve nothing this time.
+            # before the next wait would show it. rclpy raises InvalidHandle for a destroyed
+            # event handler, rcl an RCLError ("subscription argument is null") for a
+            # destroyed subscription. Collect again and serve nothing this time; an error
+            # with lists just collected, or at shutdown, is not that.
+            if self._fresh_lists or not self._context.ok():
+                raise
             self._lists = None
             return
+        self._fresh_lists = False
         if ready is None:
             return
         data, ready_timers, ready_subs, ready_services, ready_clients, ready_guards = ready

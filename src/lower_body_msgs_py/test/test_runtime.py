@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 
+import pytest
 import rclpy
 from lower_body_msgs_py.runtime import spin_until_shutdown
 from rclpy.node import Node
@@ -156,12 +157,18 @@ def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tie
         context.try_shutdown()
 
 
-def test_a_reader_replaced_by_a_callback_is_watched_anew_without_a_crash():
+@pytest.mark.parametrize('with_liveliness_handler', [True, False])
+def test_a_reader_replaced_by_a_callback_is_served_anew_without_a_crash(
+        with_liveliness_handler):
     """The master replaces a slave's heartbeat reader from a callback (_rewatch_unseen). The
-    destroyed reader's liveliness handler was still in the executor's lists, and the next
-    wake-up ended the master with InvalidHandle (seen in test_faults). The new reader must
-    be served: its liveliness 'alive' arrives (the writer asserts only once it is replaced:
-    a participant that saw the writer alive already would not report it again)."""
+    destroyed reader was still in the executor's lists: the next wake-up ended the master
+    with InvalidHandle (its liveliness handler, a cold-tier entity) or, caught as a failed
+    callback, left the lists stale for good with "subscription argument is null" (the
+    reader itself, every hot wake), so the new reader was never served (seen in
+    test_faults: a slave's liveliness not seen for 60 s). The new reader must be served:
+    its messages arrive, and so does its liveliness 'alive' (the writer asserts only once
+    the reader is replaced: a participant that saw the writer alive already would not
+    report it again)."""
     import time
 
     from lower_body_msgs_py import qos
@@ -174,13 +181,16 @@ def test_a_reader_replaced_by_a_callback_is_watched_anew_without_a_crash():
     try:
         node = Node('replaces_a_reader', context=context)
         pub = node.create_publisher(Empty, '/replaced/heartbeat', qos.supervised(0.5))
-        alive = {}
+        alive, received = {}, {}
 
         def watch(name):
+            events = (SubscriptionEventCallbacks(
+                liveliness=lambda info: alive.__setitem__(name, info.alive_count))
+                if with_liveliness_handler else None)
             return node.create_subscription(
-                Empty, '/replaced/heartbeat', lambda _m: None, qos.supervised(0.5),
-                event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=lambda info: alive.__setitem__(name, info.alive_count)))
+                Empty, '/replaced/heartbeat',
+                lambda _m: received.__setitem__(name, received.get(name, 0) + 1),
+                qos.supervised(0.5), event_callbacks=events)
 
         readers = {'reader': watch('first')}
 
@@ -193,11 +203,16 @@ def test_a_reader_replaced_by_a_callback_is_watched_anew_without_a_crash():
         executor = LeanExecutor(context=context)
         executor.add_node(node)
         end = time.monotonic() + 5
-        while alive.get('second') != 1 and time.monotonic() < end:
+        while time.monotonic() < end and not (
+                received.get('second', 0) > 3
+                and (alive.get('second') == 1 or not with_liveliness_handler)):
             if 'second' in readers:
                 pub.assert_liveliness()
+                pub.publish(Empty())
             executor.spin_once(timeout_sec=0.01)
-        assert alive == {'second': 1}
+        assert received.get('second', 0) > 3 and 'first' not in received
+        if with_liveliness_handler:
+            assert alive == {'second': 1}
         executor.shutdown()
     finally:
         context.try_shutdown()
