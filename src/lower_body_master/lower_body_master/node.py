@@ -305,7 +305,11 @@ class MasterNode(Node):
             if name not in readers and '_NODE_NAME_UNKNOWN_' not in readers:
                 missing[joint] = f'no set-point reader of {name} (readers: {readers})'
             elif joint not in self._seen_alive:
-                missing[joint] = 'liveliness not seen yet'
+                reader = self._heartbeats[joint]
+                missing[joint] = (f'liveliness not seen yet (heartbeat writers: '
+                                  f'{reader.get_publisher_count()} matched, '
+                                  f'{self.count_publishers(topics.heartbeat(joint))} in the '
+                                  'graph)')
                 self._rewatch_unseen(joint, time.monotonic())
             elif joint in self.watch.silent:
                 missing[joint] = 'liveliness lapsed'
