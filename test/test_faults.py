@@ -205,7 +205,7 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     one host), not of the supervision: a reader killed while it holds its port's mutex (in
     shared memory, taken around every push and pop) leaves it locked, and every writer
     sending to it blocks for Boost's 1 s lock timeout at every send until the port is
-    dropped. Caught with py-spy in about one run in eight: the sim and the master both
+    dropped. Caught with py-spy in one kill in 10–50: the sim and the master both
     blocked in ``SharedMemManager::Port::try_push`` for ~2-3 s, the other slaves losing them
     too (the README's supervision section). A late detection with that stack in the master
     or the sim is said and tried once more on a new stack; any other late detection fails.
