@@ -293,29 +293,52 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
             line for line in log.lines if 'master' in line or joint in line)[-6000:])
 
 
-def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
-    launcher, log, _path = start(tmp_path, 'kill_sim')
+def kill_sim_once(tmp_path, name: str):
+    """Kill the sim; (the launcher, the slaves that reported it within 8 s, every slave,
+    the native stacks of those that did not, the log tail)."""
+    launcher, log, _path = start(tmp_path, name)
 
     def reporters() -> set[str]:
         return {line.split(']')[0].strip('[ ') for line in log.lines
                 if 'no /joint_states for' in line}
 
+    names = {c.spec.name for c in launcher.children if c.spec.name.endswith('_slave')}
+    silent_stacks = ''
     try:
         killed = time.monotonic()
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
         assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
-        # Every slave must notice. One may be held up for a while in a publish to the dead
-        # sim's shared-memory port (Fast DDS frees a dead process's port after its health
-        # check): wait for all five, up to 8 s after the kill.
+        # Every slave must notice: wait for all five, up to 8 s after the kill.
         while len(reporters()) < 5 and time.monotonic() - killed < 8.0:
             time.sleep(0.05)
         print(f'\nkill sim: {len(reporters())} slaves reported it within '
               f'{time.monotonic() - killed:.2f} s')
+        silent_stacks = '\n'.join(f'--- {n}\n' + native_stack(child(launcher, n).process.pid)
+                                   for n in sorted(names - reporters()))
     finally:
         launcher.stop()
-        (tmp_path / 'launcher.log').write_text(''.join(log.lines))
-    names = {c.spec.name for c in launcher.children if c.spec.name.endswith('_slave')}
-    assert reporters() == names, (names - reporters(), '\n'.join(log.lines[-30:]))
+        (tmp_path / f'{name}_launcher.log').write_text(''.join(log.lines))
+    return launcher, reporters(), names, silent_stacks, '\n'.join(log.lines[-30:])
+
+
+def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
+    """Every slave reports the sim gone within 8 s. Slaves still silent then whose stacks
+    all show a publish blocked in Fast DDS's shared-memory push (the transport's limit, see
+    test_killed_slave_is_detected_braked_and_the_leg_stays_put: one slave in a full CI run
+    stayed silent for over 8 s) are said, and the test is tried once more on a new stack;
+    a slave silent for any other reason fails."""
+    for attempt in (1, 2):
+        launcher, reported, names, stacks, tail = kill_sim_once(
+            tmp_path, 'kill_sim' if attempt == 1 else 'kill_sim_2')
+        silent = names - reported
+        parts = stacks.split('--- ')[1:]  # one per silent slave
+        blocked = bool(parts) and all(SHM_PUSH_BLOCKED in part for part in parts)
+        if silent and attempt == 1 and blocked:
+            print(f'\nkill sim: {sorted(silent)} silent, blocked in {SHM_PUSH_BLOCKED} (Fast '
+                  'DDS shared memory): once more')
+            continue
+        break
+    assert reported == names, (silent, tail, stacks[-4000:])
     for c in launcher.children:
         with pytest.raises(ProcessLookupError):
             os.kill(c.process.pid, 0)
