@@ -77,6 +77,7 @@ class LeanExecutor(rclpy.executors.Executor):
     def __init__(self, *, context=None):
         super().__init__(context=context)
         self._lists = None
+        self._entities_changed = False
         self._next_cold_ns = 0
         self._next_slow_ns = 0
 
@@ -91,7 +92,6 @@ class LeanExecutor(rclpy.executors.Executor):
             waitables += node.waitables
         requested = [w for w in waitables if not _is_default_event_handler(w)]
         self._lists = (subs, timers, services, clients, guards, requested)
-        self._fresh_lists = True  # until a wait with them succeeded
         self._all_waitables = waitables
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
         handle = self._context.handle
@@ -111,11 +111,21 @@ class LeanExecutor(rclpy.executors.Executor):
                               count.num_timers, count.num_clients, count.num_services,
                               count.num_events, handle)
 
+    def wake(self) -> None:
+        """rclpy calls this when a node creates or destroys an entity (and its guard shows it
+        only after the next wait). The lists are collected again before that wait: a reader
+        destroyed by a callback (the master replacing a heartbeat reader) had stayed in them,
+        and the next wake-up raised InvalidHandle or, for a subscription, RCLError
+        "subscription argument is null" at every wake."""
+        self._entities_changed = True
+        super().wake()
+
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._tasks:  # coroutines and futures: the stock path
             rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
             return
-        if self._lists is None:
+        if self._lists is None or self._entities_changed:
+            self._entities_changed = False
             self._collect()
         now = time.monotonic_ns()
         if now >= self._next_cold_ns:
@@ -192,21 +202,8 @@ class LeanExecutor(rclpy.executors.Executor):
             waitables = requested
         if not cold:
             services = clients = waitables = ()
-        try:
-            ready = self._wait(ws, cold, timeout_ns, subs, timers, services, clients, guards,
-                               waitables)
-        except (InvalidHandle, RCLError):
-            # A callback destroyed an entity after the lists were collected (the master
-            # replaces a heartbeat reader): rclpy has woken the guard, but the lists are used
-            # before the next wait would show it. rclpy raises InvalidHandle for a destroyed
-            # event handler, rcl an RCLError ("subscription argument is null") for a
-            # destroyed subscription. Collect again and serve nothing this time; an error
-            # with lists just collected, or at shutdown, is not that.
-            if self._fresh_lists or not self._context.ok():
-                raise
-            self._lists = None
-            return
-        self._fresh_lists = False
+        ready = self._wait(ws, cold, timeout_ns, subs, timers, services, clients, guards,
+                           waitables)
         if ready is None:
             return
         data, ready_timers, ready_subs, ready_services, ready_clients, ready_guards = ready
