@@ -163,11 +163,25 @@ def native_stack(pid: int) -> str:
         return ''
 
 
+def native_stacks(launcher: Launcher, names) -> dict[str, str]:
+    """The native stacks of these children, by name."""
+    return {n: native_stack(child(launcher, n).process.pid) for n in sorted(names)}
+
+
+def blocked_in_shared_memory(stacks: dict[str, str]) -> bool:
+    """Every one of these processes (at least one) blocked in a shared-memory push."""
+    return bool(stacks) and all(SHM_PUSH_BLOCKED in stack for stack in stacks.values())
+
+
+def printable(stacks: dict[str, str]) -> str:
+    return '\n'.join(f'--- {n}\n{stack}' for n, stack in stacks.items())
+
+
 def kill_slave_once(tmp_path, name: str):
     """Kill a slave mid-trajectory; (master detection s, sim brake s, excursion per joint
-    in the next 1 s [deg], the story for a failure, writer stacks if detection was late)."""
+    in the next 1 s [deg], the story for a failure, the stacks of the late writers)."""
     launcher, log, path = start(tmp_path, name)
-    late_stacks = ''
+    late_stacks = {}
     try:
         victim = child(launcher, 'right_knee_pitch_slave')
         t_kill = time.time()
@@ -179,8 +193,7 @@ def kill_slave_once(tmp_path, name: str):
         late['lower_body_sim'] = not log.wait_for('sim: slave of right_knee_pitch lost',
                                                   max(0.01, t_kill + 0.3 - time.time()),
                                                   after=t_kill)
-        late_stacks = '\n'.join(f'--- {n}\n' + native_stack(child(launcher, n).process.pid)
-                                 for n, is_late in late.items() if is_late)
+        late_stacks = native_stacks(launcher, [n for n, is_late in late.items() if is_late])
         assert log.wait_for('master: slave right_knee_pitch lost', 5, after=t_kill)
         assert log.wait_for('sim: slave of right_knee_pitch lost', 5, after=t_kill)
         time.sleep(1.5)
@@ -207,14 +220,15 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     sending to it blocks for Boost's 1 s lock timeout at every send until the port is
     dropped. Caught with py-spy in one kill in 10–50: the sim and the master both
     blocked in ``SharedMemManager::Port::try_push`` for ~2-3 s, the other slaves losing them
-    too (the README's supervision section). A late detection with that stack in the master
-    or the sim is said and tried once more on a new stack; any other late detection fails.
+    too (the README's supervision section). A late detection with that stack in every late writer
+    (master, sim) is said and tried once more on a new stack; any other late detection
+    fails.
     """
     for attempt in (1, 2):
         master_s, sim_s, excursion_deg, story, stacks = kill_slave_once(
             tmp_path, 'kill_slave' if attempt == 1 else 'kill_slave_2')
         late = not (0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3)
-        if late and attempt == 1 and SHM_PUSH_BLOCKED in stacks:
+        if late and attempt == 1 and blocked_in_shared_memory(stacks):
             print(f'\nkill slave: detection late ({master_s * 1e3:.0f} / {sim_s * 1e3:.0f} ms) '
                   f'with a writer blocked in {SHM_PUSH_BLOCKED} (Fast DDS shared memory): once '
                   'more')
@@ -223,7 +237,7 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     print(f'\nkill slave: master detected after {master_s * 1e3:.0f} ms, sim braked after '
           f'{sim_s * 1e3:.0f} ms, max excursion per joint in the next 1 s [deg]: '
           f'{np.round(excursion_deg[:5], 2)}')
-    assert not late, story + '\n' + stacks[-4000:]
+    assert not late, story + '\n' + printable(stacks)[-4000:]
     assert np.all(excursion_deg < 3.0), story
 
 
@@ -303,7 +317,7 @@ def kill_sim_once(tmp_path, name: str):
                 if 'no /joint_states for' in line}
 
     names = {c.spec.name for c in launcher.children if c.spec.name.endswith('_slave')}
-    silent_stacks = ''
+    silent_stacks = {}
     try:
         killed = time.monotonic()
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
@@ -313,8 +327,8 @@ def kill_sim_once(tmp_path, name: str):
             time.sleep(0.05)
         print(f'\nkill sim: {len(reporters())} slaves reported it within '
               f'{time.monotonic() - killed:.2f} s')
-        silent_stacks = '\n'.join(f'--- {n}\n' + native_stack(child(launcher, n).process.pid)
-                                   for n in sorted(names - reporters()))
+        silent_stacks = native_stacks(launcher, names - reporters())
+        (tmp_path / f'{name}_silent_stacks.txt').write_text(printable(silent_stacks))
     finally:
         launcher.stop()
         (tmp_path / f'{name}_launcher.log').write_text(''.join(log.lines))
@@ -331,14 +345,12 @@ def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
         launcher, reported, names, stacks, tail = kill_sim_once(
             tmp_path, 'kill_sim' if attempt == 1 else 'kill_sim_2')
         silent = names - reported
-        parts = stacks.split('--- ')[1:]  # one per silent slave
-        blocked = bool(parts) and all(SHM_PUSH_BLOCKED in part for part in parts)
-        if silent and attempt == 1 and blocked:
+        if silent and attempt == 1 and blocked_in_shared_memory(stacks):
             print(f'\nkill sim: {sorted(silent)} silent, blocked in {SHM_PUSH_BLOCKED} (Fast '
                   'DDS shared memory): once more')
             continue
         break
-    assert reported == names, (silent, tail, stacks[-4000:])
+    assert reported == names, (silent, tail, printable(stacks)[-4000:])
     for c in launcher.children:
         with pytest.raises(ProcessLookupError):
             os.kill(c.process.pid, 0)
