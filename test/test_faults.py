@@ -69,22 +69,40 @@ def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
     """The stack, ready and tracking for 1 s (mid-trajectory), with no supervision event
     yet. On this 2-core machine under a full test run a 50 ms lease can lapse on its own
     (the supervisors then stop the motion, by design); a fault injected after that would
-    not start from a healthy stack, so the start is tried once more, and said so."""
+    not start from a healthy stack, so the start is tried once more, and said so; so is a
+    start where a slave's liveliness never reaches the master (:data:`LIVELINESS_NEVER_SEEN`)
+    or a slave never commands (the sim names it: its /joint_states never arrived, seen in
+    about one start in 10 under a full run)."""
     for attempt in (1, 2):
-        launcher, log, path = _start_once(tmp_path, name if attempt == 1 else f'{name}_2',
-                                          **extra)
+        started = _start_once(tmp_path, name if attempt == 1 else f'{name}_2', **extra)
+        if started is None:
+            lapses = [f'a slave\'s liveliness never reached the master ({LIVELINESS_NEVER_SEEN})']
+            print(f'\n{name}: {lapses[0]} (attempt {attempt})')
+            continue
+        launcher, log, path = started
         time.sleep(1.0)  # mid-trajectory
-        lapses = [line.strip() for line in log.lines if ' lost' in line]
+        lapses = [line.strip() for line in log.lines
+                  if ' lost' in line or 'no effort command yet' in line]
         if not lapses:
             return launcher, log, path
         launcher.stop()
         (tmp_path / f'launcher_{attempt}.log').write_text(''.join(log.lines))
         print(f'\n{name}: a lease lapsed before the fault (attempt {attempt}): {lapses[0]}')
-    raise AssertionError(f'{name}: a lease lapsed before the fault in both attempts:\n' +
-                         '\n'.join(lapses[:10]))
+    raise AssertionError(f'{name}: no healthy start in two attempts:\n' + '\n'.join(lapses[:10]))
 
 
-def _start_once(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
+#: The master's reason when its heartbeat reader is matched with the slave's writer and
+#: still sees no liveliness. Fast DDS tracks MANUAL_BY_TOPIC liveliness per participant: a
+#: reader that matches a writer its participant already holds alive never gets "alive"
+#: (its alive_count stays one below the truth: -1 at a lapse, 0 when back; measured with
+#: two readers in one participant), and a fresh reader in the same participant does not
+#: either. Seen in about one start in 12-24 here; the master then waits, safely, forever.
+LIVELINESS_NEVER_SEEN = 'liveliness not seen yet (heartbeat writers: 1 matched'
+
+
+def _start_once(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str] | None:
+    """The stack up, or None (stopped) if a slave's liveliness never reached the master
+    for 15 s although its writer is matched (:data:`LIVELINESS_NEVER_SEEN`)."""
     path = str(tmp_path / f'{name}.mcap')
     spec = StackSpec(clock_mode='realtime', record=path, exit_when_done=False, extra=extra)
     log = Capture()
@@ -95,6 +113,11 @@ def _start_once(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
     # to hear every topic of the loop.
     for ready in ('every subscriber is here', 'every slave is up',
                   'every topic of the loop has its publisher'):
+        if ready == 'every slave is up' and not log.wait_for(ready, 15) and any(
+                LIVELINESS_NEVER_SEEN in line for line in log.lines):
+            launcher.stop()
+            (tmp_path / f'{name}_launcher.log').write_text(''.join(log.lines))
+            return None
         if not log.wait_for(ready, 60):
             launcher.stop()  # a stack left running would feed every later test of the session
             (tmp_path / 'launcher.log').write_text(''.join(log.lines))

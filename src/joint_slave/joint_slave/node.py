@@ -135,8 +135,10 @@ class SlaveNode(LifecycleNode):
         """Liveliness from the control loop: this timer only runs while no callback hangs."""
         try:
             self.pub_heartbeat.assert_liveliness()
-        except (RuntimeError, RCLError):  # racing with shutdown: nothing to assert
-            pass
+        except (RuntimeError, RCLError) as err:
+            if self.context.ok():  # not a race with shutdown: say it, the watchers will act
+                self.get_logger().error(f'{self.joint}: liveliness not asserted: {err}',
+                                        throttle_duration_sec=1.0)
 
     def _on_master_liveliness(self, info) -> None:
         # In lockstep the set-point wait timeout decides (sim time stands still meanwhile):

@@ -278,9 +278,12 @@ class MasterNode(Node):
 
     def _rewatch_unseen(self, joint: str, now: float) -> None:
         """A slave that is up but whose liveliness this node has not seen for 3 s gets a
-        new heartbeat reader. Seen in full test runs: the sim saw the slave alive while the
-        master's reader stayed at alive_count 0 for a whole minute; a fresh reader makes
-        DDS match it anew."""
+        new heartbeat reader: a reader that missed the writer's discovery or its first
+        assertion gets another chance. It does not help when this participant already holds
+        the writer alive: Fast DDS tracks MANUAL_BY_TOPIC liveliness per participant, and a
+        reader matched after that never gets "alive" (alive_count one below the truth,
+        measured with two readers in one participant). Seen in about one start in 12-24
+        here: the master then waits, saying so, and the task does not start."""
         since = self._unseen_since.setdefault(joint, now)
         if now - since < 3.0:
             return

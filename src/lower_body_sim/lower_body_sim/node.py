@@ -119,6 +119,9 @@ class SimNode(Node):
                                         'Write the loop-timing samples (.npz) here at exit '
                                         '(benchmark); empty = do not.')
         self._matched_at: float | None = None
+        self._stepping_since: float | None = None  # wall time of the first real-time step
+        self.never_commanded: list[str] = []  # reported once, see never_commanded_after_s
+        self._never_commanded_reported = False
 
         actuators = load_actuators()
         self.dt_ns = round(dt * 1e9)
@@ -225,11 +228,25 @@ class SimNode(Node):
     def _on_liveliness(self, joint: str, info) -> None:
         self._apply(joint, self.watch.changed(joint, info.alive_count > 0, time.monotonic()))
 
+    #: Real time: a driven joint with no command this long [s, wall] after the first step is
+    #: reported (it is braked meanwhile, like any joint without a fresh command).
+    never_commanded_after_s = 0.5
+
     def _poll_watch(self) -> None:
+        now = time.monotonic()
+        if (self._stepping_since is not None and not self._never_commanded_reported
+                and now - self._stepping_since > self.never_commanded_after_s):
+            self._never_commanded_reported = True
+            silent = [j for j in self.driven if self._latest_stamp[self._index[j]] < 0]
+            self.never_commanded = silent
+            if silent:  # seen at start: a slave up on the graph that never got /joint_states
+                self.get_logger().error(
+                    f'sim: no effort command yet from the slaves of {silent} '
+                    f'{self.never_commanded_after_s:.1f} s after the first step: braked')
         for joint in sorted(self.lost):  # in case the event of its return was lost
             if liveliness_alive_count(self._heartbeats[joint]):
                 self._on_liveliness(joint, AliveCount(1))
-        for joint in self.watch.poll(time.monotonic()):
+        for joint in self.watch.poll(now):
             self._apply(joint, 'lost')
 
     def _apply(self, joint: str, what: str | None) -> None:
@@ -294,6 +311,8 @@ class SimNode(Node):
         """Wall-clock step: newest commands; late or missing ones are deadline misses."""
         if not self._started:
             return
+        if self._stepping_since is None:
+            self._stepping_since = time.monotonic()
         efforts = np.zeros(len(ALL_JOINTS))
         expected = self.stamp_ns
         for joint in self.driven:

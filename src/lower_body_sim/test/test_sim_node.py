@@ -1,0 +1,47 @@
+"""The sim node in process: what it reports about its slaves (real time)."""
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+import rclpy.executors
+from lower_body_msgs_py import qos, topics
+from lower_body_sim.node import SimNode
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+pytestmark = pytest.mark.dds
+DRIVEN = ['right_hip_pitch', 'right_knee_pitch']
+
+
+@pytest.mark.parametrize('commanding', [[], ['right_hip_pitch'], DRIVEN])
+def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
+    """Half a second after its first step the sim names the driven joints without a single
+    effort command (a slave up on the graph whose /joint_states never arrive: seen at
+    start), once; those joints are braked meanwhile."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        sim = SimNode(context=context, parameter_overrides=[
+            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')])
+        slave = rclpy.create_node('fake_slaves', context=context)
+        pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
+                for j in commanding}
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        for node in (sim, slave):
+            executor.add_node(node)
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and not sim._never_commanded_reported:
+            for j, pub in pubs.items():
+                msg = JointState(name=[j], effort=[0.0])
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.stamp_ns, 10**9)
+                pub.publish(msg)
+            executor.spin_once(timeout_sec=0.001)
+        assert sim._never_commanded_reported
+        silent = [j for j in DRIVEN if j not in commanding]
+        assert sim.never_commanded == silent
+        assert [bool(sim.braked[sim._index[j]]) for j in silent] == [True] * len(silent)
+        executor.shutdown()
+    finally:
+        context.try_shutdown()
