@@ -87,7 +87,7 @@ def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
             return launcher, log, path
         launcher.stop()
         (tmp_path / f'launcher_{attempt}.log').write_text(''.join(log.lines))
-        print(f'\n{name}: a lease lapsed before the fault (attempt {attempt}): {lapses[0]}')
+        print(f'\n{name}: not a healthy start (attempt {attempt}): {lapses[0]}')
     raise AssertionError(f'{name}: no healthy start in two attempts:\n' + '\n'.join(lapses[:10]))
 
 
