@@ -104,15 +104,15 @@ def test_lockstep_task_starts_at_the_first_joint_state(lockstep):
     assert lockstep.master.planner.task_start_ns == 1_000_000
 
 
-def test_realtime_a_slave_whose_liveliness_is_never_seen_gets_a_new_reader(realtime):
+def test_realtime_a_slave_never_seen_alive_holds_the_task_and_the_master_says_why(realtime):
     """The slave subscribes to its set-points but its liveliness does not reach the master
-    (here: it never asserts). After 3 s the master subscribes to its heartbeat anew; once
-    the liveliness arrives the task starts."""
+    (here: it never asserts). The task waits, and the master's reason names a matched
+    heartbeat writer whose liveliness was not seen; once it arrives the task starts."""
     heartbeat = realtime.add_slave()
-    first = realtime.master._heartbeats[JOINT]
-    realtime.run(4.0)  # subscribed, silent
+    realtime.run(2.5)  # subscribed, silent
     assert realtime.master.planner.task_name == 'hold'
-    assert realtime.master._heartbeats[JOINT] is not first
+    assert realtime.master._slaves_not_up() == {
+        JOINT: 'liveliness not seen yet (heartbeat writers: 1 matched, 1 in the graph)'}
     deadline = time.monotonic() + 10
     while realtime.master.planner.task_name != 'paper' and time.monotonic() < deadline:
         realtime.run(0.1, slave=heartbeat)

@@ -93,7 +93,6 @@ class MasterNode(Node):
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         self._heartbeats = {j: self._watch_heartbeat(j) for j in s.joints}
-        self._unseen_since: dict[str, float] = {}
         self.create_service(Trigger, topics.MASTER_START, self._srv_start)
         self.create_service(Trigger, topics.MASTER_STOP, self._srv_stop)
         self.create_service(Trigger, topics.MASTER_HOLD, self._srv_hold)
@@ -276,23 +275,6 @@ class MasterNode(Node):
                 liveliness=lambda info: self._on_slave_liveliness(joint, info)),
             raw=True)
 
-    def _rewatch_unseen(self, joint: str, now: float) -> None:
-        """A slave that is up but whose liveliness this node has not seen for 3 s gets a
-        new heartbeat reader: a reader that missed the writer's discovery or its first
-        assertion gets another chance. It does not help when this participant already holds
-        the writer alive: Fast DDS tracks MANUAL_BY_TOPIC liveliness per participant, and a
-        reader matched after that never gets "alive" (alive_count one below the truth,
-        measured with two readers in one participant). Seen in about one start in 12-24
-        here: the master then waits, saying so, and the task does not start."""
-        since = self._unseen_since.setdefault(joint, now)
-        if now - since < 3.0:
-            return
-        self.get_logger().warning(f'master: liveliness of {joint} not seen for '
-                                  f'{now - since:.1f} s: subscribing to its heartbeat anew')
-        self.destroy_subscription(self._heartbeats[joint])
-        self._heartbeats[joint] = self._watch_heartbeat(joint)
-        self._unseen_since[joint] = now
-
     def _slaves_not_up(self) -> dict[str, str]:
         """Slaves not yet subscribed to their set-points or not yet seen alive, and why."""
         fmt = self.settings.slave_name_format
@@ -308,12 +290,17 @@ class MasterNode(Node):
             if name not in readers and '_NODE_NAME_UNKNOWN_' not in readers:
                 missing[joint] = f'no set-point reader of {name} (readers: {readers})'
             elif joint not in self._seen_alive:
+                # Matched but never alive can be Fast DDS: it tracks MANUAL_BY_TOPIC
+                # liveliness per participant, and a reader matched after its participant
+                # holds the writer alive never gets "alive" (its alive_count stays one below
+                # the truth; measured with two readers in one participant, and a fresh
+                # reader does not help). Seen in about one start in 12-24 here; the task
+                # then waits, safely, saying so.
                 reader = self._heartbeats[joint]
                 missing[joint] = (f'liveliness not seen yet (heartbeat writers: '
                                   f'{reader.get_publisher_count()} matched, '
                                   f'{self.count_publishers(topics.heartbeat(joint))} in the '
                                   'graph)')
-                self._rewatch_unseen(joint, time.monotonic())
             elif joint in self.watch.silent:
                 missing[joint] = 'liveliness lapsed'
         return missing

@@ -114,7 +114,7 @@ class LeanExecutor(rclpy.executors.Executor):
     def wake(self) -> None:
         """rclpy calls this when a node creates or destroys an entity (and its guard shows it
         only after the next wait). The lists are collected again before that wait: a reader
-        destroyed by a callback (the master replacing a heartbeat reader) had stayed in them,
+        destroyed by a callback (as the master once replaced a heartbeat reader) stayed in them,
         and the next wake-up raised InvalidHandle or, for a subscription, RCLError
         "subscription argument is null" at every wake."""
         self._entities_changed = True
@@ -159,9 +159,14 @@ class LeanExecutor(rclpy.executors.Executor):
                     nodes[0].get_logger().error(f'a QoS event could not be read, ignored: {err}')
             return _UNREADABLE
 
-    def _wait(self, ws, cold, timeout_ns, subs, timers, services, clients, guards, waitables):
-        """Fill ``ws``, wait, and take what is ready: (event data, timers, subscriptions,
-        services, clients, guard conditions), or None if the executor was shut down."""
+    def _wake(self, ws, cold: bool, timeout_ns: int, waitables=None) -> None:
+        """Wait on ``ws`` (with the cold entities if ``cold``, and ``waitables`` instead of
+        the requested ones if given), then run what is ready."""
+        subs, timers, services, clients, guards, requested = self._lists
+        if waitables is None:
+            waitables = requested
+        if not cold:
+            services = clients = waitables = ()
         with ExitStack() as stack:
             for w in waitables:
                 stack.enter_context(w)
@@ -182,7 +187,7 @@ class LeanExecutor(rclpy.executors.Executor):
                 w.add_to_wait_set(ws)
             ws.wait(timeout_ns)
             if self._is_shutdown:
-                return None
+                return
             ready_guards = ws.get_ready_entities('guard_condition')
             if ready_guards and not self._context.ok():  # shutdown wakes the executor's guard
                 raise ExternalShutdownException()
@@ -192,21 +197,6 @@ class LeanExecutor(rclpy.executors.Executor):
             ready_subs = ws.get_ready_entities('subscription')
             ready_services = ws.get_ready_entities('service') if cold else ()
             ready_clients = ws.get_ready_entities('client') if cold else ()
-        return data, ready_timers, ready_subs, ready_services, ready_clients, ready_guards
-
-    def _wake(self, ws, cold: bool, timeout_ns: int, waitables=None) -> None:
-        """Wait on ``ws`` (with the cold entities if ``cold``, and ``waitables`` instead of
-        the requested ones if given), then run what is ready."""
-        subs, timers, services, clients, guards, requested = self._lists
-        if waitables is None:
-            waitables = requested
-        if not cold:
-            services = clients = waitables = ()
-        ready = self._wait(ws, cold, timeout_ns, subs, timers, services, clients, guards,
-                           waitables)
-        if ready is None:
-            return
-        data, ready_timers, ready_subs, ready_services, ready_clients, ready_guards = ready
         if self._guard.handle.pointer in ready_guards:
             self._lists = None  # a node added or removed an entity: collect again
             self._next_cold_ns = 0  # and serve what it added at once

@@ -160,12 +160,12 @@ def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tie
 @pytest.mark.parametrize('with_liveliness_handler', [True, False])
 def test_a_reader_replaced_by_a_callback_is_served_anew_without_a_crash(
         with_liveliness_handler):
-    """The master replaces a slave's heartbeat reader from a callback (_rewatch_unseen). The
-    destroyed reader was still in the executor's lists: the next wake-up ended the master
-    with InvalidHandle (its liveliness handler, a cold-tier entity) or, caught as a failed
-    callback, left the lists stale for good with "subscription argument is null" (the
-    reader itself, every hot wake), so the new reader was never served (seen in
-    test_faults: a slave's liveliness not seen for 60 s). The new reader must be served:
+    """A node replaces a reader from a callback (the master once did so with a slave's
+    heartbeat reader). The destroyed reader was still in the executor's lists: the next
+    wake-up ended the master with InvalidHandle (its liveliness handler, a cold-tier
+    entity) or, caught as a failed callback, left the lists stale for good with
+    "subscription argument is null" (the reader itself, every hot wake), so the new reader
+    was never served (seen in test_faults). The new reader must be served:
     its messages arrive, and so does its liveliness 'alive' (the writer asserts only once
     the reader is replaced: a participant that saw the writer alive already would not
     report it again)."""
