@@ -322,9 +322,18 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
               f'enable: {modes[-1, 1]:.0f}')
         # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
         # got (the recorder may have seen one or two more the frozen master had in flight);
-        # the two timeouts measured from the same expiry differ by exactly 0.2 s.
+        # the two timeouts measured from the same expiry differ by exactly 0.2 s. The servo
+        # sees time only at its ticks (the readings it gets: best effort, so one may be
+        # skipped under load): each mode change lies after the tick before the first state
+        # showing it and at or before that state, so 0.2 s lies between
+        # (tick before brake - first hold) and (first brake - tick before hold).
         assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002 + 1e-9, (seen, story[-6000:])
-        assert abs((brake_s - hold_s) - 0.2) <= 0.002 + 1e-9, (seen, story[-6000:])
+        stamps = np.unique(modes[:, 2])
+        before_hold = stamps[stamps < held[0, 2]][-1]
+        before_brake = stamps[stamps < latched[0, 2]][-1]
+        assert before_brake - held[0, 2] - 1e-9 < 0.2 <= latched[0, 2] - before_hold + 1e-9, (
+            f'hold at {held[0, 2]:.3f} (tick before {before_hold:.3f}), brake at '
+            f'{latched[0, 2]:.3f} (tick before {before_brake:.3f}); {seen}', story[-6000:])
         # tracking/holding again after enable
         assert modes[-1, 1] in (1.0, 2.0), (modes[-1], '\n'.join(
             line for line in log.lines if 'master' in line or joint in line)[-6000:])
