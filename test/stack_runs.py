@@ -21,13 +21,38 @@ def run_inprocess_recorded(tmp: Path, name: str, **spec_args):
     return read_recording(path), read_joint_states(path)
 
 
+class _Lines(list):
+    """A file-like sink keeping the launcher's log lines (its errors, in quiet mode)."""
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.append(text.rstrip())
+
+    def flush(self) -> None:
+        pass
+
+
 def run_launcher_recorded(tmp: Path, name: str, **spec_args):
-    """The same through the launcher (one process per node); also returns the children."""
+    """The same through the launcher (one process per node); also returns the children and
+    the error lines the nodes logged."""
     path = tmp / f'{name}.mcap'
-    launcher = Launcher(StackSpec(record=str(path), **spec_args), quiet=True)
+    errors = _Lines()
+    launcher = Launcher(StackSpec(record=str(path), **spec_args), quiet=True, log=errors)
     launcher.start()
     code = launcher.wait(timeout_s=300)
-    return code, launcher.children, read_recording(path), read_joint_states(path)
+    return code, launcher.children, read_recording(path), read_joint_states(path), errors
+
+
+def first_difference(t, q_a, v_a, q_b, v_b) -> str:
+    """Where two runs' joint states first differ (for a failed determinism check)."""
+    differs = np.flatnonzero(np.any(q_a != q_b, axis=1) | np.any(v_a != v_b, axis=1))
+    if not len(differs):
+        return 'no difference'
+    k = differs[0]
+    joints = [ALL_JOINTS[i] for i in np.flatnonzero((q_a[k] != q_b[k]) | (v_a[k] != v_b[k]))]
+    return (f'first difference at step {k} (t = {t[k]:.3f} s) in {joints}: '
+            f'|Δq| max {np.max(np.abs(q_a[k] - q_b[k])):.3g} rad; '
+            f'{len(differs)} of {len(t)} steps differ')
 
 
 def ppd_disturbance_bound(joints, duration_s: float, samples: int = 1001

@@ -15,6 +15,7 @@ from lower_body_msgs_py.joints import leg_joints
 
 from .stack_runs import (
     encoder_step,
+    first_difference,
     ppd_disturbance_bound,
     run_inprocess_recorded,
     run_launcher_recorded,
@@ -64,16 +65,17 @@ def test_two_lockstep_runs_are_bit_identical(runs):
 
 
 def test_multi_process_run_through_the_launcher_equals_the_in_process_run(runs):
-    code, children, _rec, (t_l, q_l, v_l, _) = runs['launcher']
+    code, children, _rec, (t_l, q_l, v_l, _), errors = runs['launcher']
     _, (t_a, q_a, v_a, _) = runs['a']
-    assert code == 0
+    assert code == 0, errors
     n = min(len(t_l), len(t_a))
     assert n > 1000
-    assert np.array_equal(q_l[:n], q_a[:n]) and np.array_equal(v_l[:n], v_a[:n])
+    assert np.array_equal(q_l[:n], q_a[:n]) and np.array_equal(v_l[:n], v_a[:n]), (
+        first_difference(t_a[:n], q_l[:n], v_l[:n], q_a[:n], v_a[:n]), errors[-30:])
 
 
 def test_launcher_leaves_no_process_behind(runs):
-    _code, children, _rec, _states = runs['launcher']
+    _code, children, _rec, _states, _errors = runs['launcher']
     assert len(children) == 1 + 1 + len(JOINTS) + 1  # sim, master, slaves, recorder
     for child in children:
         assert child.process.returncode is not None
