@@ -16,7 +16,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,
-    package_data={package_name: ['fastdds_profiles.xml']},
+    package_data={package_name: ['fastdds_profiles.xml', 'fastdds_profiles_localhost.xml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='Lower-body control team',

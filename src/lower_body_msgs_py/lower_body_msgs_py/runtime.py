@@ -19,16 +19,46 @@ from rclpy.waitable import NumberOfEntities
 
 
 def use_stack_dds_profile() -> None:
-    """Point Fast DDS at the stack's timing profile (fast reliable repair) unless the user
-    chose a profile file. Must run before the first participant is created."""
+    """Point Fast DDS at the stack's profile unless the user chose a profile file: its
+    timing (fast reliable repair) and, on one host, UDP instead of shared memory. Must run
+    before the first participant is created.
+
+    On one host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, and no
+    ``FASTDDS_BUILTIN_TRANSPORTS``) the node runs with ``SYSTEM_DEFAULT`` and
+    ``fastdds_profiles_localhost.xml``: UDPv4 on 127.0.0.1 only, unicast discovery to
+    127.0.0.1, no multicast, so the traffic stays on the host as LOCALHOST keeps it. Under
+    LOCALHOST rmw_fastrtps puts shared memory in itself, and there a reader process killed
+    or stopped while it held its port's mutex (in shared memory, taken around every push
+    and pop) leaves it locked: every writer sending to it then blocks in
+    ``SharedMemManager::Port::try_push`` for Boost's 1 s lock timeout, at every send, until
+    the port is dropped. Caught with py-spy in the sim and the master after a slave SIGKILL
+    (test_faults): both silent for 2-3 s, so every other slave lost them too.
+    """
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent / 'fastdds_profiles.xml'
-    if not path.is_file():
-        return
-    if not (os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')
-            or os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE')):
-        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
+    env = os.environ
+    ours = env.get(_STACK_DDS_CHOICE, '')  # 'profile|range' this function set, inherited
+    chosen = env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE')
+    if chosen and not ours.startswith(chosen + '|'):
+        return  # the user's profile
+    range_ = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')
+    if ours and range_ == 'SYSTEM_DEFAULT':
+        range_ = ours.split('|', 1)[1]  # set by this function for LOCALHOST: still that
+    here = Path(__file__).resolve().parent
+    if range_ == 'LOCALHOST' and not env.get('FASTDDS_BUILTIN_TRANSPORTS'):
+        profile = str(here / 'fastdds_profiles_localhost.xml')
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    else:
+        profile = str(here / 'fastdds_profiles.xml')
+        if ours and env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'SYSTEM_DEFAULT':
+            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = range_
+    env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
+    env[_STACK_DDS_CHOICE] = f'{profile}|{range_}'
+
+
+#: Set by :func:`use_stack_dds_profile` (``profile|discovery range``), so that a process it
+#: started, or a later call, tells the stack's choice from the user's.
+_STACK_DDS_CHOICE = 'LOWER_BODY_STACK_DDS_CHOICE'
 
 
 #: Environment variable choosing the executor: ``lean`` (default) or ``single`` (rclpy's

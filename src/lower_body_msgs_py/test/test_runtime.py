@@ -216,3 +216,94 @@ def test_a_reader_replaced_by_a_callback_is_served_anew_without_a_crash(
         executor.shutdown()
     finally:
         context.try_shutdown()
+
+
+def _dds_choice(monkeypatch, **env):
+    from lower_body_msgs_py import runtime
+
+    for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                'FASTDDS_BUILTIN_TRANSPORTS', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                runtime._STACK_DDS_CHOICE):
+        monkeypatch.delenv(key, raising=False)
+    for key, value in env.items():
+        monkeypatch.setenv(key, value)
+    runtime.use_stack_dds_profile()
+    import os
+    return (os.path.basename(os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '')),
+            os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'))
+
+
+def test_the_stack_profile_on_one_host_is_udp_and_elsewhere_leaves_the_transports(monkeypatch):
+    """LOCALHOST: the localhost UDP profile under SYSTEM_DEFAULT (rmw would put shared memory
+    in); SUBNET, chosen transports or the user's own profile file: as they are."""
+    assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST') == (
+        'fastdds_profiles_localhost.xml', 'SYSTEM_DEFAULT')
+    assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (
+        'fastdds_profiles.xml', 'SUBNET')
+    assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                       FASTDDS_BUILTIN_TRANSPORTS='SHM') == ('fastdds_profiles.xml', 'LOCALHOST')
+    assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                       FASTRTPS_DEFAULT_PROFILES_FILE='/mine.xml') == ('mine.xml', 'LOCALHOST')
+
+
+def test_a_process_started_by_a_stack_node_inherits_the_choice_unless_it_sets_its_own(
+        monkeypatch):
+    """A child inherits SYSTEM_DEFAULT and the localhost profile: still the stack's choice
+    for LOCALHOST; a child given SUBNET and UDPv4 (the two-host tests) gets the timing
+    profile, not the 127.0.0.1-only one."""
+    import os
+
+    from lower_body_msgs_py import runtime
+
+    _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    runtime.use_stack_dds_profile()  # the child, same environment
+    assert os.path.basename(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']) == \
+        'fastdds_profiles_localhost.xml'
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    monkeypatch.setenv('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
+    runtime.use_stack_dds_profile()
+    assert (os.path.basename(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']),
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']) == ('fastdds_profiles.xml', 'SUBNET')
+
+
+def test_both_profiles_carry_the_same_timing():
+    from pathlib import Path
+
+    import lower_body_msgs_py
+
+    here = Path(lower_body_msgs_py.__file__).parent
+
+    def timing(name):
+        text = (here / name).read_text()
+        return text[text.index('<data_writer'):text.index('</profiles>')]
+
+    assert timing('fastdds_profiles.xml') == timing('fastdds_profiles_localhost.xml')
+
+
+SHM_PROBE = """
+import time
+from lower_body_msgs_py.runtime import use_stack_dds_profile
+use_stack_dds_profile()
+import rclpy
+from std_msgs.msg import Empty
+rclpy.init()
+node = rclpy.create_node('shm_probe')
+node.create_publisher(Empty, '/shm_probe', 10)
+time.sleep(0.3)
+print(sum('/dev/shm/fastrtps' in line for line in open('/proc/self/maps')))
+"""
+
+
+def test_a_stack_node_on_one_host_maps_no_shared_memory():
+    """Measured in the process itself (/proc/self/maps), not taken from the configuration."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                        'FASTDDS_BUILTIN_TRANSPORTS', 'LOWER_BODY_STACK_DDS_CHOICE')}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out = subprocess.run([sys.executable, '-c', SHM_PROBE], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.stdout.split()[-1:] == ['0'], out.stderr[-2000:]
