@@ -166,11 +166,6 @@ def servo_modes(path: str, joint: str):
     return np.array(rows)
 
 
-#: Where Fast DDS's shared-memory transport blocks a writer whose reader died holding its
-#: port's mutex (Boost's interprocess lock times out after 1 s, at every send to that port).
-SHM_PUSH_BLOCKED = 'SharedMemManager::Port::try_push'
-
-
 def native_stack(pid: int) -> str:
     """py-spy's native stack dump of a process ('' if py-spy cannot say)."""
     import shutil
@@ -189,11 +184,6 @@ def native_stack(pid: int) -> str:
 def native_stacks(launcher: Launcher, names) -> dict[str, str]:
     """The native stacks of these children, by name."""
     return {n: native_stack(child(launcher, n).process.pid) for n in sorted(names)}
-
-
-def blocked_in_shared_memory(stacks: dict[str, str]) -> bool:
-    """Every one of these processes (at least one) blocked in a shared-memory push."""
-    return bool(stacks) and all(SHM_PUSH_BLOCKED in stack for stack in stacks.values())
 
 
 def printable(stacks: dict[str, str]) -> str:
@@ -237,26 +227,14 @@ def kill_slave_once(tmp_path, name: str):
 def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     """Detection within 0.3 s, and no joint moves more than 3° in the second after.
 
-    A known limit of Fast DDS's shared-memory transport (the default between processes of
-    one host), not of the supervision: a reader killed while it holds its port's mutex (in
-    shared memory, taken around every push and pop) leaves it locked, and every writer
-    sending to it blocks for Boost's 1 s lock timeout at every send until the port is
-    dropped. Caught with py-spy in one kill in 10–50: the sim and the master both
-    blocked in ``SharedMemManager::Port::try_push`` for ~2-3 s, the other slaves losing them
-    too (the README's supervision section). A late detection with that stack in every late writer
-    (master, sim) is said and tried once more on a new stack; any other late detection
-    fails.
+    On Fast DDS shared memory (rmw's own choice under LOCALHOST, before the stack's
+    localhost UDP profile) this failed in one kill in 10-50: a reader killed while it held
+    its port's mutex left it locked, and the sim and the master blocked in
+    ``SharedMemManager::Port::try_push`` for 1 s at every send to it, 2-3 s in all (py-spy).
+    A late detection says where the late writers are (their native stacks).
     """
-    for attempt in (1, 2):
-        master_s, sim_s, excursion_deg, story, stacks = kill_slave_once(
-            tmp_path, 'kill_slave' if attempt == 1 else 'kill_slave_2')
-        late = not (0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3)
-        if late and attempt == 1 and blocked_in_shared_memory(stacks):
-            print(f'\nkill slave: detection late ({master_s * 1e3:.0f} / {sim_s * 1e3:.0f} ms) '
-                  f'with a writer blocked in {SHM_PUSH_BLOCKED} (Fast DDS shared memory): once '
-                  'more')
-            continue
-        break
+    master_s, sim_s, excursion_deg, story, stacks = kill_slave_once(tmp_path, 'kill_slave')
+    late = not (0.0 < master_s < 0.3 and 0.0 < sim_s < 0.3)
     print(f'\nkill slave: master detected after {master_s * 1e3:.0f} ms, sim braked after '
           f'{sim_s * 1e3:.0f} ms, max excursion per joint in the next 1 s [deg]: '
           f'{np.round(excursion_deg[:5], 2)}')
@@ -340,7 +318,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
 
 
 def kill_sim_once(tmp_path, name: str):
-    """Kill the sim; (the launcher, the slaves that reported it within 8 s, every slave,
+    """Kill the sim; (the launcher, the slaves that reported it within 2 s, every slave,
     the native stacks of those that did not, the log tail)."""
     launcher, log, _path = start(tmp_path, name)
 
@@ -354,8 +332,9 @@ def kill_sim_once(tmp_path, name: str):
         killed = time.monotonic()
         child(launcher, 'lower_body_sim').process.send_signal(signal.SIGKILL)
         assert log.wait_for('no /joint_states for', 5), '\n'.join(log.lines[-20:])
-        # Every slave must notice: wait for all five, up to 8 s after the kill.
-        while len(reporters()) < 5 and time.monotonic() - killed < 8.0:
+        # Every slave must notice (0.5 s sensor timeout, 50 ms watchdog): all five within
+        # 2 s of the kill (0.55-0.58 s measured over UDP).
+        while len(reporters()) < 5 and time.monotonic() - killed < 2.0:
             time.sleep(0.05)
         print(f'\nkill sim: {len(reporters())} slaves reported it within '
               f'{time.monotonic() - killed:.2f} s')
@@ -368,20 +347,11 @@ def kill_sim_once(tmp_path, name: str):
 
 
 def test_killed_sim_slaves_stop_commanding_and_report_it(tmp_path):
-    """Every slave reports the sim gone within 8 s. Slaves still silent then whose stacks
-    all show a publish blocked in Fast DDS's shared-memory push (the transport's limit, see
-    test_killed_slave_is_detected_braked_and_the_leg_stays_put: one slave in a full CI run
-    stayed silent for over 8 s) are said, and the test is tried once more on a new stack;
-    a slave silent for any other reason fails."""
-    for attempt in (1, 2):
-        launcher, reported, names, stacks, tail = kill_sim_once(
-            tmp_path, 'kill_sim' if attempt == 1 else 'kill_sim_2')
-        silent = names - reported
-        if silent and attempt == 1 and blocked_in_shared_memory(stacks):
-            print(f'\nkill sim: {sorted(silent)} silent, blocked in {SHM_PUSH_BLOCKED} (Fast '
-                  'DDS shared memory): once more')
-            continue
-        break
+    """Every slave reports the sim gone within 2 s (0.5 s sensor timeout; on shared memory
+    a slave's publishes to the dead sim's port had held it up to 3 s, once over 8 s). A
+    slave still silent says where it is (its native stack)."""
+    launcher, reported, names, stacks, tail = kill_sim_once(tmp_path, 'kill_sim')
+    silent = names - reported
     assert reported == names, (silent, tail, printable(stacks)[-4000:])
     for c in launcher.children:
         with pytest.raises(ProcessLookupError):
