@@ -8,6 +8,7 @@ how long discovery took (two runs stay bit-identical).
 """
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -111,8 +112,11 @@ def test_realtime_a_slave_never_seen_alive_holds_the_task_and_the_master_says_wh
     heartbeat = realtime.add_slave()
     realtime.run(2.5)  # subscribed, silent
     assert realtime.master.planner.task_name == 'hold'
-    assert realtime.master._slaves_not_up() == {
-        JOINT: 'liveliness not seen yet (heartbeat writers: 1 matched, 1 in the graph)'}
+    # (an earlier test's slave on this domain may still be in the graph: 1 or more)
+    reasons = realtime.master._slaves_not_up()
+    assert list(reasons) == [JOINT] and re.fullmatch(
+        r'liveliness not seen yet \(heartbeat writers: [1-9]\d* matched, [1-9]\d* in the '
+        r'graph\)', reasons[JOINT]), reasons
     deadline = time.monotonic() + 10
     while realtime.master.planner.task_name != 'paper' and time.monotonic() < deadline:
         realtime.run(0.1, slave=heartbeat)

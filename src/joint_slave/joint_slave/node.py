@@ -132,7 +132,14 @@ class SlaveNode(LifecycleNode):
             self.get_logger().warning(f'{self.joint}: lifecycle deactivate skipped: {err}')
 
     def _assert_alive(self) -> None:
-        """Liveliness from the control loop: this timer only runs while no callback hangs."""
+        """Liveliness from the control loop: this timer only runs while no callback hangs.
+
+        Only from the first sensor reading on: a slave that does not hear the actuator side
+        is not up. Seen in about one real-time start in 10: a slave's /joint_states reader
+        matched the sim's writer 1.85 s late (discovery), and the master had started the
+        task with that joint braked by the sim's watchdog; now it waits for that slave."""
+        if self._reading is None:
+            return
         try:
             self.pub_heartbeat.assert_liveliness()
         except (RuntimeError, RCLError) as err:
