@@ -77,11 +77,15 @@ def test_multihost_lockstep_is_identical_to_the_single_host_run(runs):
     assert np.array_equal(t1[:n], tm[:n])
     assert np.array_equal(q1[:n], qm[:n]), float(np.max(np.abs(q1[:n] - qm[:n])))
     assert np.array_equal(v1[:n], vm[:n])
-    # The slaves' own reports (commands, errors) crossed the veth and agree too.
+    # The slaves' own reports (commands, errors) crossed the veth and agree too, step by
+    # step (by stamp: a slave publishes its state only once the recorder has matched it,
+    # so the two recordings may start at different steps).
     for joint, series in _rec_1.joints.items():
         other = rec_m.joints[joint]
-        k = min(len(series.t_s), len(other.t_s))
-        assert np.array_equal(series.effort_nm[:k], other.effort_nm[:k]), joint
+        common, i, j = np.intersect1d(series.t_s, other.t_s, return_indices=True)
+        assert len(common) >= 0.5 * min(len(series.t_s), len(other.t_s)), joint
+        assert np.array_equal(np.asarray(series.effort_nm)[i], np.asarray(other.effort_nm)[j]), \
+            joint
 
 
 def test_with_the_veth_down_nothing_crosses(hosts, runs, tmp_path):
