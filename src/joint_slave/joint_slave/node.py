@@ -20,8 +20,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointStateView, JointStateWriter
-from lower_body_msgs_py.conversions import setpoint_from_msg, stamp_ns
+from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointEntryReader, JointStateWriter
+from lower_body_msgs_py.conversions import setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
@@ -49,8 +49,6 @@ class SlaveNode(LifecycleNode):
         self.servo.energised = False  # until the lifecycle activates it
         self._active = False
         self.lockstep = self.settings.clock_mode == 'lockstep'
-        self._index: int | None = None
-        self._names: list[str] = []
         self._reading: JointReading | None = None
         self._setpoints = SetpointBuffer()
         self._last_stamp = -1
@@ -80,7 +78,7 @@ class SlaveNode(LifecycleNode):
         self._state_cdr = Float64MultiArrayWriter(','.join(SERVO_STATE_FIELDS), n, n)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self._joint_states_layout: dict = {}
+        self._joint_states_reader = JointEntryReader(self.joint)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
                                  qos.LOOP_READER, raw=True)
         self.create_subscription(
@@ -162,23 +160,16 @@ class SlaveNode(LifecycleNode):
     # --- inputs ----------------------------------------------------------------------------
 
     def _on_joint_states_raw(self, raw: bytes) -> None:
-        """/joint_states read in place (same fields and values, no deserialization)."""
+        """/joint_states read in place: this joint's entry, no deserialization (cdr.py)."""
         try:
-            msg = JointStateView(raw, self._joint_states_layout)
+            entry = self._joint_states_reader.read(raw)
         except InvalidInputError as err:
             self._reject(f'/joint_states rejected: {err}')
             return
-        self._on_joint_states(msg)
-
-    def _on_joint_states(self, msg: JointState | JointStateView) -> None:
-        if msg.name != self._names:
-            self._names = list(msg.name)
-            self._index = self._names.index(self.joint) if self.joint in self._names else None
-        i = self._index
-        if i is None or i >= len(msg.position) or i >= len(msg.velocity):
+        if entry.position is None or entry.velocity is None:
             self._reject(f'/joint_states without a usable entry for {self.joint}')
             return
-        t = stamp_ns(msg.header.stamp)
+        t = entry.stamp_ns
         if t < self._last_stamp:
             return  # stale or duplicated older sample
         # A re-sent step is sensor data too: the sim is there, waiting for a slower peer (at
@@ -191,8 +182,8 @@ class SlaveNode(LifecycleNode):
             self.sensor_lost = False
             self.get_logger().warning(f'{self.joint}: sensor data is back (brake stays latched '
                                       'until the master re-enables)')
-        effort = msg.effort[i] if i < len(msg.effort) else 0.0
-        self._reading = JointReading(t, msg.position[i], msg.velocity[i], effort)
+        effort = 0.0 if entry.effort is None else entry.effort
+        self._reading = JointReading(t, entry.position, entry.velocity, effort)
         self._try_tick()
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:

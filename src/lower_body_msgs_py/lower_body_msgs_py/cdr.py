@@ -252,3 +252,81 @@ class JointStateView:
             o += 4 + length
         return names, o
 
+
+
+class JointEntry:
+    """One joint's entry of a ``JointState`` (see :class:`JointEntryReader`).
+
+    ``position``, ``velocity``, ``effort``: the joint's value in each sequence, or None where
+    the sequence is too short to hold it (or the joint is not named: ``index`` None).
+    """
+
+    __slots__ = ('stamp_ns', 'names', 'counts', 'index', 'position', 'velocity', 'effort')
+
+    def __init__(self, stamp_ns: int, names: list[str], counts: tuple[int, int, int],
+                 index: int | None, position: float | None, velocity: float | None,
+                 effort: float | None):
+        self.stamp_ns, self.names, self.counts, self.index = stamp_ns, names, counts, index
+        self.position, self.velocity, self.effort = position, velocity, effort
+
+
+class JointEntryReader:
+    """One joint's position, velocity and effort out of serialized ``JointState`` messages.
+
+    The loop's messages keep one layout: the sim's ``/joint_states`` and a slave's effort
+    command differ from one step to the next only in the stamp and the float64 values. The
+    first message of a layout is parsed in full (:class:`JointStateView`) and its skeleton
+    kept: every byte that is neither the stamp nor a value (encapsulation, frame id, names,
+    counts, padding). A later message of the same length whose skeleton is byte-identical
+    has the same layout (the offsets follow from those bytes alone), so its stamp and the
+    joint's three values are read at the known offsets: ~4 against ~13 µs per message here
+    (issue 6). Any other message (other names or counts, other padding bytes, the other
+    byte order, a truncated one) takes the full parse and becomes the known layout.
+
+    :raises InvalidInputError: on a truncated or malformed buffer.
+    """
+
+    def __init__(self, joint: str):
+        self.joint = joint
+        self._view_cache: dict = {}
+        self._length = -1
+        self._segments: tuple[tuple[int, int, bytes], ...] = ()
+        self._known: tuple = ()
+
+    def read(self, raw: bytes) -> JointEntry:
+        if len(raw) == self._length:
+            for start, end, skeleton in self._segments:
+                if raw[start:end] != skeleton:
+                    break
+            else:
+                stamp, f64, names, counts, index, offsets = self._known
+                sec, nanosec = stamp.unpack_from(raw, 4)
+                p, v, e = (None if at is None else f64.unpack_from(raw, at)[0]
+                           for at in offsets)
+                return JointEntry(sec * NS_PER_S + nanosec, names, counts, index, p, v, e)
+        return self._learn(raw)
+
+    def _learn(self, raw: bytes) -> JointEntry:
+        view = JointStateView(raw, self._view_cache)
+        seqs = (view.position, view.velocity, view.effort)
+        names = view.name
+        index = names.index(self.joint) if self.joint in names else None
+        offsets = tuple(None if index is None or index >= s._n else s._off + 8 * index
+                        for s in seqs)
+        little = raw[1] == 1
+        # Skeleton: the bytes outside the stamp (4..12) and the value regions.
+        cuts = [(4, 12)] + [(s._off, s._off + 8 * s._n) for s in seqs]
+        segments, at = [], 0
+        for start, end in cuts:
+            if start > at:
+                segments.append((at, start, bytes(raw[at:start])))
+            at = max(at, end)
+        if len(raw) > at:
+            segments.append((at, len(raw), bytes(raw[at:])))
+        self._length, self._segments = len(raw), tuple(segments)
+        self._known = (_CDR_LE if little else _CDR_BE, _F64_LE if little else _F64_BE,
+                       list(names), tuple(s._n for s in seqs), index, offsets)
+        stamp = view.header.stamp
+        p, v, e = (None if at is None else s[index] for s, at in zip(seqs, offsets))
+        return JointEntry(stamp.sec * NS_PER_S + stamp.nanosec, list(names),
+                          self._known[3], index, p, v, e)

@@ -127,6 +127,17 @@ def effort_command_from_msg(msg: JointState, joint: str) -> EffortCommand:
     return EffortCommand(stamp_ns(msg.header.stamp), msg.effort[0])
 
 
+def effort_command_from_entry(entry, joint: str) -> EffortCommand:
+    """:func:`effort_command_from_msg` for a :class:`~lower_body_msgs_py.cdr.JointEntry`
+    read by a ``JointEntryReader(joint)`` (same checks, same messages)."""
+    if entry.names != [joint] or entry.counts[2] != 1:
+        raise InvalidInputError(
+            f'effort command for {entry.names} with {entry.counts[2]} efforts, '
+            f'expected [{joint!r}] with 1')
+    _finite((entry.effort,), 'effort command')
+    return EffortCommand(entry.stamp_ns, entry.effort)
+
+
 # --- servo state ---------------------------------------------------------------------------
 
 def _state_layout() -> list[MultiArrayDimension]:

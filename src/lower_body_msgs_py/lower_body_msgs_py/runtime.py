@@ -126,6 +126,16 @@ class LeanExecutor(rclpy.executors.Executor):
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
         handle = self._context.handle
         self._hot_ws = _rclpy.WaitSet(len(subs), len(guards) + 2, len(timers), 0, 0, 0, handle)
+        # The hot wait's entities, resolved once: handles, and per subscription what its
+        # take needs (a wake-up then runs no property and no attribute lookup of rclpy's).
+        self._hot_subs = [(s.handle, s.msg_type, s.raw, s.callback,
+                           s._callback_type is Subscription.CallbackType.WithMessageInfo)
+                          for s in subs]
+        self._hot_timers = [(t.handle, t.callback) for t in timers]
+        self._hot_guards = [g.handle for g in guards] + [self._guard.handle,
+                                                         self._sigint_gc.handle]
+        self._hot_by_ptr = {entry[0].pointer: entry
+                            for entry in self._hot_subs + self._hot_timers}
         # Sized once for the waitables' entities too (a QoS event handler's count is fixed).
         self._cold_ws, self._full_ws = (
             self._wait_set(subs, timers, services, clients, guards, ws, handle)
@@ -169,7 +179,77 @@ class LeanExecutor(rclpy.executors.Executor):
         timeout_ns = self._next_cold_ns - now
         if timeout_sec is not None and timeout_sec >= 0:
             timeout_ns = min(timeout_ns, timeout_sec_to_nsec(timeout_sec))
-        self._wake(self._hot_ws, False, timeout_ns)
+        self._wake_hot(timeout_ns)
+
+    def spin(self) -> None:
+        """Execute callbacks until shutdown. rclpy's loop asks ``Context.ok()`` (a lock and
+        a call) before every wake-up; here a wake-up by a guard condition does (rclpy wakes
+        the executor's guard at shutdown), and this loop before collecting the entities
+        again and every 64th time."""
+        wakes = 0
+        while not self._is_shutdown:
+            if (self._lists is None or self._entities_changed or not wakes & 63) and \
+                    not self._context.ok():
+                return
+            self.spin_once()
+            wakes += 1
+
+    def _wake_hot(self, timeout_ns: int) -> None:
+        """The blocking wait of the loop: subscriptions, timers, guard conditions only.
+
+        Same order and semantics as :meth:`_wake` without services, clients and waitables,
+        with everything resolved at :meth:`_collect`: measured in a two-process echo, the
+        executor's own cost per wake-up was ~28 µs of the ~97 µs of CPU an echo took
+        (a bare wait/take/publish loop: ~69 µs); with this path ~65 µs."""
+        ws = self._hot_ws
+        ws.clear_entities()
+        add = ws.add_subscription
+        for entry in self._hot_subs:
+            add(entry[0])
+        add = ws.add_timer
+        for entry in self._hot_timers:
+            add(entry[0])
+        add = ws.add_guard_condition
+        for handle in self._hot_guards:
+            add(handle)
+        ws.wait(timeout_ns)
+        if self._is_shutdown:
+            return
+        ready_guards = ws.get_ready_entities('guard_condition')
+        if ready_guards:
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            if self._guard.handle.pointer in ready_guards:
+                self._lists = None  # a node added or removed an entity: collect again
+                self._next_cold_ns = 0  # and serve what it added at once
+        by_ptr = self._hot_by_ptr
+        try:
+            if self._hot_timers:
+                for p in ws.get_ready_entities('timer'):
+                    handle, callback = by_ptr[p]
+                    if handle.is_timer_ready():
+                        handle.call_timer()
+                        callback()
+            for p in ws.get_ready_entities('subscription'):
+                handle, msg_type, raw, callback, with_info = by_ptr[p]
+                take = handle.take_message
+                while (taken := take(msg_type, raw)) is not None:
+                    if with_info:
+                        callback(*taken)
+                    else:
+                        callback(taken[0])
+            if ready_guards:
+                by_guard = self._by_ptr
+                for p in ready_guards:
+                    gc = by_guard.get(p)
+                    if gc is not None:
+                        gc.callback()
+        except InvalidHandle:
+            self._lists = None  # destroyed by a callback of this wake-up: collect again
+        except RCLError:
+            if self._context.ok():
+                raise
+            self._lists = None  # a callback shut the context down: spin() asks it next
 
     def _take_event(self, waitable):
         """A waitable's data, or ``_UNREADABLE`` if rclpy cannot convert it.

@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 from lower_body_msgs_py.cdr import (
     Float64MultiArrayWriter,
+    JointEntryReader,
     JointStateView,
     JointStateWriter,
     header_stamp_ns_from_cdr,
 )
 from lower_body_msgs_py.conversions import (
+    effort_command_from_entry,
+    effort_command_from_msg,
     joint_state_msg,
     servo_state_from_msg,
     servo_state_msg,
@@ -73,6 +76,85 @@ def test_joint_state_view_rejects_truncated_buffers():
         with pytest.raises(InvalidInputError):
             v = JointStateView(raw[:cut], {})
             v.velocity[9]
+
+
+def _bits(x):
+    return None if x is None else struct.pack('<d', x)
+
+
+def _entry_is(entry, msg, joint):
+    """The reader's entry says what the deserialized message says about ``joint``."""
+    names = list(msg.name)
+    i = names.index(joint) if joint in names else None
+    assert entry.stamp_ns == stamp_ns(msg.header.stamp)
+    assert entry.names == names and entry.index == i
+    assert entry.counts == (len(msg.position), len(msg.velocity), len(msg.effort))
+    for field in ('position', 'velocity', 'effort'):
+        seq = getattr(msg, field)
+        want = seq[i] if i is not None and i < len(seq) else None
+        assert _bits(getattr(entry, field)) == _bits(want), field
+
+
+def test_joint_entry_reader_equals_deserialization_across_changing_layouts():
+    """Layouts alternate (names, counts, frame id, the joint absent or beyond a sequence);
+    within a layout only the stamp and the values change, as on the loop."""
+    joint = 'right_knee_pitch'
+    layouts = [(ALL_JOINTS, (10, 10, 10), ''), (ALL_JOINTS, (10, 10, 0), ''),
+               ([joint], (0, 0, 1), ''), ([joint], (0, 0, 1), 'frame'),
+               (['left_knee_pitch'], (0, 0, 1), ''), ([joint, 'x'], (2, 1, 0), 'b')]
+    rng = np.random.default_rng(3)
+    reader = JointEntryReader(joint)
+    for k in range(60):
+        names, counts, frame_id = layouts[(k // 3) % len(layouts)]
+        values = [rng.normal(size=n) * 10.0 ** rng.integers(-300, 300) for n in counts]
+        if counts[0]:
+            values[0][0] = float('nan')
+        msg = joint_state_msg(int(rng.integers(0, 2**40)), names, *[v.tolist() for v in values])
+        msg.header.frame_id = frame_id
+        raw = serialize_message(msg)
+        _entry_is(reader.read(raw), deserialize_message(raw, JointState), joint)
+
+
+def test_joint_entry_reader_does_not_reuse_a_layout_of_the_same_length():
+    """Same byte length, other names: the joint moved or is gone, and the reader sees it."""
+    joint = 'knee_a'
+    reader = JointEntryReader(joint)
+    for names in (['knee_a', 'knee_b'], ['knee_b', 'knee_a'], ['knee_c', 'knee_b'],
+                  ['knee_a', 'knee_b']):
+        msg = joint_state_msg(5, names, [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+        raw = serialize_message(msg)
+        _entry_is(reader.read(raw), msg, joint)
+
+
+def test_joint_entry_reader_rejects_truncated_buffers_and_reads_on_after_them():
+    joint = 'right_knee_pitch'
+    reader = JointEntryReader(joint)
+    msg = joint_state_msg(1, ALL_JOINTS, [0.5] * 10, [0.25] * 10, [0.125] * 10)
+    raw = serialize_message(msg)
+    _entry_is(reader.read(raw), msg, joint)
+    for cut in (len(raw) - 1, len(raw) // 2, 20, 3):
+        with pytest.raises(InvalidInputError):
+            reader.read(raw[:cut])
+    _entry_is(reader.read(raw), msg, joint)
+
+
+@pytest.mark.parametrize('names,efforts', [
+    (['right_knee_pitch'], [1.5]), (['right_knee_pitch'], [float('nan')]),
+    (['right_knee_pitch'], []), (['right_knee_pitch'], [1.0, 2.0]),
+    (['left_knee_pitch'], [1.0]), (['right_knee_pitch', 'x'], [1.0, 2.0]), ([], []),
+])
+def test_effort_command_from_the_entry_equals_the_one_from_the_message(names, efforts):
+    joint = 'right_knee_pitch'
+    msg = joint_state_msg(7_000_000, names, [], [], efforts)
+    entry = JointEntryReader(joint).read(serialize_message(msg))
+    try:
+        want = effort_command_from_msg(msg, joint)
+    except InvalidInputError as err:
+        with pytest.raises(InvalidInputError) as got:
+            effort_command_from_entry(entry, joint)
+        assert str(got.value).split('(')[0] == str(err).split('(')[0]
+    else:
+        assert effort_command_from_entry(entry, joint) == want
 
 
 # --- writers -------------------------------------------------------------------------------

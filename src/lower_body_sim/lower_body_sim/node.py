@@ -20,12 +20,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_description.actuators import load_actuators
 from lower_body_description.paths import urdf_path
 from lower_body_msgs_py import params, qos, topics
-from lower_body_msgs_py.cdr import JointStateView, JointStateWriter
-from lower_body_msgs_py.conversions import effort_command_from_msg, time_msg
+from lower_body_msgs_py.cdr import JointEntryReader, JointStateWriter
+from lower_body_msgs_py.conversions import effort_command_from_entry, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
 from lower_body_msgs_py.supervision import AliveCount, LivelinessWatch
+from lower_body_msgs_py.values import EffortCommand
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -159,7 +160,7 @@ class SimNode(Node):
                                               qos.DIAGNOSTICS)
         n = len(ALL_JOINTS)  # published every step: serialized here, not by rclpy (cdr.py)
         self._states_cdr = JointStateWriter(ALL_JOINTS, n, n, n)
-        self._command_layouts = {j: {} for j in self.driven}
+        self._command_readers = {j: JointEntryReader(j) for j in self.driven}
         self._index = {j: i for i, j in enumerate(ALL_JOINTS)}
         self._clock = ClockMsg()
         self.watch = LivelinessWatch(driven, grace if self.clock_mode == 'lockstep' else 0.0)
@@ -195,24 +196,17 @@ class SimNode(Node):
         return self.step * self.dt_ns
 
     def _on_command_raw(self, joint: str, raw: bytes) -> None:
-        """An effort command read in place (same validation as the deserialized message)."""
+        """An effort command read in place (cdr.py), validated as the deserialized one."""
         try:
-            msg = JointStateView(raw, self._command_layouts[joint])
+            cmd = effort_command_from_entry(self._command_readers[joint].read(raw), joint)
         except InvalidInputError as err:
             self.rejected += 1
             self.get_logger().warning(f'effort command rejected: {err}',
                                       throttle_duration_sec=1.0)
             return
-        self._on_command(joint, msg)
+        self._on_command(joint, cmd)
 
-    def _on_command(self, joint: str, msg: JointState | JointStateView) -> None:
-        try:
-            cmd = effort_command_from_msg(msg, joint)
-        except InvalidInputError as err:
-            self.rejected += 1
-            self.get_logger().warning(f'effort command rejected: {err}',
-                                      throttle_duration_sec=1.0)
-            return
+    def _on_command(self, joint: str, cmd: EffortCommand) -> None:
         self.probe.answered(cmd.stamp_ns)
         i = self._index[joint]
         self._latest[i] = cmd.effort_nm

@@ -243,9 +243,8 @@ class PybulletLowerBody:
     def _shaped(self, torque: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """τ_applied = M q̈ + b with q̈ = (M + A)⁻¹ (τ − D v − b), on the driven joints."""
         pin, model, data, d = self._pin, self._model, self._data, self._d_idx
-        upper = np.triu(pin.crba(model, data, q)[np.ix_(d, d)])  # CRBA: upper triangle only
-        m_dd = upper + upper.T
-        m_dd[self._diagonal] *= 0.5
+        m_dd = pin.crba(model, data, q)[self._dd]  # CRBA fills the upper triangle only
+        m_dd[self._lower] = m_dd.T[self._lower]
         b_d = pin.rnea(model, data, q, v, self._zeros)[d]
         qdd = np.linalg.solve(m_dd + self._armature_dd, torque[d] - self._damping_d * v[d] - b_d)
         return m_dd @ qdd + b_d
@@ -256,7 +255,8 @@ class PybulletLowerBody:
         self._d_bullet = [self._index[i] for i in self._d_idx]
         self._armature_dd = np.diag(self.reflected_inertia_kg_m2[self._d_idx])
         self._damping_d = self.damping_nm_s_rad[self._d_idx]
-        self._diagonal = np.diag_indices(self._d_idx.size)
+        self._dd = np.ix_(self._d_idx, self._d_idx)
+        self._lower = np.tril_indices(self._d_idx.size, -1)
 
     def step(self, torque_link_nm: np.ndarray | Iterable[float]) -> StepResult:
         """Apply the actuators' link torques (N·m, ``joint_names`` order) for one step.
