@@ -199,6 +199,12 @@ class PybulletLowerBody:
 
     def _vector(self, values: Mapping[str, float] | np.ndarray | Iterable[float] | None,
                 what: str) -> np.ndarray:
+        if type(values) is np.ndarray and values.shape == self._zeros.shape \
+                and values.dtype == np.float64:  # the loop's case: one copy, one check
+            out = values.copy()
+            if not np.isfinite(out).all():
+                raise InvalidInputError(f'{what} contains a non-finite value')
+            return out
         out = np.zeros(len(ALL_JOINTS))
         if values is None:
             return out
@@ -252,6 +258,7 @@ class PybulletLowerBody:
     def _driven_changed(self) -> None:
         """Index arrays of the driven joints, kept for the per-step shaping."""
         self._d_idx = np.flatnonzero(self._driven)
+        self._passive_idx = np.flatnonzero(~self._driven)
         self._d_bullet = [self._index[i] for i in self._d_idx]
         self._armature_dd = np.diag(self.reflected_inertia_kg_m2[self._d_idx])
         self._damping_d = self.damping_nm_s_rad[self._d_idx]
@@ -267,7 +274,8 @@ class PybulletLowerBody:
         tau = self._vector(torque_link_nm, 'torque_link_nm')
         limited = np.clip(tau, -self.peak_torque_nm, self.peak_torque_nm)
         clamped = (limited != tau) & self._driven
-        limited[~self._driven] = 0.0
+        if self._passive_idx.size:
+            limited[self._passive_idx] = 0.0
         if self._d_idx.size:
             if self.rotor_model:
                 q, v = self.read()
