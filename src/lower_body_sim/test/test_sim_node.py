@@ -22,10 +22,12 @@ def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
     start), once; those joints are braked meanwhile."""
     context = rclpy.Context()
     rclpy.init(context=context)
+    nodes = []
     try:
         sim = SimNode(context=context, parameter_overrides=[
             Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')])
         slave = rclpy.create_node('fake_slaves', context=context)
+        nodes += [sim, slave]
         pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
                 for j in commanding}
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
@@ -44,4 +46,6 @@ def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
         assert [bool(sim.braked[sim._index[j]]) for j in silent] == [True] * len(silent)
         executor.shutdown()
     finally:
+        for node in nodes:  # a node left to the garbage collector stays on the graph: a
+            node.destroy_node()  # later test (test_cli) once counted this sim's publisher
         context.try_shutdown()
