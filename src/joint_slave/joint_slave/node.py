@@ -20,8 +20,13 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.cdr import Float64MultiArrayWriter, JointEntryReader, JointStateWriter
-from lower_body_msgs_py.conversions import setpoint_from_msg
+from lower_body_msgs_py.cdr import (
+    Float64MultiArrayWriter,
+    JointEntryReader,
+    JointStateWriter,
+    SetpointWriter,
+)
+from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import run_node
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
@@ -29,6 +34,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -79,11 +85,12 @@ class SlaveNode(LifecycleNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self._joint_states_reader = JointEntryReader(self.joint)
+        self._setpoint_layout = SetpointWriter(self.joint)  # the master's layout, to read
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
                                  qos.LOOP_READER, raw=True)
         self.create_subscription(
-            JointTrajectory, topics.setpoint(self.joint), self._on_setpoint,
-            qos.setpoint_reader(self.settings.lease_s, self.lockstep),
+            JointTrajectory, topics.setpoint(self.joint), self._on_setpoint_raw,
+            qos.setpoint_reader(self.settings.lease_s, self.lockstep), raw=True,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
@@ -186,12 +193,33 @@ class SlaveNode(LifecycleNode):
         self._reading = JointReading(t, entry.position, entry.velocity, effort)
         self._try_tick()
 
+    def _on_setpoint_raw(self, raw: bytes) -> None:
+        """A set-point of the master's own layout read in place (cdr.py); any other message
+        decoded in full. Both take the same checks (conversions.setpoint_from_fields)."""
+        fields = self._setpoint_layout.fields(raw)
+        try:
+            if fields is not None:
+                sp = setpoint_from_fields(*fields)
+            else:
+                sp = setpoint_from_msg(deserialize_message(raw, JointTrajectory), self.joint)
+        except InvalidInputError as err:
+            self._reject(f'set-point rejected: {err}')
+            return
+        except RuntimeError as err:  # rclpy: bytes that are no JointTrajectory
+            self._reject(f'set-point rejected: malformed message ({err})')
+            return
+        self._on_valid_setpoint(sp)
+
     def _on_setpoint(self, msg: JointTrajectory) -> None:
+        """A deserialized set-point message (tests and tools)."""
         try:
             sp = setpoint_from_msg(msg, self.joint)
         except InvalidInputError as err:
             self._reject(f'set-point rejected: {err}')
             return
+        self._on_valid_setpoint(sp)
+
+    def _on_valid_setpoint(self, sp) -> None:
         if not self._setpoints.offer(sp, self._last_stamp):
             if self._setpoints.is_stale(sp, self._last_stamp):
                 self._reject('stale set-point (older than the newest, its interval is over) '

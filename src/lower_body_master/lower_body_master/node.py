@@ -22,7 +22,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from lower_body_msgs_py import qos, topics
-from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, setpoint_msg, stamp_ns
+from lower_body_msgs_py.cdr import SetpointWriter
+from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
@@ -67,6 +68,7 @@ class MasterNode(Node):
         self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), supervised)
                      for j in s.joints]
         self.alive = KeepAlive(self.pubs)
+        self._setpoint_writers = [SetpointWriter(j) for j in s.joints]  # serialized here
         self.watch = LivelinessWatch(s.joints, s.lockstep_grace_s
                                      if s.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
@@ -167,7 +169,9 @@ class MasterNode(Node):
         self._cached = [(stamp, batch) for stamp, batch in self._cached if stamp + period > t]
         while plan_ns <= horizon:
             sps = self.planner.setpoints(plan_ns, q, v, measured_ns=t)
-            batch = [setpoint_msg(j, sp) for j, sp in zip(self.settings.joints, sps)]
+            batch = [w.serialize(sp.stamp_ns, sp.position_rad, sp.velocity_rad_s,
+                                 sp.acceleration_rad_s2, sp.feedforward_nm, sp.valid_for_ns)
+                     for w, sp in zip(self._setpoint_writers, sps)]
             for k, m in enumerate(batch):
                 self.alive.publish(k, m)
             self._cached.append((plan_ns, batch))

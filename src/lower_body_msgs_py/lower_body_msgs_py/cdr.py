@@ -131,6 +131,63 @@ class Float64MultiArrayWriter:
         return bytes(buf)
 
 
+class SetpointWriter:
+    """One joint's set-point as the one-joint, one-point ``trajectory_msgs/JointTrajectory``
+    of ``conversions.setpoint_msg``, serialized: the stamp, the four values (position,
+    velocity, acceleration, feed-forward effort) and ``time_from_start`` (the validity)
+    are written into a copy of a template; :meth:`fields` reads them back from a message of
+    exactly this layout."""
+
+    def __init__(self, joint: str):
+        w = _Writer()
+        self._stamp_at = w.stamp()
+        w.string('')                   # header.frame_id
+        w.u32(1)                       # joint_names
+        w.string(joint)
+        w.u32(1)                       # points
+        self._values_at = [w.float64s(1) for _ in range(4)]
+        w.align(4)
+        self._duration_at = w.stamp()  # time_from_start: int32 sec, uint32 nanosec
+        self._template = bytes(w.buf)
+        self.padding = tuple(w.padding)
+        # Every byte but the stamp, the values, the duration and the padding (rmw leaves it
+        # uninitialised): the layout's skeleton, which alone fixes every offset.
+        cuts = sorted([(self._stamp_at, self._stamp_at + 8),
+                       (self._duration_at, self._duration_at + 8)]
+                      + [(at, at + 8) for at in self._values_at]
+                      + [(i, i + 1) for i in self.padding])
+        self._segments, at = [], 0
+        for start, end in cuts:
+            if start > at:
+                self._segments.append((at, start, self._template[at:start]))
+            at = end
+        self._length = len(self._template)
+
+    def serialize(self, stamp_ns: int, position: float, velocity: float, acceleration: float,
+                  feedforward: float, valid_for_ns: int) -> bytes:
+        """The message's CDR bytes."""
+        buf = bytearray(self._template)
+        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(stamp_ns))
+        for at, value in zip(self._values_at, (position, velocity, acceleration, feedforward)):
+            _F64_LE.pack_into(buf, at, value)
+        _STAMP_LE.pack_into(buf, self._duration_at, *_stamp_fields(valid_for_ns))
+        return bytes(buf)
+
+    def fields(self, raw: bytes) -> tuple[int, tuple[float, float, float, float], int] | None:
+        """(stamp [ns], the four values, validity [ns]) of a message with exactly this
+        layout (this joint, one point, one value per sequence, empty frame id, little
+        endian); None for any other message (decode that one in full)."""
+        if len(raw) != self._length:
+            return None
+        for start, end, skeleton in self._segments:
+            if raw[start:end] != skeleton:
+                return None
+        sec, nanosec = _STAMP_LE.unpack_from(raw, self._stamp_at)
+        d_sec, d_nanosec = _STAMP_LE.unpack_from(raw, self._duration_at)
+        values = tuple(_F64_LE.unpack_from(raw, at)[0] for at in self._values_at)
+        return sec * NS_PER_S + nanosec, values, d_sec * NS_PER_S + d_nanosec
+
+
 # --- readers -------------------------------------------------------------------------------
 
 _CDR_BE = struct.Struct('>iI')

@@ -97,13 +97,18 @@ def setpoint_from_msg(msg: JointTrajectory, joint: str) -> Setpoint:
         if len(seq) not in (0, 1):
             raise InvalidInputError(f'set-point has {len(seq)} {what}, expected 0 or 1')
         fields.append(seq[0] if len(seq) else 0.0)
-    values = [p.positions[0], *fields]
+    return setpoint_from_fields(stamp_ns(msg.header.stamp), (p.positions[0], *fields),
+                                stamp_ns(p.time_from_start))
+
+
+def setpoint_from_fields(stamp: int, values: Sequence[float], valid_for_ns: int) -> Setpoint:
+    """The checks on a set-point's values (position, velocity, acceleration, feed-forward)
+    and validity, shared by :func:`setpoint_from_msg` and the raw reader
+    (:meth:`~lower_body_msgs_py.cdr.SetpointWriter.fields`)."""
     _finite(values, 'set-point')
-    valid_for = stamp_ns(p.time_from_start)
-    if valid_for <= 0:
+    if valid_for_ns <= 0:
         raise InvalidInputError('set-point time_from_start (validity) must be > 0')
-    return Setpoint(stamp_ns(msg.header.stamp), values[0], values[1], values[2], values[3],
-                    valid_for)
+    return Setpoint(stamp, values[0], values[1], values[2], values[3], valid_for_ns)
 
 
 # --- effort commands -----------------------------------------------------------------------

@@ -11,6 +11,7 @@ from lower_body_msgs_py.cdr import (
     JointEntryReader,
     JointStateView,
     JointStateWriter,
+    SetpointWriter,
     header_stamp_ns_from_cdr,
 )
 from lower_body_msgs_py.conversions import (
@@ -19,6 +20,8 @@ from lower_body_msgs_py.conversions import (
     joint_state_msg,
     servo_state_from_msg,
     servo_state_msg,
+    setpoint_from_fields,
+    setpoint_from_msg,
     setpoint_msg,
     stamp_ns,
 )
@@ -28,6 +31,7 @@ from lower_body_msgs_py.values import SERVO_STATE_FIELDS, ServoState, Setpoint
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 
 @pytest.mark.parametrize('t_ns', [0, 1_000_000, 123_456_789_012, 2**31 * 10**9 - 1])
@@ -205,3 +209,56 @@ def test_float64_multi_array_writer_equals_serialize_message():
     assert servo_state_from_msg(deserialize_message(ours, Float64MultiArray)) == state
     with pytest.raises(ValueError):
         writer.serialize([1.0])
+
+
+@pytest.mark.parametrize('sp', [Setpoint(0, 0.0), Setpoint(1_234_567_890, 0.1, -0.2, 3.0, 4.5),
+                                Setpoint(2**31 * 10**9 - 1, -1e300, 5e-324, -0.0, 7.0,
+                                         3 * 10**9 + 7)])
+def test_setpoint_writer_equals_serialize_message_and_reads_back(sp):
+    joint = 'right_knee_pitch'
+    writer = SetpointWriter(joint)
+    ours = writer.serialize(sp.stamp_ns, sp.position_rad, sp.velocity_rad_s,
+                            sp.acceleration_rad_s2, sp.feedforward_nm, sp.valid_for_ns)
+    theirs = serialize_message(setpoint_msg(joint, sp))
+    _same_bytes_but_padding(ours, theirs, writer.padding)
+    assert setpoint_from_msg(deserialize_message(ours, JointTrajectory), joint) == sp
+    for raw in (ours, theirs):  # rmw's padding bytes are not ours: read all the same
+        assert setpoint_from_fields(*writer.fields(raw)) == sp
+
+
+def test_setpoint_fields_refuse_every_other_layout():
+    """Another joint, two points, a missing or an extra value, a frame id: None, so the
+    slave decodes those in full and applies the full checks."""
+    joint = 'right_knee_pitch'
+    writer = SetpointWriter(joint)
+    base = setpoint_msg(joint, Setpoint(5, 0.1, 0.2, 0.3, 0.4))
+    variants = []
+    other = setpoint_msg('right_knee_pitcx', Setpoint(5, 0.1))  # same length, other name
+    variants.append(other)
+    two = setpoint_msg(joint, Setpoint(5, 0.1))
+    two.points = [two.points[0], two.points[0]]
+    variants.append(two)
+    for field in ('velocities', 'accelerations', 'effort'):
+        for values in ([], [1.0, 2.0]):
+            m = setpoint_msg(joint, Setpoint(5, 0.1))
+            setattr(m.points[0], field, values)
+            variants.append(m)
+    framed = setpoint_msg(joint, Setpoint(5, 0.1))
+    framed.header.frame_id = 'base'
+    variants.append(framed)
+    assert writer.fields(serialize_message(base)) is not None
+    for m in variants:
+        assert writer.fields(serialize_message(m)) is None
+
+
+@pytest.mark.parametrize('values,valid_for', [((float('nan'), 0.0, 0.0, 0.0), 5),
+                                               ((0.0, float('inf'), 0.0, 0.0), 5),
+                                               ((0.0, 0.0, 0.0, 0.0), 0)])
+def test_setpoint_from_fields_rejects_what_setpoint_from_msg_rejects(values, valid_for):
+    joint = 'right_knee_pitch'
+    writer = SetpointWriter(joint)
+    raw = writer.serialize(5, *values, valid_for)
+    with pytest.raises(InvalidInputError):
+        setpoint_from_msg(deserialize_message(raw, JointTrajectory), joint)
+    with pytest.raises(InvalidInputError):
+        setpoint_from_fields(*writer.fields(raw))
