@@ -13,6 +13,7 @@ boundary position with zero velocity and acceleration (the joint stands still).
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -244,6 +245,15 @@ class JointSpaceTrajectory:
                 f'{len(joint_names)} joint names for {len(trajectories)} trajectories')
         self.joint_names = tuple(joint_names)
         self.trajectories = tuple(trajectories)
+        # Joints on one time base (every from_waypoints trajectory): the master's per-tick
+        # sample at one time evaluates all joints' quintics as one array, the same IEEE
+        # operations as per joint (bit-identical, tested), ~10x fewer numpy calls.
+        first = self.trajectories[0]
+        shared = first.segments and all(
+            np.array_equal(tr.times, first.times) for tr in self.trajectories)
+        self._times = first.times.tolist() if shared else None
+        self._coeffs = (np.stack([tr._coeffs for tr in self.trajectories], axis=1)
+                        if shared else None)  # (segment, joint, coefficient)
 
     @classmethod
     def from_waypoints(cls, joint_names: Sequence[str], times: Sequence[float],
@@ -314,8 +324,20 @@ class JointSpaceTrajectory:
     def sample(self, t: float | np.ndarray) -> Sample:
         """(q, v, a) at ``t``: shape ``(n_joints,)`` for scalar t, ``t.shape + (n_joints,)``
         for an array of times; columns in :attr:`joint_names` order."""
+        if self._times is not None and np.ndim(t) == 0:
+            return self._sample_shared(float(t))
         parts = [tr.sample(t) for tr in self.trajectories]
         return tuple(np.stack([p[k] for p in parts], axis=-1) for k in range(3))
+
+    def _sample_shared(self, t: float) -> Sample:
+        """:meth:`MultiSegmentTrajectory.sample` of every joint at one time ``t``."""
+        times = self._times
+        idx = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+        tau = min(max(t, times[0]), times[-1]) - times[idx]
+        q, v, a = _evaluate(self._coeffs[idx], tau)
+        if not times[0] <= t <= times[-1]:
+            v, a = np.zeros_like(q), np.zeros_like(q)
+        return q, v, a
 
 
 def paper_experiment(joints: Sequence[str] | None = None, duration_s: float = 5.0,

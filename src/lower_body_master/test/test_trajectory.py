@@ -93,6 +93,24 @@ def test_vectorised_sample_equals_scalar():
         assert np.array_equal(q, qv[k]) and np.array_equal(v, vv[k]) and np.array_equal(a, av[k])
 
 
+@pytest.mark.parametrize('jt', [
+    tj.paper_experiment(),
+    tj.JointSpaceTrajectory.from_waypoints(['a', 'b', 'c'], [0.2, 1.0, 2.5, 2.6],
+                                           [[0, 0, 1], [0.4, 1, 0], [0.1, 0.3, 2], [0, 0, 0]]),
+])
+def test_one_time_base_sample_is_bit_identical_to_each_joints_own(jt):
+    """The master's per-tick sample (all joints at one time, one array) against every
+    joint's MultiSegmentTrajectory.sample: before, at and between the knots, after."""
+    knots = jt.trajectories[0].times
+    ts = np.concatenate([np.linspace(knots[0] - 1, knots[-1] + 1, 301), knots,
+                         np.nextafter(knots, np.inf), np.nextafter(knots, -np.inf)])
+    for t in ts:
+        got = jt.sample(float(t))
+        for j, tr in enumerate(jt.trajectories):
+            want = tr.sample(float(t))
+            assert [x[j].tobytes() for x in got] == [np.asarray(w).tobytes() for w in want]
+
+
 def test_single_waypoint_is_a_hold():
     jt = tj.JointSpaceTrajectory.from_waypoints(['right_knee_pitch'], [1.0], [[0.4]])
     q, v, a = jt.sample(np.array([0.0, 1.0, 9.0]))
