@@ -90,7 +90,7 @@ def link_side_damping(params: ActuatorParams) -> float:
 # --- DC motor with a current-controlled driver (Eq. 21-24) ---------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)  # per servo tick: not frozen (lower_body_msgs_py.values)
 class MotorOutput:
     """What the motor driver delivers for one torque request.
 

@@ -87,7 +87,7 @@ def servo_config(joint: str, mode: str = 'ppd', natural_frequency_rad_s: float =
                        use_feedforward=(mode == 'ctc'), **overrides)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)  # per servo tick: not frozen (lower_body_msgs_py.values)
 class ServoOutput:
     """One tick's result: the command for the actuator and the report for the master."""
 

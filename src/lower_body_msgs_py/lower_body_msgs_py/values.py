@@ -2,6 +2,12 @@
 
 Times are integer nanoseconds of ROS time (sim time in lockstep), so that lockstep
 matching of steps is exact. Angles in rad, link-side torques in N·m.
+
+The records a slave builds at every servo tick (``JointReading``, ``EffortCommand``,
+``ServoState``, and ``MotorOutput``, ``ServoOutput`` in joint_slave) are not frozen: a frozen
+dataclass sets each field through ``object.__setattr__``, 1.4 against 0.27 µs for the nine
+fields of a ServoState here, and the slaves' Python is on the lockstep's critical path
+(issue 6). Treat them as values all the same; nothing mutates one after construction.
 """
 from __future__ import annotations
 
@@ -39,7 +45,7 @@ class Setpoint:
         return self.stamp_ns + self.valid_for_ns
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)  # per servo tick: not frozen, see the module docstring
 class JointReading:
     """One joint's sensor reading at ``stamp_ns``."""
 
@@ -49,7 +55,7 @@ class JointReading:
     effort_nm: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)  # per servo tick: not frozen, see the module docstring
 class EffortCommand:
     """The link-side torque a slave commands its actuator for the step at ``stamp_ns``."""
 
@@ -64,7 +70,7 @@ SERVO_STATE_FIELDS: tuple[str, ...] = (
 )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)  # per servo tick: not frozen, see the module docstring
 class ServoState:
     """What a slave reports to the master after each servo tick."""
 
