@@ -91,19 +91,22 @@ class JointStateWriter:
         w.u32(len(names))
         for name in names:
             w.string(name)
-        self._at = [(w.float64s(n), n) for n in (n_position, n_velocity, n_effort)]
+        self._at = [(w.float64s(n), n, struct.Struct(f'<{n}d'))
+                    for n in (n_position, n_velocity, n_effort)]
         self._template = bytes(w.buf)
         self.padding = tuple(w.padding)  # free bytes (rmw leaves them uninitialised)
 
     def serialize(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The message's CDR bytes; each value sequence must have its declared length."""
         buf = bytearray(self._template)
-        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(stamp_ns))
-        for (at, n), values in zip(self._at, (position, velocity, effort)):
+        _STAMP_LE.pack_into(buf, self._stamp_at, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
+        for (at, n, fmt), values in zip(self._at, (position, velocity, effort)):
             if len(values) != n:
                 raise ValueError(f'{len(values)} values for a sequence of {n}')
-            if n:
-                buf[at:at + 8 * n] = np.asarray(values, dtype='<f8').tobytes()
+            if type(values) is np.ndarray:
+                buf[at:at + 8 * n] = values.astype('<f8', copy=False).tobytes()
+            elif n:  # a slave's one effort: no array for one number
+                fmt.pack_into(buf, at, *values)
         return bytes(buf)
 
 

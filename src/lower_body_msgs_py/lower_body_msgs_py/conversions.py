@@ -139,7 +139,8 @@ def effort_command_from_entry(entry, joint: str) -> EffortCommand:
         raise InvalidInputError(
             f'effort command for {entry.names} with {entry.counts[2]} efforts, '
             f'expected [{joint!r}] with 1')
-    _finite((entry.effort,), 'effort command')
+    if not math.isfinite(entry.effort):
+        raise InvalidInputError(f'effort command contains a non-finite value ({entry.effort})')
     return EffortCommand(entry.stamp_ns, entry.effort)
 
 

@@ -280,6 +280,7 @@ class SimNode(Node):
             return
         self.barrier.open(self.stamp_ns)
         self._publish_state()
+        self.physics.prepare()  # the next step's shaping terms, while the slaves compute
 
     def _on_resend(self) -> None:
         if not self._started:

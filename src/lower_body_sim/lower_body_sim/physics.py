@@ -19,6 +19,10 @@ issue #2249), so each step this module
 3. applies τ_applied = M q̈ + b, so that pybullet's forward dynamics, M q̈ + b = τ_applied,
    produce exactly that q̈ and its semi-implicit Euler integrator advances the state with it.
 
+Steps 1-2 are affine in the command, τ_applied = K τ_cmd + c with K = M (M + A)⁻¹ and
+c = b − K (D q̇ + b): :meth:`PybulletLowerBody.prepare` evaluates K and c from the state
+alone, so the sim node does it while the commands of the next step are on their way.
+
 For the fixed base this is exact: it equals Pinocchio with ``model.armature = η² I_a`` and the
 damping torque −D q̇ (tested in ``test/test_description_fidelity.py`` and
 ``test_physics.py``). ``rotor_model=False`` applies τ_cmd unchanged (bare links, no drive
@@ -229,7 +233,7 @@ class PybulletLowerBody:
         """
         q = self._vector(positions, 'positions')
         v = self._vector(velocities, 'velocities')
-        self._state = None
+        self._forget_state()
         for i, k in enumerate(self._index):
             self._p.resetJointState(self._body, k, q[i], v[i], physicsClientId=self._client)
 
@@ -246,17 +250,33 @@ class PybulletLowerBody:
 
     # --- actuation ------------------------------------------------------------------------
 
-    def _shaped(self, torque: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """τ_applied = M q̈ + b with q̈ = (M + A)⁻¹ (τ − D v − b), on the driven joints."""
+    def prepare(self) -> None:
+        """Evaluate the shaping's state-dependent part for the current state now.
+
+        τ_applied = M q̈ + b with q̈ = (M + A)⁻¹ (τ − D q̇ − b) is affine in the command:
+        τ_applied = K τ + c with K = M (M + A)⁻¹ and c = b − K (D q̇ + b), on the driven
+        joints. K and c depend on the state only, so the sim evaluates them while the
+        commands of the next step are on their way (CRBA, RNEA and the inverse, ~30 µs here),
+        and :meth:`step` only applies them. :meth:`step` calls this itself if nobody did.
+        """
+        if self._affine is not None or not (self.rotor_model and self._d_idx.size):
+            return
+        q, v = self.read()
         pin, model, data, d = self._pin, self._model, self._data, self._d_idx
         m_dd = pin.crba(model, data, q)[self._dd]  # CRBA fills the upper triangle only
         m_dd[self._lower] = m_dd.T[self._lower]
         b_d = pin.rnea(model, data, q, v, self._zeros)[d]
-        qdd = np.linalg.solve(m_dd + self._armature_dd, torque[d] - self._damping_d * v[d] - b_d)
-        return m_dd @ qdd + b_d
+        k = m_dd @ np.linalg.inv(m_dd + self._armature_dd)
+        self._affine = (k, b_d - k @ (self._damping_d * v[d] + b_d))
+
+    def _forget_state(self) -> None:
+        """The state changed (a step, a reset): the cached reading and shaping are stale."""
+        self._state = None
+        self._affine = None
 
     def _driven_changed(self) -> None:
         """Index arrays of the driven joints, kept for the per-step shaping."""
+        self._affine = None  # shaping terms of other driven joints
         self._d_idx = np.flatnonzero(self._driven)
         self._passive_idx = np.flatnonzero(~self._driven)
         self._d_bullet = [self._index[i] for i in self._d_idx]
@@ -278,8 +298,9 @@ class PybulletLowerBody:
             limited[self._passive_idx] = 0.0
         if self._d_idx.size:
             if self.rotor_model:
-                q, v = self.read()
-                applied = self._shaped(limited, q, v)
+                self.prepare()
+                k, c = self._affine
+                applied = k @ limited[self._d_idx] + c
             else:
                 applied = limited[self._d_idx]
             self._p.setJointMotorControlArray(self._body, self._d_bullet,
@@ -287,7 +308,7 @@ class PybulletLowerBody:
                                               forces=applied.tolist(),
                                               physicsClientId=self._client)
         self._p.stepSimulation(physicsClientId=self._client)
-        self._state = None
+        self._forget_state()
         return StepResult(limited, clamped)
 
     def step_position_motors(self, joints: Iterable[str], targets, velocities,
@@ -303,7 +324,7 @@ class PybulletLowerBody:
             velocityGains=list(map(float, velocity_gains)), forces=list(map(float, forces)),
             physicsClientId=self._client)
         self._p.stepSimulation(physicsClientId=self._client)
-        self._state = None
+        self._forget_state()
 
     def hold_passive(self, joints: Iterable[str], positions: Mapping[str, float] | None = None,
                      max_force_nm: float | None = None) -> None:

@@ -181,6 +181,29 @@ def test_free_fall_matches_pinocchio_aba_with_armature(actuators: dict) -> None:
     assert abs(q_bare[hip] - q_sim[hip]) > 0.05                       # the rotor matters
 
 
+def test_prepared_shaping_is_the_one_of_the_state_it_is_applied_in(actuators: dict) -> None:
+    """prepare() (the sim calls it while the slaves compute) changes nothing: with it
+    before every step, and across a reset and a hold after it, the states stay
+    bit-identical to a twin that never prepares."""
+    rng = np.random.default_rng(7)
+    start = {'right_hip_pitch': -0.4, 'right_knee_pitch': 0.7}
+    with PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as a, \
+            PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as b:
+        for k in range(300):
+            tau = rng.normal(0.0, 20.0, 10)
+            a.prepare()
+            if k == 100:  # prepared, then the state is replaced: the terms must be redone
+                for sim in (a, b):
+                    sim.reset(start | {'left_knee_pitch': 0.3}, np.full(10, 0.5))
+            if k == 200:  # prepared, then other joints are driven
+                for sim in (a, b):
+                    sim.hold_passive(['right_ankle_pitch'])
+            a.step(tau)
+            b.step(tau)
+            for x, y in zip(a.read(), b.read()):
+                assert x.tobytes() == y.tobytes(), k
+
+
 def test_hold_passive_keeps_joints_against_gravity(actuators: dict) -> None:
     start = {'left_hip_pitch': -0.5, 'left_knee_pitch': 0.8}
     with PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as sim:
