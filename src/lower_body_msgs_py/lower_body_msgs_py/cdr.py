@@ -359,11 +359,12 @@ class JointEntryReader:
                 if raw[start:end] != skeleton:
                     break
             else:
-                stamp, f64, names, counts, index, offsets = self._known
+                stamp, f64, names, counts, index, (at_p, at_v, at_e) = self._known
                 sec, nanosec = stamp.unpack_from(raw, 4)
-                p, v, e = (None if at is None else f64.unpack_from(raw, at)[0]
-                           for at in offsets)
-                return JointEntry(sec * NS_PER_S + nanosec, names, counts, index, p, v, e)
+                return JointEntry(sec * NS_PER_S + nanosec, names, counts, index,
+                                  None if at_p is None else f64.unpack_from(raw, at_p)[0],
+                                  None if at_v is None else f64.unpack_from(raw, at_v)[0],
+                                  None if at_e is None else f64.unpack_from(raw, at_e)[0])
         return self._learn(raw)
 
     def _learn(self, raw: bytes) -> JointEntry:
