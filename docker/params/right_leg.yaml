@@ -9,6 +9,7 @@ lower_body_sim:
     clock_mode: lockstep
     initial_positions: [-0.2625, 0.0, -0.7875, 0.0, -0.35, 0.0, 0.0, 0.0, 0.0, 0.0]
     wait_for_subscribers: 6
+    wait_for_nodes: [master, right_hip_yaw_slave, right_hip_roll_slave, right_hip_pitch_slave, right_knee_pitch_slave, right_ankle_pitch_slave]
     task_state_period_steps: 5
 master:
   ros__parameters:

@@ -115,7 +115,12 @@ class SimNode(Node):
             self, 'wait_for_subscribers', 0,
             'Lockstep: publish step 0 only once /joint_states has this many subscribers '
             '(slaves + master + recorder), so nobody misses the start.')
-        self._started = self.wait_for == 0
+        self.wait_for_nodes = params.string_list(
+            self, 'wait_for_nodes', [],
+            'Also wait until each of these nodes (by name) subscribes to the joint states, on '
+            'either topic: a reader a killed process left on the graph (until its lease '
+            'ends) raises the count, not the name of a node still missing.')
+        self._started = self.wait_for == 0 and not self.wait_for_nodes
         self.probe_output = params.text(self, 'probe_output', '',
                                         'Write the loop-timing samples (.npz) here at exit '
                                         '(benchmark); empty = do not.')
@@ -284,7 +289,7 @@ class SimNode(Node):
 
     def _on_resend(self) -> None:
         if not self._started:
-            if self._subscriber_count() < self.wait_for:
+            if self._subscriber_count() < self.wait_for or self._missing_subscribers():
                 return
             now = time.monotonic()
             self._matched_at = self._matched_at or now
@@ -294,6 +299,16 @@ class SimNode(Node):
             self.get_logger().info('sim: every subscriber is here, starting')
         if self.clock_mode == 'lockstep' and self.resend.due(time.monotonic()):
             self._publish_state()
+
+    def _missing_subscribers(self) -> list[str]:
+        """The nodes of ``wait_for_nodes`` with no joint-states reader on the graph yet."""
+        if not self.wait_for_nodes:
+            return []
+        topics_ = [topics.JOINT_STATES] + ([topics.TASK_JOINT_STATES]
+                                           if self.pub_task_states is not None else [])
+        here = {info.node_name for t in topics_
+                for info in self.get_subscriptions_info_by_topic(t)}
+        return [n for n in self.wait_for_nodes if n not in here]
 
     def _subscriber_count(self) -> int:
         """Subscribers of the joint states, on either topic."""

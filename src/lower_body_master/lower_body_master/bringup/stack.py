@@ -124,4 +124,5 @@ class StackSpec:
                                   'lower_body_master.bringup.live_view',
                                   {**common, 'joints': joints, 'port': self.foxglove_port,
                                    **self.extra.get('foxglove', {})}))
+        specs[0].parameters['wait_for_nodes'] = [spec.name for spec in specs[1:]]
         return specs
