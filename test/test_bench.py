@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
+
 from lower_body_master.bench.__main__ import SCHEMA, collect, main, tables
 
 
@@ -62,3 +64,10 @@ def test_context_switches_count_this_process_sleeping():
     for _ in range(20):
         time.sleep(0.001)
     assert sum(context_switches(os.getpid()).values()) - before >= 20
+
+
+def test_concurrent_comparison_refuses_a_folder_that_is_no_checkout(tmp_path, capsys):
+    from lower_body_master.bench.concurrent import main
+    with pytest.raises(SystemExit) as exit_:
+        main([str(tmp_path)])
+    assert exit_.value.code == 2 and 'is not a checkout' in capsys.readouterr().err
