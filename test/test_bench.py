@@ -9,7 +9,6 @@ import json
 import math
 
 import pytest
-
 from lower_body_master.bench.__main__ import SCHEMA, collect, main, tables
 
 
