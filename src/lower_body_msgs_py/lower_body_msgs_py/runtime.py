@@ -239,17 +239,24 @@ class LeanExecutor(rclpy.executors.Executor):
                     else:
                         callback(taken[0])
             if ready_guards:
-                by_guard = self._by_ptr
-                for p in ready_guards:
-                    gc = by_guard.get(p)
-                    if gc is not None:
-                        gc.callback()
-        except InvalidHandle:
-            self._lists = None  # destroyed by a callback of this wake-up: collect again
-        except RCLError:
-            if self._context.ok():
-                raise
-            self._lists = None  # a callback shut the context down: spin() asks it next
+                self._call_guards(ready_guards)
+        except (InvalidHandle, RCLError) as err:
+            self._callback_failed(err)
+
+    def _callback_failed(self, err: Exception) -> None:
+        """A callback of this wake-up destroyed an entity (``InvalidHandle``) or shut the
+        context down (then rcl refuses with ``RCLError``): collect the entities again, and
+        :meth:`spin` asks the context next. An ``RCLError`` with the context up is real."""
+        if isinstance(err, RCLError) and self._context.ok():
+            raise err
+        self._lists = None
+
+    def _call_guards(self, ready_guards) -> None:
+        """Run the callbacks of the ready guard conditions the nodes created."""
+        for p in ready_guards:
+            gc = self._by_ptr.get(p)
+            if gc is not None:
+                gc.callback()
 
     def _take_event(self, waitable):
         """A waitable's data, or ``_UNREADABLE`` if rclpy cannot convert it.
@@ -341,16 +348,11 @@ class LeanExecutor(rclpy.executors.Executor):
                     continue  # cancelled
                 future._set_executor(self)
                 future.set_result(response)
-            for p in ready_guards:
-                gc = by_ptr.get(p)
-                if gc is not None:
-                    gc.callback()
-        except InvalidHandle:
-            self._lists = None  # destroyed by a callback of this wake-up: collect again
-        except RCLError:
-            if self._context.ok():
-                raise
-            return  # a callback of this wake-up shut the context down; the rest is moot
+            self._call_guards(ready_guards)
+        except (InvalidHandle, RCLError) as err:
+            self._callback_failed(err)
+            if isinstance(err, RCLError):
+                return  # the context is down: the rest of this wake-up is moot
         for w, d in data:
             coro = w.execute(d)
             try:
