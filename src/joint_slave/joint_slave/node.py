@@ -28,7 +28,7 @@ from lower_body_msgs_py.cdr import (
 )
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.runtime import run_node
+from lower_body_msgs_py.runtime import raw_publish, run_node
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -80,6 +80,7 @@ class SlaveNode(LifecycleNode):
                                                    supervised)
         # Both go out every servo tick: serialized here (cdr.py), not through rclpy's converters.
         self._effort_cdr = JointStateWriter([self.joint], 0, 0, 1)
+        self._publish_effort = raw_publish(self.pub_effort)
         n = len(SERVO_STATE_FIELDS)
         self._state_cdr = Float64MultiArrayWriter(','.join(SERVO_STATE_FIELDS), n, n)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -183,7 +184,7 @@ class SlaveNode(LifecycleNode):
         # 20 % loss three slaves once latched 'sensor data lost' after 5 s of re-sends).
         self._last_reading_wall = time.monotonic()
         if t == self._last_stamp and self._last_command is not None:
-            self.pub_effort.publish(self._last_command)  # the sim asked again: same answer
+            self._publish_effort(self._last_command)  # the sim asked again: same answer
             return
         if self.sensor_lost:
             self.sensor_lost = False
@@ -248,7 +249,7 @@ class SlaveNode(LifecycleNode):
         self._last_output = out
         self._last_command = self._effort_cdr.serialize(out.command.stamp_ns,
                                                         effort=(out.command.effort_nm,))
-        self.pub_effort.publish(self._last_command)
+        self._publish_effort(self._last_command)
         if self.pub_state.get_subscription_count():  # for the recorder and tools only
             self.pub_state.publish(self._state_cdr.serialize(out.state.as_tuple()))
         self.ticks += 1

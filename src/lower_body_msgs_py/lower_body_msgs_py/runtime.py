@@ -372,6 +372,21 @@ def _is_default_event_handler(waitable) -> bool:
             and getattr(callback, '__name__', '').startswith('_default_'))
 
 
+def raw_publish(publisher):
+    """A function publishing serialized bytes on ``publisher`` without rclpy's wrapper.
+
+    ``Publisher.publish`` enters the handle's context and checks the message type on every
+    call: 4.6 against 2.4 µs here for the rclpy 7.1 binding's ``publish_raw`` alone. For the
+    loop's 1 kHz writers, which publish only bytes from one thread. A publish after the
+    publisher was destroyed raises ``RCLError`` ("publisher pointer is invalid"; the wrapper:
+    ``InvalidHandle``), never a crash (tested). Falls back to ``publisher.publish`` where
+    the binding is not found (another rclpy). Concurrent A/B against the wrapper on the
+    slaves' effort and the sim's ``/joint_states``: +12 / +2 / +2 % steps/s.
+    """
+    inner = getattr(publisher, '_Publisher__publisher', None)
+    return getattr(inner, 'publish_raw', None) or publisher.publish
+
+
 def liveliness_alive_count(subscription) -> int | None:
     """The current ``alive_count`` of a subscription's liveliness, read now (None if the
     subscription has no liveliness event handler or rclpy cannot read it).

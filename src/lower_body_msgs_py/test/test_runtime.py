@@ -307,3 +307,46 @@ def test_a_stack_node_on_one_host_maps_no_shared_memory():
     out = subprocess.run([sys.executable, '-c', SHM_PROBE], env=env, capture_output=True,
                          text=True, timeout=60)
     assert out.stdout.split()[-1:] == ['0'], out.stderr[-2000:]
+
+
+def test_raw_publish_delivers_the_same_bytes_and_refuses_a_destroyed_publisher():
+    """The loop's publish without rclpy's wrapper: a subscriber gets the bytes unchanged;
+    after destroy rcl refuses with an error (Publisher.publish: InvalidHandle), no crash;
+    another rclpy falls back to the wrapper."""
+    import time
+
+    from lower_body_msgs_py.cdr import JointStateWriter
+    from lower_body_msgs_py.runtime import LeanExecutor, raw_publish
+    from rclpy._rclpy_pybind11 import RCLError
+    from sensor_msgs.msg import JointState
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('raw_publish', context=context)
+        pub = node.create_publisher(JointState, '/raw_publish_test', 10)
+        got = []
+        node.create_subscription(JointState, '/raw_publish_test', got.append, 10, raw=True)
+        executor = LeanExecutor(context=context)
+        executor.add_node(node)
+        publish = raw_publish(pub)
+        assert publish is not pub.publish  # the binding, not the wrapper
+        sent = [JointStateWriter(['a'], 0, 0, 1).serialize(k, effort=(k / 3,)) for k in range(5)]
+        end = time.monotonic() + 5.0
+        while len(got) < 5 and time.monotonic() < end:
+            for raw in sent[len(got):len(got) + 1]:
+                publish(raw)
+            executor.spin_once(timeout_sec=0.05)
+        assert got == sent
+        pub.destroy()
+        with pytest.raises(RCLError, match='publisher pointer is invalid'):
+            publish(sent[0])
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+    class _OtherRclpy:
+        def publish(self, msg):
+            pass
+    other = _OtherRclpy()
+    assert raw_publish(other) == other.publish

@@ -24,7 +24,7 @@ from lower_body_msgs_py.cdr import JointEntryReader, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_entry, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
-from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
+from lower_body_msgs_py.runtime import liveliness_alive_count, raw_publish, run_node
 from lower_body_msgs_py.supervision import AliveCount, LivelinessWatch
 from lower_body_msgs_py.values import EffortCommand
 from rclpy.clock import Clock, ClockType
@@ -165,6 +165,7 @@ class SimNode(Node):
                                               qos.DIAGNOSTICS)
         n = len(ALL_JOINTS)  # published every step: serialized here, not by rclpy (cdr.py)
         self._states_cdr = JointStateWriter(ALL_JOINTS, n, n, n)
+        self._publish_states = raw_publish(self.pub_states)
         self._command_readers = {j: JointEntryReader(j) for j in self.driven}
         self._index = {j: i for i, j in enumerate(ALL_JOINTS)}
         self._clock = ClockMsg()
@@ -342,7 +343,7 @@ class SimNode(Node):
         self._true_q, self._true_v = q, v
         q_m, v_m = self.sensor.read(q, v)
         states = self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied)
-        self.pub_states.publish(states)  # the lockstep's critical path first
+        self._publish_states(states)  # the lockstep's critical path first
         if self.pub_task_states is not None and self.step % self.task_state_period == 0:
             self.pub_task_states.publish(states)
         if self.step % self.clock_period_steps == 0:
