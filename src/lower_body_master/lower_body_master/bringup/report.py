@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import struct
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lower_body_description.actuators import load_actuators
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import paper_number
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS
@@ -254,6 +256,38 @@ def _why_smaller(first: Recording) -> str:
             '(Eq. 17-19), so Kp alone makes it 50-400× smaller; ctc removes most of d.\n\n')
 
 
+def encoder_count_rad(joint: str) -> float:
+    """One count of ``joint``'s motor encoder seen at the link, 2π / (counts · η) [rad]."""
+    a = load_actuators()[joint]
+    return 2.0 * math.pi / (a.encoder_counts_per_rev * a.gear_ratio)
+
+
+def _resolution(runs: dict[str, Recording]) -> str:
+    """Which final errors are below one encoder count, the resolution they are measured at."""
+    first = next(iter(runs.values()))
+    joints = [m.joint for m in metrics(first)]
+    if not joints:
+        return ''
+    count = {j: encoder_count_rad(j) for j in joints}
+    below, settled = [], []
+    for mode, rec in runs.items():
+        ms = metrics(rec)
+        n = sum(m.final_error_rad < count[m.joint] for m in ms)
+        below.append(f'{mode} {n} of {len(ms)}')
+        settled += [f'{mode} {m.joint}' for m in ms
+                    if m.final_error_rad < count[m.joint] and m.final_error_rad > m.rms_error_rad]
+    why = (f' That is why a final error can exceed the RMS over the motion ({", ".join(settled)})'
+           ' without the tracking being worse.' if settled else '')
+    return ('## Encoder resolution\n\n'
+            'One encoder count at the link, 2π/(counts·η) [rad]: '
+            + ', '.join(f'{j} {count[j]:.2e}' for j in joints) + '. The sim quantises the '
+            'positions it publishes to it (`quantise_encoders`, on by default) and the errors '
+            'above are measured through it, so a final error below one count is at the '
+            'resolution of the measurement. Final errors below one count: '
+            + ', '.join(below) + '. At the end of the task the joint comes to rest, and the '
+            'servo sees it only to the nearest count.' + why + '\n\n')
+
+
 def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path:
     """``report.md`` and the plots for one or more recordings (keyed by mode)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -274,7 +308,7 @@ gives no final error for joint 1 beyond "reached without oscillation" (shown as 
 
 {_table(runs)}
 
-{_comparison(runs)}{_why_smaller(first)}
+{_comparison(runs)}{_resolution(runs)}{_why_smaller(first)}
 {extra}
 
 ## Plots
