@@ -38,6 +38,8 @@ def test_a_keyboard_interrupt_during_clean_up_is_not_a_crash():
         runtime.make_executor = saved
         signal.signal(signal.SIGINT, sigint)  # the clean-up ignores SIGINT from then on
     assert node.destroyed == 1      # destroyed once, not twice
+    Node.destroy_node(node)  # for real now (its override raised first): a node left to the
+    # garbage collector stays on the graph, and test_cli once listed this one
 
 
 BUSY_NODE = '''
@@ -115,6 +117,7 @@ def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_t
     executor = LeanExecutor(context=context)
     executor.add_node(node)
     executor.spin()  # returns; before the fix it raised RCLError
+    node.destroy_node()  # not left to the garbage collector: it would stay on the graph
     assert len(seen) == 2 and not context.ok()
 
 
@@ -153,6 +156,7 @@ def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tie
             executor.spin_once(timeout_sec=0.01)
         assert changes[:1] == [1] and changes[-1] == 0  # alive, then the lease lapsed
         executor.shutdown()
+        node.destroy_node()
     finally:
         context.try_shutdown()
 
@@ -214,6 +218,7 @@ def test_a_reader_replaced_by_a_callback_is_served_anew_without_a_crash(
         if with_liveliness_handler:
             assert alive == {'second': 1}
         executor.shutdown()
+        node.destroy_node()
     finally:
         context.try_shutdown()
 
