@@ -211,15 +211,6 @@ class SlaveNode(LifecycleNode):
             return
         self._on_valid_setpoint(sp)
 
-    def _on_setpoint(self, msg: JointTrajectory) -> None:
-        """A deserialized set-point message (tests and tools)."""
-        try:
-            sp = setpoint_from_msg(msg, self.joint)
-        except InvalidInputError as err:
-            self._reject(f'set-point rejected: {err}')
-            return
-        self._on_valid_setpoint(sp)
-
     def _on_valid_setpoint(self, sp) -> None:
         if not self._setpoints.offer(sp, self._last_stamp):
             if self._setpoints.is_stale(sp, self._last_stamp):

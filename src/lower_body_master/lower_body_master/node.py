@@ -169,9 +169,7 @@ class MasterNode(Node):
         self._cached = [(stamp, batch) for stamp, batch in self._cached if stamp + period > t]
         while plan_ns <= horizon:
             sps = self.planner.setpoints(plan_ns, q, v, measured_ns=t)
-            batch = [w.serialize(sp.stamp_ns, sp.position_rad, sp.velocity_rad_s,
-                                 sp.acceleration_rad_s2, sp.feedforward_nm, sp.valid_for_ns)
-                     for w, sp in zip(self._setpoint_writers, sps)]
+            batch = [w.serialize(sp) for w, sp in zip(self._setpoint_writers, sps)]
             for k, m in enumerate(batch):
                 self.alive.publish(k, m)
             self._cached.append((plan_ns, batch))

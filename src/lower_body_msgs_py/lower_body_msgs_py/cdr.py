@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InvalidInputError
+from .values import Setpoint
 
 NS_PER_S = 1_000_000_000
 _ENCAPSULATION_LE = b'\x00\x01\x00\x00'
@@ -134,6 +135,31 @@ class Float64MultiArrayWriter:
         return bytes(buf)
 
 
+def _skeleton(buf: bytes, cuts) -> tuple[tuple[int, int, bytes], ...]:
+    """The bytes of ``buf`` outside the ``(start, end)`` ranges in ``cuts`` (stamps,
+    values, padding), as (start, end, bytes) segments: a layout's skeleton. Two buffers of one
+    length with equal skeletons have the same layout, the offsets following from those bytes
+    alone."""
+    segments, at = [], 0
+    for start, end in sorted(cuts):
+        if start > at:
+            segments.append((at, start, bytes(buf[at:start])))
+        at = max(at, end)
+    if len(buf) > at:
+        segments.append((at, len(buf), bytes(buf[at:])))
+    return tuple(segments)
+
+
+def _same_skeleton(raw: bytes, length: int, segments) -> bool:
+    """``raw`` has the layout whose length and :func:`_skeleton` are given."""
+    if len(raw) != length:
+        return False
+    for start, end, skeleton in segments:
+        if raw[start:end] != skeleton:
+            return False
+    return True
+
+
 class SetpointWriter:
     """One joint's set-point as the one-joint, one-point ``trajectory_msgs/JointTrajectory``
     of ``conversions.setpoint_msg``, serialized: the stamp, the four values (position,
@@ -153,38 +179,30 @@ class SetpointWriter:
         self._duration_at = w.stamp()  # time_from_start: int32 sec, uint32 nanosec
         self._template = bytes(w.buf)
         self.padding = tuple(w.padding)
-        # Every byte but the stamp, the values, the duration and the padding (rmw leaves it
-        # uninitialised): the layout's skeleton, which alone fixes every offset.
-        cuts = sorted([(self._stamp_at, self._stamp_at + 8),
-                       (self._duration_at, self._duration_at + 8)]
-                      + [(at, at + 8) for at in self._values_at]
-                      + [(i, i + 1) for i in self.padding])
-        self._segments, at = [], 0
-        for start, end in cuts:
-            if start > at:
-                self._segments.append((at, start, self._template[at:start]))
-            at = end
+        # Skeleton: every byte but the stamp, the values, the duration and the padding (rmw
+        # leaves the padding uninitialised).
+        self._segments = _skeleton(
+            self._template, [(self._stamp_at, self._stamp_at + 8),
+                             (self._duration_at, self._duration_at + 8)]
+            + [(at, at + 8) for at in self._values_at] + [(i, i + 1) for i in self.padding])
         self._length = len(self._template)
 
-    def serialize(self, stamp_ns: int, position: float, velocity: float, acceleration: float,
-                  feedforward: float, valid_for_ns: int) -> bytes:
-        """The message's CDR bytes."""
+    def serialize(self, sp: Setpoint) -> bytes:
+        """The CDR bytes of ``conversions.setpoint_msg(joint, sp)``."""
         buf = bytearray(self._template)
-        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(stamp_ns))
-        for at, value in zip(self._values_at, (position, velocity, acceleration, feedforward)):
+        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(sp.stamp_ns))
+        for at, value in zip(self._values_at, (sp.position_rad, sp.velocity_rad_s,
+                                               sp.acceleration_rad_s2, sp.feedforward_nm)):
             _F64_LE.pack_into(buf, at, value)
-        _STAMP_LE.pack_into(buf, self._duration_at, *_stamp_fields(valid_for_ns))
+        _STAMP_LE.pack_into(buf, self._duration_at, *_stamp_fields(sp.valid_for_ns))
         return bytes(buf)
 
     def fields(self, raw: bytes) -> tuple[int, tuple[float, float, float, float], int] | None:
         """(stamp [ns], the four values, validity [ns]) of a message with exactly this
         layout (this joint, one point, one value per sequence, empty frame id, little
         endian); None for any other message (decode that one in full)."""
-        if len(raw) != self._length:
+        if not _same_skeleton(raw, self._length, self._segments):
             return None
-        for start, end, skeleton in self._segments:
-            if raw[start:end] != skeleton:
-                return None
         sec, nanosec = _STAMP_LE.unpack_from(raw, self._stamp_at)
         d_sec, d_nanosec = _STAMP_LE.unpack_from(raw, self._duration_at)
         values = tuple(_F64_LE.unpack_from(raw, at)[0] for at in self._values_at)
@@ -313,7 +331,6 @@ class JointStateView:
         return names, o
 
 
-
 class JointEntry:
     """One joint's entry of a ``JointState`` (see :class:`JointEntryReader`).
 
@@ -339,7 +356,7 @@ class JointEntryReader:
     kept: every byte that is neither the stamp nor a value (encapsulation, frame id, names,
     counts, padding). A later message of the same length whose skeleton is byte-identical
     has the same layout (the offsets follow from those bytes alone), so its stamp and the
-    joint's three values are read at the known offsets: ~4 against ~13 µs per message here
+    joint's three values are read at the known offsets: 1.4 against 4-7 µs per message here
     (issue 6). Any other message (other names or counts, other padding bytes, the other
     byte order, a truncated one) takes the full parse and becomes the known layout.
 
@@ -354,18 +371,14 @@ class JointEntryReader:
         self._known: tuple = ()
 
     def read(self, raw: bytes) -> JointEntry:
-        if len(raw) == self._length:
-            for start, end, skeleton in self._segments:
-                if raw[start:end] != skeleton:
-                    break
-            else:
-                stamp, f64, names, counts, index, (at_p, at_v, at_e) = self._known
-                sec, nanosec = stamp.unpack_from(raw, 4)
-                return JointEntry(sec * NS_PER_S + nanosec, names, counts, index,
-                                  None if at_p is None else f64.unpack_from(raw, at_p)[0],
-                                  None if at_v is None else f64.unpack_from(raw, at_v)[0],
-                                  None if at_e is None else f64.unpack_from(raw, at_e)[0])
-        return self._learn(raw)
+        if not _same_skeleton(raw, self._length, self._segments):
+            return self._learn(raw)
+        stamp, f64, names, counts, index, (at_p, at_v, at_e) = self._known
+        sec, nanosec = stamp.unpack_from(raw, 4)
+        return JointEntry(sec * NS_PER_S + nanosec, names, counts, index,
+                          None if at_p is None else f64.unpack_from(raw, at_p)[0],
+                          None if at_v is None else f64.unpack_from(raw, at_v)[0],
+                          None if at_e is None else f64.unpack_from(raw, at_e)[0])
 
     def _learn(self, raw: bytes) -> JointEntry:
         view = JointStateView(raw, self._view_cache)
@@ -375,16 +388,8 @@ class JointEntryReader:
         offsets = tuple(None if index is None or index >= s._n else s._off + 8 * index
                         for s in seqs)
         little = raw[1] == 1
-        # Skeleton: the bytes outside the stamp (4..12) and the value regions.
-        cuts = [(4, 12)] + [(s._off, s._off + 8 * s._n) for s in seqs]
-        segments, at = [], 0
-        for start, end in cuts:
-            if start > at:
-                segments.append((at, start, bytes(raw[at:start])))
-            at = max(at, end)
-        if len(raw) > at:
-            segments.append((at, len(raw), bytes(raw[at:])))
-        self._length, self._segments = len(raw), tuple(segments)
+        self._length = len(raw)  # skeleton: all but the stamp (4..12) and the values
+        self._segments = _skeleton(raw, [(4, 12)] + [(s._off, s._off + 8 * s._n) for s in seqs])
         self._known = (_CDR_LE if little else _CDR_BE, _F64_LE if little else _F64_BE,
                        list(names), tuple(s._n for s in seqs), index, offsets)
         stamp = view.header.stamp

@@ -217,8 +217,7 @@ def test_float64_multi_array_writer_equals_serialize_message():
 def test_setpoint_writer_equals_serialize_message_and_reads_back(sp):
     joint = 'right_knee_pitch'
     writer = SetpointWriter(joint)
-    ours = writer.serialize(sp.stamp_ns, sp.position_rad, sp.velocity_rad_s,
-                            sp.acceleration_rad_s2, sp.feedforward_nm, sp.valid_for_ns)
+    ours = writer.serialize(sp)
     theirs = serialize_message(setpoint_msg(joint, sp))
     _same_bytes_but_padding(ours, theirs, writer.padding)
     assert setpoint_from_msg(deserialize_message(ours, JointTrajectory), joint) == sp
@@ -257,7 +256,7 @@ def test_setpoint_fields_refuse_every_other_layout():
 def test_setpoint_from_fields_rejects_what_setpoint_from_msg_rejects(values, valid_for):
     joint = 'right_knee_pitch'
     writer = SetpointWriter(joint)
-    raw = writer.serialize(5, *values, valid_for)
+    raw = writer.serialize(Setpoint(5, *values, valid_for))
     with pytest.raises(InvalidInputError):
         setpoint_from_msg(deserialize_message(raw, JointTrajectory), joint)
     with pytest.raises(InvalidInputError):
