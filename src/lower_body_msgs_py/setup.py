@@ -1,7 +1,9 @@
 """ament_python package lower_body_msgs_py (also installable with pip)."""
+import sys
 from glob import glob
+from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'lower_body_msgs_py'
 
@@ -11,8 +13,21 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
+# LeanExecutor's hot wait over rcl's C API (lower_body_msgs_py/_rclhot.c). rcl's headers and
+# libraries come with the ROS wheels, in the environment's include/<package>/ and lib/.
+# Optional: where it cannot be built (no compiler, another ROS distribution) the executor
+# runs its Python path, and says so once (runtime.HOT_PATH).
+_prefix = Path(sys.prefix)
+_hot_path = Extension(
+    f'{package_name}._rclhot', sources=[f'{package_name}/_rclhot.c'],
+    include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
+    library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
+    libraries=['rcl', 'rmw', 'rcutils'], extra_compile_args=['-O2', '-std=c11'],
+    optional=True)
+
 setup(
     name=package_name,
+    ext_modules=[_hot_path],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

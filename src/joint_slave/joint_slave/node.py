@@ -32,7 +32,7 @@ from lower_body_msgs_py.runtime import raw_publish, run_node
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -72,8 +72,13 @@ class SlaveNode(LifecycleNode):
         supervised = qos.supervised(self.settings.lease_s)
         self.pub_effort = self.create_publisher(
             JointState, topics.effort_command(self.joint), qos.CONTROL)
+        # The servo state is for the recorder and tools: published only while one listens.
+        # Asking rmw for the reader count every tick cost ~9 % of a slave's loop; the count
+        # is kept from the matched event instead, and refreshed by the 50 ms watchdog.
+        self._state_readers = 0
         self.pub_state = self.create_publisher(
-            Float64MultiArray, topics.state(self.joint), qos.CONTROL)
+            Float64MultiArray, topics.state(self.joint), qos.CONTROL,
+            event_callbacks=PublisherEventCallbacks(matched=self._on_state_matched))
         # Liveliness on a topic of its own: the sim and the master watch it without taking
         # a sample per tick, and the 1 kHz writers above carry no liveliness bookkeeping.
         self.pub_heartbeat = self.create_publisher(Empty, topics.heartbeat(self.joint),
@@ -241,14 +246,18 @@ class SlaveNode(LifecycleNode):
         self._last_command = self._effort_cdr.serialize(out.command.stamp_ns,
                                                         effort=(out.command.effort_nm,))
         self._publish_effort(self._last_command)
-        if self.pub_state.get_subscription_count():  # for the recorder and tools only
+        if self._state_readers:
             self.pub_state.publish(self._state_cdr.serialize(out.state.as_tuple()))
         self.ticks += 1
         self.saturated_ticks += out.state.saturated
 
+    def _on_state_matched(self, info) -> None:
+        self._state_readers = info.current_count
+
     def _on_watchdog(self) -> None:
         """No sensor data (the hardware is gone) -> report and latch the brake; lockstep: a
         set-point that never comes must not freeze the robot."""
+        self._state_readers = self.pub_state.get_subscription_count()
         now = time.monotonic()
         timeout = (self.settings.lockstep_wait_timeout_s if self.lockstep
                    else self.settings.sensor_timeout_s)

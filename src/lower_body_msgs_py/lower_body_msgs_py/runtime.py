@@ -17,6 +17,23 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import NumberOfEntities
 
+try:  # the hot wait over rcl's C API (_rclhot.c), built by setup.py where a compiler is
+    from . import _rclhot
+    _rclhot.set_error_type(RCLError)
+except ImportError:
+    _rclhot = None
+
+#: Environment variable choosing the executor's hot wait: ``rcl`` (default, where
+#: ``_rclhot`` was built) or ``python`` (rclpy's binding, for comparison; ``make bench``).
+HOT_PATH_ENV = 'LOWER_BODY_HOT_PATH'
+
+
+def hot_path() -> str:
+    """Which hot wait :class:`LeanExecutor` runs: ``rcl`` or ``python``."""
+    if _rclhot is None or os.environ.get(HOT_PATH_ENV, 'rcl') == 'python':
+        return 'python'
+    return 'rcl'
+
 
 def use_stack_dds_profile() -> None:
     """Point Fast DDS at the stack's profile unless the user chose a profile file: its
@@ -69,6 +86,10 @@ EXECUTOR_ENV = 'LOWER_BODY_EXECUTOR'
 _UNREADABLE = object()
 
 
+class _EntitiesChanged(Exception):
+    """A callback created or destroyed an entity: the wake-up ends (LeanExecutor)."""
+
+
 class LeanExecutor(rclpy.executors.Executor):
     """A single-threaded executor with a short path per wake-up (issue 6).
 
@@ -110,6 +131,7 @@ class LeanExecutor(rclpy.executors.Executor):
         self._entities_changed = False
         self._next_cold_ns = 0
         self._next_slow_ns = 0
+        self._hot_path_rcl = hot_path() == 'rcl'
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -136,6 +158,15 @@ class LeanExecutor(rclpy.executors.Executor):
                                                          self._sigint_gc.handle]
         self._hot_by_ptr = {entry[0].pointer: entry
                             for entry in self._hot_subs + self._hot_timers}
+        # The same as rcl pointers, for the C path (_rclhot.wait returns indices into them).
+        self._hot_ws_ptr = self._hot_ws.pointer
+        self._hot_sub_ptrs = tuple(entry[0].pointer for entry in self._hot_subs)
+        self._hot_timer_ptrs = tuple(entry[0].pointer for entry in self._hot_timers)
+        self._hot_guard_ptrs = tuple(h.pointer for h in self._hot_guards)
+        self._guard_index = len(self._hot_guards) - 2
+        # A subscription of bytes and no message info is taken by _rclhot.take (rclpy's
+        # take builds a dict of message-info timestamps per message and throws it away).
+        self._hot_raw_takes = tuple(entry[2] and not entry[4] for entry in self._hot_subs)
         # Sized once for the waitables' entities too (a QoS event handler's count is fixed).
         self._cold_ws, self._full_ws = (
             self._wait_set(subs, timers, services, clients, guards, ws, handle)
@@ -197,6 +228,65 @@ class LeanExecutor(rclpy.executors.Executor):
     def _wake_hot(self, timeout_ns: int) -> None:
         """The blocking wait of the loop: subscriptions, timers, guard conditions only.
 
+        Over rcl's C API (:mod:`._rclhot`) unless ``LOWER_BODY_HOT_PATH=python`` or the
+        extension was not built; both paths run the same callbacks in the same order.
+        """
+        if self._hot_path_rcl:
+            self._wake_hot_rcl(timeout_ns)
+        else:
+            self._wake_hot_python(timeout_ns)
+
+    def _wake_hot_rcl(self, timeout_ns: int) -> None:
+        """:meth:`_wake_hot_python` with the wait set filled, waited on and read in C, and
+        bytes taken in C. A callback that creates or destroys an entity ends the wake-up
+        (the C path holds raw pointers; rclpy's ``wake()`` flags it, and the lists are
+        collected again before the next wait): what was ready and not yet served is ready
+        again at that wait."""
+        ready_subs, ready_timers, ready_guards = _rclhot.wait(
+            self._hot_ws_ptr, self._hot_sub_ptrs, self._hot_timer_ptrs, self._hot_guard_ptrs,
+            timeout_ns)
+        if self._is_shutdown:
+            return
+        if ready_guards:
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            if self._guard_index in ready_guards:
+                self._lists = None  # a node added or removed an entity: collect again
+                self._next_cold_ns = 0  # and serve what it added at once
+        try:
+            for i in ready_timers:
+                handle, callback = self._hot_timers[i]
+                if handle.is_timer_ready():
+                    handle.call_timer()
+                    callback()
+                    self._end_if_entities_changed()
+            take_bytes = _rclhot.take
+            for i in ready_subs:
+                handle, msg_type, raw, callback, with_info = self._hot_subs[i]
+                if self._hot_raw_takes[i]:
+                    ptr = self._hot_sub_ptrs[i]
+                    while (msg := take_bytes(ptr)) is not None:
+                        callback(msg)
+                        self._end_if_entities_changed()
+                else:
+                    take = handle.take_message
+                    while (taken := take(msg_type, raw)) is not None:
+                        if with_info:
+                            callback(*taken)
+                        else:
+                            callback(taken[0])
+                        self._end_if_entities_changed()
+            if ready_guards:
+                ptrs = self._hot_guard_ptrs
+                self._call_guards([ptrs[i] for i in ready_guards])
+        except _EntitiesChanged:
+            pass
+        except (InvalidHandle, RCLError) as err:
+            self._callback_failed(err)
+
+    def _wake_hot_python(self, timeout_ns: int) -> None:
+        """The hot wait through rclpy's binding.
+
         Same order and semantics as :meth:`_wake` without services, clients and waitables,
         with everything resolved at :meth:`_collect`: measured in a two-process echo, the
         executor's own cost per wake-up was ~28 µs of the ~97 µs of CPU an echo took
@@ -230,6 +320,7 @@ class LeanExecutor(rclpy.executors.Executor):
                     if handle.is_timer_ready():
                         handle.call_timer()
                         callback()
+                        self._end_if_entities_changed()
             for p in ws.get_ready_entities('subscription'):
                 handle, msg_type, raw, callback, with_info = by_ptr[p]
                 take = handle.take_message
@@ -238,10 +329,25 @@ class LeanExecutor(rclpy.executors.Executor):
                         callback(*taken)
                     else:
                         callback(taken[0])
+                    self._end_if_entities_changed()
             if ready_guards:
                 self._call_guards(ready_guards)
+        except _EntitiesChanged:
+            pass
         except (InvalidHandle, RCLError) as err:
             self._callback_failed(err)
+
+    def _end_if_entities_changed(self) -> None:
+        """End the wake-up after a callback that created or destroyed an entity.
+
+        rclpy's ``wake()`` flags it (:meth:`wake`). A reader destroyed by the callback of
+        another one ready in the same wake-up was taken from next: rcl refused with
+        ``RCLError`` "subscription pointer is invalid", which ended the node (test_rclhot),
+        and the C path holds raw pointers. What was ready and not yet served is ready again
+        at the next wait, after the lists are collected again.
+        """
+        if self._entities_changed:
+            raise _EntitiesChanged
 
     def _callback_failed(self, err: Exception) -> None:
         """A callback of this wake-up destroyed an entity (``InvalidHandle``) or shut the
@@ -324,6 +430,7 @@ class LeanExecutor(rclpy.executors.Executor):
                 if tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
+                    self._end_if_entities_changed()
             for p in ready_subs:
                 sub = by_ptr[p]
                 with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
@@ -332,11 +439,13 @@ class LeanExecutor(rclpy.executors.Executor):
                         sub.callback(*taken)
                     else:
                         sub.callback(taken[0])
+                    self._end_if_entities_changed()
             for p in ready_services:
                 srv = by_ptr[p]
                 request, header = srv.handle.service_take_request(srv.srv_type.Request)
                 if header is not None:
                     srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                    self._end_if_entities_changed()
             for p in ready_clients:
                 cli = by_ptr[p]
                 header, response = cli.handle.take_response(cli.srv_type.Response)
@@ -349,6 +458,8 @@ class LeanExecutor(rclpy.executors.Executor):
                 future._set_executor(self)
                 future.set_result(response)
             self._call_guards(ready_guards)
+        except _EntitiesChanged:
+            pass  # the rest is ready again at the next wait; the events taken run below
         except (InvalidHandle, RCLError) as err:
             self._callback_failed(err)
             if isinstance(err, RCLError):

@@ -89,7 +89,9 @@ def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
 
 def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_the_spin():
     """The master shuts down from a callback; the /joint_states already taken in the same
-    wake made it publish on the dead context (RCLError out of spin, seen in test_stack)."""
+    wake made it publish on the dead context (RCLError out of spin, seen in test_stack).
+    The shutdown wakes the executor (rclpy calls its ``wake()``), which now ends the
+    wake-up there: the other queued messages see no callback on the dead context."""
     import os
     import time
 
@@ -118,7 +120,7 @@ def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_t
     executor.add_node(node)
     executor.spin()  # returns; before the fix it raised RCLError
     node.destroy_node()  # not left to the garbage collector: it would stay on the graph
-    assert len(seen) == 2 and not context.ok()
+    assert len(seen) == 1 and not context.ok()
 
 
 def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tier():

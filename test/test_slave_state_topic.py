@@ -1,0 +1,93 @@
+"""A slave publishes its servo state only while somebody reads it, and starts as soon as
+a reader matches.
+
+The state topic is for the recorder and tools. The slave does not ask rmw for the reader
+count every tick (that cost ~9 % of its loop); it keeps the count from the publisher's
+matched event and refreshes it from its 50 ms watchdog. A reader that joins must get the
+states of the steps after it matched, and a reader that leaves must stop the publishing.
+"""
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+import rclpy.executors
+from builtin_interfaces.msg import Time
+from joint_slave.node import SlaveNode
+from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py.conversions import setpoint_msg
+from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.values import Setpoint
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.dds
+JOINT = 'right_knee_pitch'
+STEP_NS = 1_000_000
+
+
+def test_state_goes_out_only_while_a_reader_listens():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    slave = SlaveNode(context=context, parameter_overrides=[Parameter('joint', value=JOINT)])
+    peer = rclpy.create_node('fake_sim_and_master', context=context)
+    try:
+        states = peer.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
+        setpoints = peer.create_publisher(JointTrajectory, topics.setpoint(JOINT),
+                                          qos.supervised(slave.settings.lease_s))
+        answers = []
+        peer.create_subscription(JointState, topics.effort_command(JOINT), answers.append,
+                                 qos.CONTROL)
+        for node in (slave, peer):
+            executor.add_node(node)
+        step = [0]
+
+        def spin_until(done, seconds: float) -> bool:
+            """Drive one step per 2 ms (each with a set-point valid for it) until done()."""
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not done():
+                t = step[0] * STEP_NS
+                setpoints.publish(setpoint_msg(JOINT, Setpoint(t, 0.0, 0.0, 0.0, 0.0,
+                                                               t + 100 * STEP_NS)))
+                states.publish(JointState(
+                    header=_header(t), name=list(ALL_JOINTS), position=[0.0] * len(ALL_JOINTS),
+                    velocity=[0.0] * len(ALL_JOINTS)))
+                step[0] += 1
+                for _ in range(4):
+                    executor.spin_once(timeout_sec=0.0005)
+            return done()
+
+        assert spin_until(lambda: len(answers) > 20, 10.0), 'the slave never answered'
+        assert slave._state_readers == 0
+        ticks_before = slave.ticks
+
+        received: list[Float64MultiArray] = []
+        reader = peer.create_subscription(Float64MultiArray, topics.state(JOINT),
+                                          received.append, qos.CONTROL)
+        assert spin_until(lambda: len(received) >= 20, 10.0), \
+            f'only {len(received)} states after a reader joined'
+        assert slave._state_readers == 1
+        # Once it matched, every tick's state went out: the count came with the match.
+        matched_at = slave.ticks - len(received)
+        assert matched_at >= ticks_before
+        assert spin_until(lambda: False, 0.2) is False
+        assert slave.ticks - matched_at - len(received) <= 2  # in flight at most
+
+        peer.destroy_subscription(reader)
+        assert spin_until(lambda: slave._state_readers == 0, 5.0), \
+            'the slave still counts a reader that left'
+    finally:
+        executor.shutdown()
+        slave.destroy_node()
+        peer.destroy_node()
+        context.try_shutdown()
+
+
+def _header(t_ns: int):
+    msg = JointState().header
+    msg.stamp = Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    return msg
