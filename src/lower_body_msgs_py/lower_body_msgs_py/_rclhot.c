@@ -7,9 +7,10 @@
  * entity by entity through rclpy's binding, one Python list of pointers per entity kind,
  * a dict of message-info timestamps built and thrown away per take) costs several times its
  * warm figure. Here one call fills rclpy's own wait set, waits with the GIL released and
- * returns the indices of what is ready; one call takes a serialized message as bytes.
+ * returns the indices of what is ready; one call takes a serialized message as bytes; one
+ * call polls the cold tier (services, clients, QoS events).
  *
- * Written by hand because rclpy has no such path; kept to these three calls. Everything is
+ * Written by hand because rclpy has no such path; kept to these four calls. Everything is
  * rcl's public API (rcl/wait.h, rcl/subscription.h, rcl/publisher.h); the handles are
  * rclpy's (their ``pointer``), owned and kept alive by the executor, which collects its
  * lists again whenever a node creates or destroys an entity. Nothing here decides anything.
@@ -141,6 +142,78 @@ static PyObject *hot_wait(PyObject *self, PyObject *args)
     return Py_BuildValue("(NNN)", s, t, g);
 }
 
+PyDoc_STRVAR(poll_doc,
+"poll(wait_set_ptr, services, clients, events) -> (services, clients, events)\n\n"
+"The same for the cold tier: services, clients and QoS events (rcl pointers), a wait\n"
+"that does not block, the indices of the ready ones.");
+
+static PyObject *cold_poll(PyObject *self, PyObject *args)
+{
+    unsigned long long ws_ptr;
+    PyObject *services, *clients, *events;
+    if (!PyArg_ParseTuple(args, "KO!O!O!", &ws_ptr, &PyTuple_Type, &services, &PyTuple_Type,
+                          &clients, &PyTuple_Type, &events)) {
+        return NULL;
+    }
+    rcl_wait_set_t *ws = (rcl_wait_set_t *)(uintptr_t)ws_ptr;
+    if (ws == NULL || !rcl_wait_set_is_valid(ws)) {
+        PyErr_SetString(rcl_error_type ? rcl_error_type : PyExc_RuntimeError,
+                        "wait set is not valid");
+        return NULL;
+    }
+    if (rcl_wait_set_clear(ws) != RCL_RET_OK) {
+        return raise_rcl("rcl_wait_set_clear");
+    }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(services); ++i) {
+        const rcl_service_t *p = as_pointer(PyTuple_GET_ITEM(services, i));
+        if (p == NULL) {
+            return NULL;
+        }
+        if (rcl_wait_set_add_service(ws, p, NULL) != RCL_RET_OK) {
+            return raise_rcl("rcl_wait_set_add_service");
+        }
+    }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(clients); ++i) {
+        const rcl_client_t *p = as_pointer(PyTuple_GET_ITEM(clients, i));
+        if (p == NULL) {
+            return NULL;
+        }
+        if (rcl_wait_set_add_client(ws, p, NULL) != RCL_RET_OK) {
+            return raise_rcl("rcl_wait_set_add_client");
+        }
+    }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(events); ++i) {
+        const rcl_event_t *p = as_pointer(PyTuple_GET_ITEM(events, i));
+        if (p == NULL) {
+            return NULL;
+        }
+        if (rcl_wait_set_add_event(ws, p, NULL) != RCL_RET_OK) {
+            return raise_rcl("rcl_wait_set_add_event");
+        }
+    }
+    rcl_ret_t ret = rcl_wait(ws, 0);
+    if (ret == RCL_RET_TIMEOUT) {
+        rcl_reset_error();
+        return Py_BuildValue("(()()())");
+    }
+    if (ret != RCL_RET_OK) {
+        return raise_rcl("rcl_wait");
+    }
+    PyObject *s = ready_indices((const void *const *)ws->services,
+                                (size_t)PyTuple_GET_SIZE(services));
+    PyObject *c = ready_indices((const void *const *)ws->clients,
+                                (size_t)PyTuple_GET_SIZE(clients));
+    PyObject *e = ready_indices((const void *const *)ws->events,
+                                (size_t)PyTuple_GET_SIZE(events));
+    if (s == NULL || c == NULL || e == NULL) {
+        Py_XDECREF(s);
+        Py_XDECREF(c);
+        Py_XDECREF(e);
+        return NULL;
+    }
+    return Py_BuildValue("(NNN)", s, c, e);
+}
+
 /* One buffer for every take: rcl grows it to the largest message seen. The GIL is held
  * from the take to the copy into bytes, so one buffer serves every thread. */
 static rcl_serialized_message_t take_buffer;
@@ -194,6 +267,7 @@ static PyObject *set_error_type(PyObject *self, PyObject *arg)
 
 static PyMethodDef methods[] = {
     {"wait", hot_wait, METH_VARARGS, wait_doc},
+    {"poll", cold_poll, METH_VARARGS, poll_doc},
     {"take", take_serialized, METH_O, take_doc},
     {"set_error_type", set_error_type, METH_O, set_error_type_doc},
     {NULL, NULL, 0, NULL},

@@ -167,6 +167,20 @@ class LeanExecutor(rclpy.executors.Executor):
         # A subscription of bytes and no message info is taken by _rclhot.take (rclpy's
         # take builds a dict of message-info timestamps per message and throws it away).
         self._hot_raw_takes = tuple(entry[2] and not entry[4] for entry in self._hot_subs)
+        # The cold tier in C, where every requested waitable is a QoS event handler (rclpy
+        # 7.1's EventHandler, its rcl event a private attribute) and the C path is on.
+        event_handles = [getattr(w, '_EventHandler__event', None) for w in requested]
+        self._cold_rcl = None
+        if (self._hot_path_rcl and (services or clients or requested)
+                and all(isinstance(w, EventHandler) for w in requested)
+                and None not in event_handles):
+            self._cold_rcl_ws = _rclpy.WaitSet(0, 0, 0, len(clients), len(services),
+                                               len(requested), handle)
+            self._cold_rcl = (self._cold_rcl_ws.pointer,
+                              tuple(x.handle.pointer for x in services),
+                              tuple(x.handle.pointer for x in clients),
+                              tuple(e.pointer for e in event_handles))
+            self._cold_entities = (services, clients, requested)
         # Sized once for the waitables' entities too (a QoS event handler's count is fixed).
         self._cold_ws, self._full_ws = (
             self._wait_set(subs, timers, services, clients, guards, ws, handle)
@@ -204,6 +218,8 @@ class LeanExecutor(rclpy.executors.Executor):
             if now >= self._next_slow_ns:
                 self._next_slow_ns = now + round(self.slow_period_s * 1e9)
                 self._wake(self._full_ws, True, 0, self._all_waitables)
+            elif self._cold_rcl is not None:
+                self._poll_cold_rcl()
             else:
                 self._wake(self._cold_ws, True, 0)
             return
@@ -263,14 +279,16 @@ class LeanExecutor(rclpy.executors.Executor):
             take_bytes = _rclhot.take
             for i in ready_subs:
                 handle, msg_type, raw, callback, with_info = self._hot_subs[i]
+                # One message per ready reader: a second one queued keeps it ready for the
+                # next wait, and the take that finds none (~6 µs) is saved.
                 if self._hot_raw_takes[i]:
-                    ptr = self._hot_sub_ptrs[i]
-                    while (msg := take_bytes(ptr)) is not None:
+                    msg = take_bytes(self._hot_sub_ptrs[i])
+                    if msg is not None:
                         callback(msg)
                         self._end_if_entities_changed()
                 else:
-                    take = handle.take_message
-                    while (taken := take(msg_type, raw)) is not None:
+                    taken = handle.take_message(msg_type, raw)
+                    if taken is not None:
                         if with_info:
                             callback(*taken)
                         else:
@@ -440,23 +458,8 @@ class LeanExecutor(rclpy.executors.Executor):
                     else:
                         sub.callback(taken[0])
                     self._end_if_entities_changed()
-            for p in ready_services:
-                srv = by_ptr[p]
-                request, header = srv.handle.service_take_request(srv.srv_type.Request)
-                if header is not None:
-                    srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-                    self._end_if_entities_changed()
-            for p in ready_clients:
-                cli = by_ptr[p]
-                header, response = cli.handle.take_response(cli.srv_type.Response)
-                if header is None:
-                    continue
-                try:
-                    future = cli.get_pending_request(header.request_id.sequence_number)
-                except KeyError:
-                    continue  # cancelled
-                future._set_executor(self)
-                future.set_result(response)
+            self._serve_services([by_ptr[p] for p in ready_services])
+            self._serve_clients([by_ptr[p] for p in ready_clients])
             self._call_guards(ready_guards)
         except _EntitiesChanged:
             pass  # the rest is ready again at the next wait; the events taken run below
@@ -464,6 +467,29 @@ class LeanExecutor(rclpy.executors.Executor):
             self._callback_failed(err)
             if isinstance(err, RCLError):
                 return  # the context is down: the rest of this wake-up is moot
+        self._run_events(data)
+
+    def _serve_services(self, services) -> None:
+        for srv in services:
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            if header is not None:
+                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                self._end_if_entities_changed()
+
+    def _serve_clients(self, clients) -> None:
+        for cli in clients:
+            header, response = cli.handle.take_response(cli.srv_type.Response)
+            if header is None:
+                continue
+            try:
+                future = cli.get_pending_request(header.request_id.sequence_number)
+            except KeyError:
+                continue  # cancelled
+            future._set_executor(self)
+            future.set_result(response)
+
+    def _run_events(self, data) -> None:
+        """Run the QoS event callbacks of the events taken (waitable, data)."""
         for w, d in data:
             coro = w.execute(d)
             try:
@@ -472,6 +498,31 @@ class LeanExecutor(rclpy.executors.Executor):
                 pass
             else:
                 self.create_task(coro)  # it awaits: the stock path resumes it
+
+    def _poll_cold_rcl(self) -> None:
+        """The cold tier over rcl's C API: services, clients and the requested QoS events
+        only (the hot wait that follows serves the rest), polled without blocking.
+
+        Measured in the stack: a cold poll through :meth:`_wake` cost a slave ~150 µs of
+        CPU and the sim ~330 µs, 100 times a second (thread CPU time, issue 6)."""
+        ws_ptr, service_ptrs, client_ptrs, event_ptrs = self._cold_rcl
+        ready_services, ready_clients, ready_events = _rclhot.poll(
+            ws_ptr, service_ptrs, client_ptrs, event_ptrs)
+        if not (ready_services or ready_clients or ready_events):
+            return
+        services, clients, events = self._cold_entities
+        data = [(w, d) for w in (events[i] for i in ready_events)
+                if (d := self._take_event(w)) is not _UNREADABLE]
+        try:
+            self._serve_services([services[i] for i in ready_services])
+            self._serve_clients([clients[i] for i in ready_clients])
+        except _EntitiesChanged:
+            pass
+        except (InvalidHandle, RCLError) as err:
+            self._callback_failed(err)
+            if isinstance(err, RCLError):
+                return
+        self._run_events(data)
 
 
 def _is_default_event_handler(waitable) -> bool:

@@ -340,9 +340,11 @@ def test_raw_publish_delivers_the_same_bytes_and_refuses_a_destroyed_publisher()
         assert publish is not pub.publish  # the binding, not the wrapper
         sent = [JointStateWriter(['a'], 0, 0, 1).serialize(k, effort=(k / 3,)) for k in range(5)]
         end = time.monotonic() + 5.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        for raw in sent:
+            publish(raw)
         while len(got) < 5 and time.monotonic() < end:
-            for raw in sent[len(got):len(got) + 1]:
-                publish(raw)
             executor.spin_once(timeout_sec=0.05)
         assert got == sent
         pub.destroy()
