@@ -28,7 +28,7 @@ from lower_body_msgs_py.cdr import (
 )
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.runtime import raw_publish, run_node
+from lower_body_msgs_py.runtime import raw_publish, run_node, set_lazy
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -94,10 +94,14 @@ class SlaveNode(LifecycleNode):
         self._setpoint_layout = SetpointWriter(self.joint)  # the master's layout, to read
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
                                  qos.LOOP_READER, raw=True)
-        self.create_subscription(
+        self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint_raw,
             qos.setpoint_reader(self.settings.lease_s, self.lockstep), raw=True,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
+        # Set-points come periods ahead of their tick: filed when the next /joint_states
+        # wakes the slave, not by a wake-up of their own, except while a lockstep tick
+        # waits for one (runtime.set_lazy).
+        self._woken_by_setpoints = True
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
         self.create_timer(self.settings.lease_s / 4, self._assert_alive, clock=wall)
@@ -236,8 +240,11 @@ class SlaveNode(LifecycleNode):
         if self.lockstep and due and not self._master_lost:
             if self._waiting_since is None and self._setpoints:  # not before the first one
                 self._waiting_since = time.monotonic()
+            self._wake_on_setpoints(True)
             return  # lockstep: the master's set-point for this step is on its way
         self._waiting_since = None
+        if self._woken_by_setpoints:
+            self._wake_on_setpoints(False)
         out = self.servo.update(reading, sp)
         if self.servo.latched and self._active:
             self._deactivate_self()
@@ -253,6 +260,11 @@ class SlaveNode(LifecycleNode):
 
     def _on_state_matched(self, info) -> None:
         self._state_readers = info.current_count
+
+    def _wake_on_setpoints(self, wake: bool) -> None:
+        if wake != self._woken_by_setpoints:
+            self._woken_by_setpoints = wake
+            set_lazy(self, self._setpoint_sub, not wake)
 
     def _on_watchdog(self) -> None:
         """No sensor data (the hardware is gone) -> report and latch the brake; lockstep: a

@@ -132,6 +132,7 @@ class LeanExecutor(rclpy.executors.Executor):
         self._next_cold_ns = 0
         self._next_slow_ns = 0
         self._hot_path_rcl = hot_path() == 'rcl'
+        self._lazy: set = set()  # subscriptions kept out of the blocking wait (set_lazy)
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -167,6 +168,7 @@ class LeanExecutor(rclpy.executors.Executor):
         # A subscription of bytes and no message info is taken by _rclhot.take (rclpy's
         # take builds a dict of message-info timestamps per message and throws it away).
         self._hot_raw_takes = tuple(entry[2] and not entry[4] for entry in self._hot_subs)
+        self._arrange_lazy(subs)
         # The cold tier in C, where every requested waitable is a QoS event handler (rclpy
         # 7.1's EventHandler, its rcl event a private attribute) and the C path is on.
         event_handles = [getattr(w, '_EventHandler__event', None) for w in requested]
@@ -185,6 +187,52 @@ class LeanExecutor(rclpy.executors.Executor):
         self._cold_ws, self._full_ws = (
             self._wait_set(subs, timers, services, clients, guards, ws, handle)
             for ws in (requested, waitables))
+
+    def set_lazy(self, subscription, lazy: bool) -> None:
+        """Keep ``subscription`` out of the blocking wait (``lazy``), or put it back.
+
+        A lazy reader never wakes the executor by itself: its messages are taken, and its
+        callback run, whenever a wait ends (woken by anything else, before that one's
+        callbacks, or timed out: at the latest at the next cold poll, :attr:`cold_period_s`).
+        For a reader whose messages matter only at the next tick of another one: a slave's
+        set-points, which the master sends periods ahead, each woke the slave (a Fast DDS
+        thread and the Python thread) only to be filed (concurrent A/B, N5-ppd lockstep:
+        CPU per step −5 / −9 / −14 %, issue 6). Rclpy's stock executor ignores this; the
+        callbacks are the same either way, only when they run differs.
+        """
+        if lazy:
+            self._lazy.add(subscription)
+        else:
+            self._lazy.discard(subscription)
+        if self._lists is not None:
+            self._arrange_lazy(self._lists[0])
+
+    def _arrange_lazy(self, subs) -> None:
+        """The hot wait's subscriptions without the lazy ones, and the lazy ones' indices."""
+        self._hot_lazy_idx = tuple(i for i, s in enumerate(subs) if s in self._lazy)
+        self._hot_wait_idx = tuple(i for i in range(len(subs)) if i not in self._hot_lazy_idx)
+        self._hot_wait_ptrs = tuple(self._hot_sub_ptrs[i] for i in self._hot_wait_idx)
+
+    def _serve_lazy(self) -> None:
+        """Take every message the lazy readers hold and run their callbacks."""
+        take_bytes = _rclhot.take if self._hot_path_rcl else None
+        for i in self._hot_lazy_idx:
+            handle, msg_type, raw, callback, with_info = self._hot_subs[i]
+            while True:
+                if take_bytes is not None and self._hot_raw_takes[i]:
+                    msg = take_bytes(self._hot_sub_ptrs[i])
+                    if msg is None:
+                        break
+                    callback(msg)
+                else:
+                    taken = handle.take_message(msg_type, raw)
+                    if taken is None:
+                        break
+                    if with_info:
+                        callback(*taken)
+                    else:
+                        callback(taken[0])
+                self._end_if_entities_changed()
 
     @staticmethod
     def _wait_set(subs, timers, services, clients, guards, waitables, handle):
@@ -259,7 +307,7 @@ class LeanExecutor(rclpy.executors.Executor):
         collected again before the next wait): what was ready and not yet served is ready
         again at that wait."""
         ready_subs, ready_timers, ready_guards = _rclhot.wait(
-            self._hot_ws_ptr, self._hot_sub_ptrs, self._hot_timer_ptrs, self._hot_guard_ptrs,
+            self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs, self._hot_guard_ptrs,
             timeout_ns)
         if self._is_shutdown:
             return
@@ -276,8 +324,12 @@ class LeanExecutor(rclpy.executors.Executor):
                     handle.call_timer()
                     callback()
                     self._end_if_entities_changed()
+            if self._hot_lazy_idx:
+                self._serve_lazy()
             take_bytes = _rclhot.take
-            for i in ready_subs:
+            wait_idx = self._hot_wait_idx
+            for j in ready_subs:
+                i = wait_idx[j]
                 handle, msg_type, raw, callback, with_info = self._hot_subs[i]
                 # One message per ready reader: a second one queued keeps it ready for the
                 # next wait, and the take that finds none (~6 µs) is saved.
@@ -312,8 +364,9 @@ class LeanExecutor(rclpy.executors.Executor):
         ws = self._hot_ws
         ws.clear_entities()
         add = ws.add_subscription
-        for entry in self._hot_subs:
-            add(entry[0])
+        subs = self._hot_subs
+        for i in self._hot_wait_idx:
+            add(subs[i][0])
         add = ws.add_timer
         for entry in self._hot_timers:
             add(entry[0])
@@ -339,6 +392,8 @@ class LeanExecutor(rclpy.executors.Executor):
                         handle.call_timer()
                         callback()
                         self._end_if_entities_changed()
+            if self._hot_lazy_idx:
+                self._serve_lazy()
             for p in ws.get_ready_entities('subscription'):
                 handle, msg_type, raw, callback, with_info = by_ptr[p]
                 take = handle.take_message
@@ -508,6 +563,14 @@ class LeanExecutor(rclpy.executors.Executor):
         ws_ptr, service_ptrs, client_ptrs, event_ptrs = self._cold_rcl
         ready_services, ready_clients, ready_events = _rclhot.poll(
             ws_ptr, service_ptrs, client_ptrs, event_ptrs)
+        try:
+            if self._hot_lazy_idx:
+                self._serve_lazy()
+        except _EntitiesChanged:
+            return
+        except (InvalidHandle, RCLError) as err:
+            self._callback_failed(err)
+            return
         if not (ready_services or ready_clients or ready_events):
             return
         services, clients, events = self._cold_entities
@@ -532,6 +595,13 @@ def _is_default_event_handler(waitable) -> bool:
     callback = getattr(waitable, 'callback', None)
     return (isinstance(waitable, EventHandler)
             and getattr(callback, '__name__', '').startswith('_default_'))
+
+
+def set_lazy(node: Node, subscription, lazy: bool) -> None:
+    """:meth:`LeanExecutor.set_lazy` for ``node``'s executor (nothing under another one)."""
+    executor = node.executor
+    if isinstance(executor, LeanExecutor):
+        executor.set_lazy(subscription, lazy)
 
 
 def raw_publish(publisher):

@@ -359,3 +359,78 @@ def test_raw_publish_delivers_the_same_bytes_and_refuses_a_destroyed_publisher()
             pass
     other = _OtherRclpy()
     assert raw_publish(other) == other.publish
+
+
+@pytest.mark.parametrize('path', ['rcl', 'python'])
+def test_a_lazy_reader_never_wakes_the_executor_and_is_served_before_the_next_wake(
+        monkeypatch, path):
+    """A lazy reader's messages never wake the executor: they are served when its wait ends
+    (a timeout, or another entity), before the callbacks of what woke it (a slave files its
+    set-points before the tick of the /joint_states that woke it), and at the cold poll."""
+    import time
+
+    from lower_body_msgs_py import runtime
+    from std_msgs.msg import Empty
+
+    if path == 'rcl' and runtime._rclhot is None:
+        pytest.skip('extension not built')
+    monkeypatch.setenv(runtime.HOT_PATH_ENV, path)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('lazy_reader', context=context)
+        lazy_pub = node.create_publisher(Empty, '/lazy/filed', 10)
+        wake_pub = node.create_publisher(Empty, '/lazy/wakes', 10)
+        order = []
+        lazy = node.create_subscription(Empty, '/lazy/filed', lambda _m: order.append('lazy'),
+                                        10, raw=True)
+        node.create_subscription(Empty, '/lazy/wakes', lambda _m: order.append('wake'), 10,
+                                 raw=True)
+        executor = runtime.LeanExecutor(context=context)
+        executor.cold_period_s = 0.5  # a cold poll is not what serves it in the first part
+        executor.add_node(node)
+        end = time.monotonic() + 5
+        while (lazy_pub.get_subscription_count() == 0
+               or wake_pub.get_subscription_count() == 0) and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        runtime.set_lazy(node, lazy, True)
+        for _ in range(2):
+            executor.spin_once(timeout_sec=0.01)  # the cold poll due right now, done
+        assert executor._hot_lazy_idx and len(executor._hot_wait_idx) == 1
+        executor._next_cold_ns = time.monotonic_ns() + 10**9
+        lazy_pub.publish(Empty())
+        lazy_pub.publish(Empty())
+        time.sleep(0.1)
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=0.2)
+        assert time.monotonic() - t0 >= 0.15  # they did not wake the executor,
+        assert order == ['lazy', 'lazy']  # and were served when its wait ended
+        lazy_pub.publish(Empty())
+        time.sleep(0.1)
+        wake_pub.publish(Empty())
+        t0 = time.monotonic()
+        while 'wake' not in order and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.5)
+        assert time.monotonic() - t0 < 0.4  # woken by the other reader,
+        assert order == ['lazy', 'lazy', 'lazy', 'wake']  # the lazy one served first
+
+        executor.cold_period_s = 0.02
+        executor._next_cold_ns = 0
+        lazy_pub.publish(Empty())
+        t0 = time.monotonic()
+        while order.count('lazy') < 4 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert order.count('lazy') == 4 and time.monotonic() - t0 < 1.0  # the cold poll
+
+        runtime.set_lazy(node, lazy, False)  # eager again: it wakes the executor itself
+        assert not executor._hot_lazy_idx and len(executor._hot_wait_idx) == 2
+        executor.cold_period_s = 5.0
+        executor._next_cold_ns = time.monotonic_ns() + 10**10
+        lazy_pub.publish(Empty())
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=2.0)
+        assert order.count('lazy') == 5 and time.monotonic() - t0 < 1.0
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
