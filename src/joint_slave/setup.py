@@ -1,7 +1,9 @@
 """ament_python package joint_slave (also installable with pip)."""
+import sys
 from glob import glob
+from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'joint_slave'
 
@@ -11,8 +13,20 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
+# The slave's nominal servo tick in C (joint_slave/_fasttick.c, see fast_tick.py), against
+# rcl's headers and libraries from the ROS wheels (the environment's include/ and lib/), as
+# lower_body_msgs_py's _rclhot. Optional: without it the slave ticks in Python.
+_prefix = Path(sys.prefix)
+_fast_tick = Extension(
+    f'{package_name}._fasttick', sources=[f'{package_name}/_fasttick.c'],
+    include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
+    library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
+    libraries=['rcl', 'rmw', 'rcutils'],
+    extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
+
 setup(
     name=package_name,
+    ext_modules=[_fast_tick],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

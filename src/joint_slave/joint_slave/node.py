@@ -40,6 +40,7 @@ from std_msgs.msg import Empty, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .config import declare_and_load
+from .fast_tick import make_fast_tick
 from .servo import JointServo, ServoMode
 from .setpoints import SetpointBuffer
 
@@ -92,7 +93,9 @@ class SlaveNode(LifecycleNode):
                                               qos.DIAGNOSTICS)
         self._joint_states_reader = JointEntryReader(self.joint)
         self._setpoint_layout = SetpointWriter(self.joint)  # the master's layout, to read
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states_raw,
+        # The nominal tick in C, every other case in Python (fast_tick.py).
+        self._tick_callback = make_fast_tick(self, self._on_joint_states_raw)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._tick_callback,
                                  qos.LOOP_READER, raw=True)
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint_raw,

@@ -1,0 +1,88 @@
+"""A slave's nominal servo tick in C (``_fasttick.c``), the /joint_states callback.
+
+What a slave does at 1 kHz is nearly always the same: read its joint's entry of a
+/joint_states message of the layout it already knows, take the newest set-point, compute
+the PPD torque (Eq. 26, 30) through the motor's limits (Eq. 21-24) in TRACK mode, publish
+the effort. Seven processes share two cores, so each wake-up starts on cold caches and that
+Python cost several times its warm ~17 µs (issue 6). ``FastTick`` does exactly this in C,
+and nothing else:
+
+- The Python tick (``SlaveNode._on_joint_states_raw`` and ``JointServo.update``) is the
+  reference; the C code repeats its arithmetic operation by operation, in the same order,
+  without FMA contraction, so the effort is bit-identical (test_fast_tick.py compares both
+  on random and boundary inputs, and both in one stack).
+- Any message that is not the nominal case goes to the Python callback before anything is
+  changed: another layout, an older or re-sent step, no set-point, one due in lockstep (the
+  wait), one stale enough to hold or brake, an absurd or over-speed reading, a non-finite
+  value on the way, a latched or de-energised servo, a lost sensor or master, the first
+  tick after a wait, or a listener on the state topic (the recorder: Python publishes it).
+  Every safety behaviour therefore stays the Python code's.
+- The node's state stays the node's attributes: C reads them at each message and writes
+  what the Python tick writes.
+
+``LOWER_BODY_FAST_TICK=0`` turns it off (the Python tick, for comparison: ``make bench``);
+where the extension was not built the slave ticks in Python.
+"""
+from __future__ import annotations
+
+import inspect
+import os
+
+from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState
+from rclpy._rclpy_pybind11 import RCLError
+
+from .servo import SANE_POSITION_RAD, SANE_VELOCITY_RAD_S, JointServo, ServoMode, ServoOutput
+
+try:
+    from . import _fasttick
+except ImportError:  # not built (no compiler): the Python tick
+    _fasttick = None
+else:
+    class _FastTick(_fasttick.FastTick):
+        """The C type with a signature: rclpy inspects a callback's to decide whether it
+        takes the message info too (this one takes the message only)."""
+
+        __signature__ = inspect.signature(lambda raw: None)
+
+#: Environment variable: ``0`` ticks in Python even where the C tick is built.
+ENV = 'LOWER_BODY_FAST_TICK'
+
+
+def available() -> bool:
+    """The C tick is built and not turned off."""
+    return _fasttick is not None and os.environ.get(ENV, '1') != '0'
+
+
+def constants(servo: JointServo) -> tuple[float, ...]:
+    """The servo's constants in the order ``_fasttick.c`` reads them (its enum ``K_*``)."""
+    c = servo.config
+    a = c.actuator
+    return tuple(float(x) for x in (
+        servo._eta, servo._i_eff, servo._b_eff, servo._q_min, servo._q_max, servo._v_max,
+        c.max_acceleration_rad_s2, a.peak_torque_nm, c.use_feedforward, c.gains.kp,
+        c.gains.kd, c.hold_timeout_s, c.brake_timeout_s, a.torque_constant_nm_a,
+        a.armature_resistance_ohm, a.current_limit_a, a.voltage_limit_v, a.back_emf_v_s_rad,
+        a.gear_ratio, SANE_POSITION_RAD, SANE_VELOCITY_RAD_S))
+
+
+def _track_output(t: int, q: float, v: float, effort: float, error: float, current: float,
+                  voltage: float, saturated: int) -> ServoOutput:
+    """The ``ServoOutput`` the Python tick leaves in ``_last_output`` for TRACK."""
+    state = ServoState(t, q, v, effort, error, current, voltage, bool(saturated),
+                       int(ServoMode.TRACK))
+    return ServoOutput(EffortCommand(t, effort), state, ServoMode.TRACK)
+
+
+def make_fast_tick(node, fallback):
+    """The C callback for ``node`` (a ``SlaveNode``), handing every other case to
+    ``fallback``; ``fallback`` itself where the C tick is not available."""
+    if not available():
+        return fallback
+    writer = node._effort_cdr  # the effort command: one joint, one effort value
+    stamp_at = writer._stamp_at
+    value_at, n_effort, _fmt = writer._at[2]
+    if n_effort != 1 or any(n for _at, n, _f in writer._at[:2]):
+        return fallback
+    template = writer.serialize(0, effort=(0.0,))
+    return _FastTick(node, fallback, constants, JointReading, _track_output,
+                              RCLError, template, stamp_at, value_at)

@@ -1,0 +1,165 @@
+"""The slave's C tick (``_fasttick.c``) against its reference, the Python tick.
+
+Two slaves of the same joint take the same messages: one through the C callback, one
+through ``SlaveNode._on_joint_states_raw``. After every message both must be in the same
+state, to the bit: the effort command's bytes, the servo output, the reading, the stamp,
+the tick and saturation counts. The inputs cover the nominal tick and every case the C
+tick hands to Python (re-sent and older steps, due and stale set-points, limits, over-speed,
+saturation, absurd and non-finite readings, another layout), in ppd and ctc, lockstep and
+real time; the C tick must have taken a good share of the ticks, or the test says nothing.
+"""
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+import rclpy
+from joint_slave import fast_tick
+from joint_slave.node import SlaveNode
+from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.values import Setpoint
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+pytestmark = [pytest.mark.dds,
+              pytest.mark.skipif(fast_tick._fasttick is None, reason='C tick not built')]
+JOINT = 'right_knee_pitch'
+STEP_NS = 1_000_000
+
+
+@pytest.fixture
+def context():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+def _twins(context, mode: str, clock_mode: str):
+    def slave(name):
+        return SlaveNode(context=context, parameter_overrides=[
+            Parameter('joint', value=JOINT), Parameter('mode', value=mode),
+            Parameter('clock_mode', value=clock_mode)])
+    fast, reference = slave('fast'), slave('reference')
+    assert isinstance(fast._tick_callback, fast_tick._fasttick.FastTick)
+    return fast, reference
+
+
+def _states(t_ns: int, q: float, v: float, names=ALL_JOINTS, effort: bool = True) -> bytes:
+    n = len(names)
+    i = list(names).index(JOINT)
+    position, velocity = [0.0] * n, [0.0] * n
+    position[i], velocity[i] = q, v
+    msg = JointState(name=list(names), position=position, velocity=velocity,
+                     effort=[0.5] * n if effort else [])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    return serialize_message(msg)
+
+
+def _state_of(node: SlaveNode):
+    out = node._last_output
+    return (node._last_command, node._last_stamp, node.ticks, node.saturated_ticks,
+            node._reading, None if out is None else (out.command, out.state, out.mode),
+            node.servo.latched, node.servo._hold_position, node._waiting_since is None,
+            node.rejected)
+
+
+def _reading(rng: random.Random, lower: float, upper: float) -> tuple[float, float]:
+    """A joint reading, mostly plausible, sometimes at or past a limit or absurd."""
+    r = rng.random()
+    if r < 0.02:
+        return rng.choice([math.nan, math.inf, 1e9]), 0.0
+    if r < 0.05:
+        return 0.0, rng.choice([math.nan, -math.inf, 5e3])
+    if r < 0.12:
+        return rng.uniform(lower, upper), rng.choice([-1.0, 1.0]) * rng.uniform(5.0, 40.0)
+    if r < 0.2:
+        return rng.choice([lower, upper]) + rng.uniform(-0.05, 0.05), rng.uniform(-2, 2)
+    return rng.uniform(lower, upper), rng.uniform(-3.0, 3.0)
+
+
+def _setpoint(rng: random.Random, t_ns: int, lower: float, upper: float) -> Setpoint:
+    r = rng.random()
+    q = rng.uniform(lower - 0.1, upper + 0.1) if r < 0.2 else rng.uniform(lower, upper)
+    v = rng.uniform(-30.0, 30.0) if r < 0.1 else rng.uniform(-2.0, 2.0)
+    a = rng.uniform(-2000.0, 2000.0) if r < 0.15 else rng.uniform(-50.0, 50.0)
+    ff = rng.uniform(-500.0, 500.0) if r < 0.1 else rng.uniform(-20.0, 20.0)
+    return Setpoint(t_ns, q, v, a, ff, 5 * STEP_NS)
+
+
+@pytest.mark.parametrize('mode,clock_mode', [('ppd', 'lockstep'), ('ctc', 'lockstep'),
+                                              ('ppd', 'realtime'), ('ctc', 'realtime')])
+def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
+        context, mode, clock_mode):
+    fast, reference = _twins(context, mode, clock_mode)
+    try:
+        lim = fast.servo.config.limits
+        rng = random.Random(f'{mode}-{clock_mode}')
+        other_order = tuple(reversed(ALL_JOINTS))
+        t = 0
+        for k in range(3000):
+            r = rng.random()
+            if r < 0.25 or k == 0:  # the master's next set-point (sometimes late or missing)
+                sp = _setpoint(rng, t + rng.choice([0, 0, STEP_NS, -3 * STEP_NS]),
+                               lim.lower_rad, lim.upper_rad)
+                for node in (fast, reference):
+                    node._on_valid_setpoint(sp)
+            step = rng.random()
+            if step < 0.05:
+                pass  # the sim re-sends this step
+            elif step < 0.07:
+                t -= STEP_NS  # an older step arrives late
+            elif step < 0.09:
+                t += rng.choice([20, 150, 400]) * STEP_NS  # a gap: hold, then the brake
+            else:
+                t += STEP_NS
+            q, v = _reading(rng, lim.lower_rad, lim.upper_rad)
+            names = other_order if rng.random() < 0.02 else ALL_JOINTS
+            raw = _states(max(t, 0), q, v, names, effort=rng.random() < 0.9)
+            fast._tick_callback(raw)
+            reference._on_joint_states_raw(raw)
+            # repr: every float to the bit (shortest round-trip form, -0.0 apart), NaN too
+            assert repr(_state_of(fast)) == repr(_state_of(reference)), f'message {k} differs'
+            if fast.servo.latched and rng.random() < 0.05:  # the master re-enables
+                for node in (fast, reference):
+                    node.servo.enable()
+        c = fast._tick_callback
+        assert c.ticks > 1000, f'only {c.ticks} of {fast.ticks} ticks in C: the test is moot'
+        assert c.fallbacks > 100
+    finally:
+        fast.destroy_node()
+        reference.destroy_node()
+
+
+def test_a_destroyed_effort_publisher_is_an_error_not_a_crash(context):
+    fast, reference = _twins(context, 'ppd', 'realtime')
+    reference.destroy_node()
+    try:
+        fast._on_valid_setpoint(Setpoint(0, 0.0, 0.0, 0.0, 0.0, 5 * STEP_NS))
+        fast._tick_callback(_states(0, 0.0, 0.0))  # the first tick: Python's
+        fast._tick_callback(_states(STEP_NS, 0.0, 0.0))
+        assert fast._tick_callback.ticks == 1
+        fast.destroy_publisher(fast.pub_effort)
+        with pytest.raises(Exception, match='[Dd]estr|invalid'):
+            fast._tick_callback(_states(2 * STEP_NS, 0.0, 0.0))
+        assert fast.ticks == 2  # nothing was counted for the tick that could not publish
+    finally:
+        fast.destroy_node()
+
+
+def test_the_python_tick_where_it_is_turned_off(context, monkeypatch):
+    monkeypatch.setenv(fast_tick.ENV, '0')
+    node = SlaveNode(context=context, parameter_overrides=[Parameter('joint', value=JOINT)])
+    try:
+        assert node._tick_callback == node._on_joint_states_raw
+    finally:
+        node.destroy_node()
+
+
+def test_the_c_tick_is_built_where_there_is_a_compiler():
+    import shutil
+    if shutil.which('cc') is None and shutil.which('gcc') is None:
+        pytest.skip('no C compiler here')
+    assert fast_tick.available()
