@@ -22,8 +22,8 @@ _hot_path = Extension(
     f'{package_name}._rclhot', sources=[f'{package_name}/_rclhot.c'],
     include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
     library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
-    libraries=['rcl', 'rmw', 'rcutils'], extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
-    optional=True)
+    libraries=['rcl', 'rmw', 'rcutils'],
+    extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
 setup(
     name=package_name,
