@@ -122,6 +122,18 @@ def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
                                  for name in ('single', 'lean')}, repeat, window_s)
 
 
+#: The loop's C paths off: the executor's hot wait through rclpy's binding, the slaves'
+#: tick in Python (runtime.HOT_PATH_ENV, joint_slave.fast_tick.ENV).
+PYTHON_PATHS = {'LOWER_BODY_HOT_PATH': 'python', 'LOWER_BODY_FAST_TICK': '0'}
+
+
+def bench_native_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """The loop in Python (rclpy's binding, the Python tick) vs its C paths (the
+    executor's hot wait over rcl, ``_rclhot.c``; the slaves' nominal tick,
+    ``_fasttick.c``), N5-ppd lockstep."""
+    return bench_ab('C paths', {'python': {'env': PYTHON_PATHS}, 'c': {}}, repeat, window_s)
+
+
 def bench_lookahead_ab(repeat: int, window_s: float, mode: str) -> dict[str, dict]:
     """The master sending each period's set-points at its own tick (look-ahead 0: the
     slaves wait for them every task tick) vs one period ahead (look-ahead 1)."""
@@ -182,6 +194,7 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
               [('right', 'ppd', 'realtime', 1e-3), ('right', 'ppd', 'realtime', 2e-3)])
         res['realtime'] = bench_stack(rt, repeat, window)
         res['executor_ab'] = bench_executor_ab(repeat, window)
+        res['native_ab'] = bench_native_ab(repeat, window)
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
                                for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['feed_ab'] = bench_feed_ab(repeat, window)
@@ -232,6 +245,21 @@ def tables(res: dict) -> str:
             out.append(f"| {name} | {_ms(ab[name]['steps_per_s'])} | "
                        f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – |')
         out.append(f"\nlean / single = {ab['ratio']:.2f}")
+        if 'native_ab' in res:
+            ab = res['native_ab']
+            out += ['', '### C paths A/B (N5-ppd lockstep, alternating runs: the executor\'s '
+                    'hot wait over rcl and the slaves\' nominal tick in C, or both in Python)',
+                    '', '| loop | steps/s | CPU per step [ms], all nodes | latency p50 [µs] |',
+                    '|---|---|---|---|']
+            for name in ('python', 'c'):
+                v = ab[name]
+                lat = v['latency_us']
+                cpu = sum(c['median'] for c in v.get('cpu_percent', {}).values())
+                sps = v['steps_per_s']['median']
+                out.append(f"| {name} | {_ms(v['steps_per_s'])} | "
+                           f"{cpu / sps * 10 if sps else float('nan'):.2f} | "
+                           f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – | – |')
+            out.append(f"\nC / Python = {ab['ratio']:.2f}")
         out += ['', '### Set-point look-ahead A/B (N5 lockstep, alternating runs)', '',
                 '| mode | look-ahead | steps/s | latency p50 / p99 [µs] |', '|---|---|---|---|']
         for mode, ab in res.get('lookahead_ab', {}).items():
