@@ -574,6 +574,8 @@ class LeanExecutor(rclpy.executors.Executor):
         if not (ready_services or ready_clients or ready_events):
             return
         services, clients, events = self._cold_entities
+        for i in ready_events:  # what EventHandler.is_ready(wait_set) records: take_data
+            events[i]._ready_to_take_data = True  # takes nothing without it (rclpy 7.1)
         data = [(w, d) for w in (events[i] for i in ready_events)
                 if (d := self._take_event(w)) is not _UNREADABLE]
         try:

@@ -123,15 +123,24 @@ def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_t
     assert len(seen) == 1 and not context.ok()
 
 
-def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tier():
+@pytest.mark.parametrize('path', ['rcl', 'python'])
+def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tier(
+        monkeypatch, path):
     """A liveliness handler the node asked for is polled every cold period; the warning-only
-    handlers rclpy adds to every publisher and subscription are not in that tier."""
+    handlers rclpy adds to every publisher and subscription are not in that tier. The lapse
+    is reported within a lease and a few cold periods, not at the next slow poll (1 s): the
+    C cold poll once took no event at all (rclpy's take_data takes only after is_ready),
+    and a killed slave was reported 0.4-0.7 s late (test_faults)."""
     import time
 
-    from lower_body_msgs_py import qos
+    from lower_body_msgs_py import qos, runtime
     from lower_body_msgs_py.runtime import LeanExecutor, _is_default_event_handler
     from rclpy.event_handler import SubscriptionEventCallbacks
     from std_msgs.msg import Empty
+
+    if path == 'rcl' and runtime._rclhot is None:
+        pytest.skip('extension not built')
+    monkeypatch.setenv(runtime.HOT_PATH_ENV, path)
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -152,11 +161,16 @@ def test_requested_event_handlers_are_served_and_rclpy_defaults_are_the_slow_tie
         assert len(requested) == 1 and len(defaults) >= 4
         assert requested[0] not in defaults
         end = time.monotonic() + 5
+        last_assertion = time.monotonic()
         while changes[-1:] != [0] and time.monotonic() < end:
             if not changes:
                 pub.assert_liveliness()
+                last_assertion = time.monotonic()
             executor.spin_once(timeout_sec=0.01)
+        lapse_reported_s = time.monotonic() - last_assertion
         assert changes[:1] == [1] and changes[-1] == 0  # alive, then the lease lapsed
+        assert lapse_reported_s < 0.4, f'lapse reported {lapse_reported_s:.3f} s after'
+        assert (executor._cold_rcl is not None) == (path == 'rcl')
         executor.shutdown()
         node.destroy_node()
     finally:
