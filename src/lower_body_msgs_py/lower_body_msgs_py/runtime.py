@@ -133,6 +133,10 @@ class LeanExecutor(rclpy.executors.Executor):
         self._next_slow_ns = 0
         self._hot_path_rcl = hot_path() == 'rcl'
         self._lazy: set = set()  # subscriptions kept out of the blocking wait (set_lazy)
+        self._serving = False  # in spin(): hot waits served in C (_wake_hot_rcl)
+        # Set when the hot wait's entities change (wake(), set_lazy()): _rclhot.serve then
+        # returns to Python, which waits on the new ones.
+        self._stop_serving = False
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
@@ -206,12 +210,21 @@ class LeanExecutor(rclpy.executors.Executor):
             self._lazy.discard(subscription)
         if self._lists is not None:
             self._arrange_lazy(self._lists[0])
+        self._stop_serving = True
 
     def _arrange_lazy(self, subs) -> None:
         """The hot wait's subscriptions without the lazy ones, and the lazy ones' indices."""
         self._hot_lazy_idx = tuple(i for i, s in enumerate(subs) if s in self._lazy)
         self._hot_wait_idx = tuple(i for i in range(len(subs)) if i not in self._hot_lazy_idx)
         self._hot_wait_ptrs = tuple(self._hot_sub_ptrs[i] for i in self._hot_wait_idx)
+        # For _rclhot.serve: the callback of each waited reader of bytes (None: Python
+        # takes), and the lazy readers, which it serves only if all take bytes.
+        self._serve_callbacks = tuple(self._hot_subs[i][3] if self._hot_raw_takes[i] else None
+                                      for i in self._hot_wait_idx)
+        raw_lazy = all(self._hot_raw_takes[i] for i in self._hot_lazy_idx)
+        self._serve_lazy_args = ((tuple(self._hot_sub_ptrs[i] for i in self._hot_lazy_idx),
+                                  tuple(self._hot_subs[i][3] for i in self._hot_lazy_idx))
+                                 if raw_lazy else None)
 
     def _serve_lazy(self) -> None:
         """Take every message the lazy readers hold and run their callbacks."""
@@ -251,12 +264,14 @@ class LeanExecutor(rclpy.executors.Executor):
         and the next wake-up raised InvalidHandle or, for a subscription, RCLError
         "subscription argument is null" at every wake."""
         self._entities_changed = True
+        self._stop_serving = True
         super().wake()
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._tasks:  # coroutines and futures: the stock path
             rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
             return
+        self._stop_serving = False
         if self._lists is None or self._entities_changed:
             self._entities_changed = False
             self._collect()
@@ -282,6 +297,13 @@ class LeanExecutor(rclpy.executors.Executor):
         the executor's guard at shutdown), and this loop before collecting the entities
         again and every 64th time."""
         wakes = 0
+        self._serving = True  # hot waits repeat in C until Python has to act (_rclhot.serve)
+        try:
+            self._spin_loop(wakes)
+        finally:
+            self._serving = False
+
+    def _spin_loop(self, wakes: int) -> None:
         while not self._is_shutdown:
             if (self._lists is None or self._entities_changed or not wakes & 63) and \
                     not self._context.ok():
@@ -306,9 +328,23 @@ class LeanExecutor(rclpy.executors.Executor):
         (the C path holds raw pointers; rclpy's ``wake()`` flags it, and the lists are
         collected again before the next wait): what was ready and not yet served is ready
         again at that wait."""
-        ready_subs, ready_timers, ready_guards = _rclhot.wait(
-            self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs, self._hot_guard_ptrs,
-            timeout_ns)
+        wait_idx = self._hot_wait_idx  # the indices returned are into these entities
+        if self._serving and self._serve_lazy_args is not None:
+            try:
+                ready = _rclhot.serve(
+                    self, self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
+                    self._hot_guard_ptrs, time.monotonic_ns() + timeout_ns,
+                    self._serve_callbacks, *self._serve_lazy_args)
+            except (InvalidHandle, RCLError) as err:  # from a callback, as below
+                self._callback_failed(err)
+                return
+            if ready is None:  # the cold poll is due, shut down, or the entities changed
+                return
+            ready_subs, ready_timers, ready_guards = ready
+        else:
+            ready_subs, ready_timers, ready_guards = _rclhot.wait(
+                self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
+                self._hot_guard_ptrs, timeout_ns)
         if self._is_shutdown:
             return
         if ready_guards:
@@ -327,7 +363,6 @@ class LeanExecutor(rclpy.executors.Executor):
             if self._hot_lazy_idx:
                 self._serve_lazy()
             take_bytes = _rclhot.take
-            wait_idx = self._hot_wait_idx
             for j in ready_subs:
                 i = wait_idx[j]
                 handle, msg_type, raw, callback, with_info = self._hot_subs[i]

@@ -124,3 +124,130 @@ def test_a_callback_destroying_a_reader_ready_in_the_same_wake_is_no_crash(
         executor.spin_once(timeout_sec=0.01)
     assert got.count('first') == 3 and 'second' not in readers
     executor.shutdown()
+
+
+class _Flags:
+    """What serve() reads of the executor."""
+
+    _is_shutdown = False
+    _stop_serving = False
+
+
+@pytest.mark.skipif(runtime._rclhot is None, reason='extension not built')
+def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
+    hot = runtime._rclhot
+    pub = node.create_publisher(Empty, '/rclhot/serve', 10)
+    lazy_pub = node.create_publisher(Empty, '/rclhot/serve_lazy', 10)
+    got = []
+    sub = node.create_subscription(Empty, '/rclhot/serve', lambda _m: None, 10, raw=True)
+    lazy = node.create_subscription(Empty, '/rclhot/serve_lazy', lambda _m: None, 10,
+                                    raw=True)
+    guard = node.create_guard_condition(lambda: None)
+    ws = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, node.context.handle)
+    flags = _Flags()
+    end = time.monotonic() + 5
+    while (pub.get_subscription_count() == 0 or lazy_pub.get_subscription_count() == 0) \
+            and time.monotonic() < end:
+        time.sleep(0.01)
+
+    def serve(seconds, callback=got.append, lazy_callback=lambda m: got.append(('lazy', m))):
+        return hot.serve(flags, ws.pointer, (sub.handle.pointer,), (), (guard.handle.pointer,),
+                         time.monotonic_ns() + round(seconds * 1e9), (callback,),
+                         (lazy.handle.pointer,), (lazy_callback,))
+
+    for _ in range(3):
+        pub.publish(Empty())
+    lazy_pub.publish(Empty())
+    time.sleep(0.2)
+    t0 = time.monotonic()
+    assert serve(0.3) is None  # the deadline: everything served on the way
+    assert time.monotonic() - t0 >= 0.25
+    assert got[0][0] == 'lazy' and len(got) == 4  # the lazy one first, then the three
+    assert all(isinstance(m, bytes) and m[:2] == b'\x00\x01' for m in got[1:])  # CDR bytes
+
+    guard.trigger()  # Python's business: the ready indices, nothing served
+    pub.publish(Empty())
+    time.sleep(0.1)
+    assert serve(1.0) in (((), (), (0,)), ((0,), (), (0,)))
+    del got[:]
+
+    def stop(msg):
+        got.append(msg)
+        flags._stop_serving = True  # as set_lazy() or wake() would
+    t0 = time.monotonic()
+    pub.publish(Empty())
+    pub.publish(Empty())
+    assert serve(2.0, stop) is None and time.monotonic() - t0 < 1.0
+    assert len(got) == 1  # it returned after the callback that asked it to
+    flags._stop_serving = False
+
+    def fails(_msg):
+        raise RuntimeError('a callback failed')
+    with pytest.raises(RuntimeError, match='a callback failed'):
+        serve(2.0, fails)
+    with pytest.raises(ValueError, match='one callback per'):
+        hot.serve(flags, ws.pointer, (sub.handle.pointer,), (), (), 0, (), (), ())
+
+
+def test_spin_serves_readers_timers_and_lazy_switches_and_stops_at_shutdown():
+    """LeanExecutor.spin() (the C serve loop where built): every message in order, the
+    timer, a reader made lazy and eager again from a callback, a reader destroyed by a
+    callback, and the return at shutdown."""
+    import threading
+
+    from rclpy.executors import ExternalShutdownException
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('spin_test', context=context)
+    pub = node.create_publisher(Empty, '/rclhot/spin', 100)
+    side_pub = node.create_publisher(Empty, '/rclhot/spin_side', 100)
+    got, side, ticks = [], [], []
+    readers = {}
+
+    def on_message(msg):
+        got.append(msg)
+        if len(got) == 10:
+            runtime.set_lazy(node, readers['side'], True)
+        if len(got) == 20:
+            runtime.set_lazy(node, readers['side'], False)
+        if len(got) == 30:
+            node.destroy_subscription(readers.pop('side'))
+
+    readers['main'] = node.create_subscription(Empty, '/rclhot/spin', on_message, 100,
+                                               raw=True)
+    readers['side'] = node.create_subscription(Empty, '/rclhot/spin_side', side.append, 100,
+                                               raw=True)
+    node.create_timer(0.02, lambda: ticks.append(1))
+    executor = runtime.LeanExecutor(context=context)
+    executor.add_node(node)
+    errors = []
+
+    def run():
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+        except Exception as err:  # noqa: BLE001 - reported by the assertion below
+            errors.append(err)
+    thread = threading.Thread(target=run)
+    thread.start()
+    try:
+        end = time.monotonic() + 5
+        while (pub.get_subscription_count() == 0 or side_pub.get_subscription_count() == 0) \
+                and time.monotonic() < end:
+            time.sleep(0.01)
+        for k in range(40):
+            pub.publish(Empty())
+            if k < 25:
+                side_pub.publish(Empty())
+            time.sleep(0.005)
+        while len(got) < 40 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert len(got) == 40 and len(side) == 25 and len(ticks) >= 5
+        assert executor._serving == (runtime.hot_path() == 'rcl')
+    finally:
+        context.try_shutdown()
+        thread.join(5)
+    assert not thread.is_alive() and not errors
+    node.destroy_node()
