@@ -38,7 +38,7 @@ def workspace(tmp_path_factory):
         pytest.skip('colcon is not installed in this environment')
     ws = tmp_path_factory.mktemp('ws')
     shutil.copytree(ROOT / 'src', ws / 'src', ignore=shutil.ignore_patterns(
-        '*.egg-info', '__pycache__', 'build', 'install', 'log'))
+        '*.egg-info', '__pycache__', 'build', 'install', 'log', '*.so'))
     env = dict(os.environ, PATH=f'{VENV_BIN}{os.pathsep}{os.environ.get("PATH", "")}')
     env.pop('AMENT_PREFIX_PATH', None)
     proc = subprocess.run(['colcon', 'build', '--base-paths', 'src'], cwd=ws, env=env,
@@ -56,6 +56,17 @@ def test_every_console_script_is_in_lib_pkg(workspace):
             assert path.is_file() and os.access(path, os.X_OK), path
             found += 1
     assert found >= 10  # slave, sim, master, state_publisher, lower_body_* tools
+
+
+def test_the_c_extensions_are_built_and_installed(workspace):
+    """colcon builds the loop's C parts (setup.py's optional extensions) where there is a
+    compiler; the copy above leaves out the ones built in the source tree."""
+    if shutil.which('cc') is None and shutil.which('gcc') is None:
+        pytest.skip('no C compiler here')
+    for pkg, module in (('lower_body_msgs_py', '_rclhot'), ('joint_slave', '_fasttick')):
+        built = list((workspace / 'install' / pkg).glob(f'lib/python3*/site-packages/{pkg}/'
+                                                        f'{module}*.so'))
+        assert built, f'{pkg}.{module} was not built by colcon'
 
 
 def test_share_holds_package_xml_urdf_and_config(workspace):

@@ -1,4 +1,5 @@
 """ament_python package joint_slave (also installable with pip)."""
+import importlib.util
 import sys
 from glob import glob
 from pathlib import Path
@@ -13,10 +14,22 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
+
+def _ros_prefix() -> Path:
+    """The environment the ROS wheels are installed in (their include/ and lib/): the one
+    rclpy is in. Not sys.prefix alone: colcon points that at its install folder."""
+    spec = importlib.util.find_spec('rclpy')
+    if spec is not None and spec.origin:
+        prefix = Path(spec.origin).resolve().parents[4]  # lib/python3.x/site-packages/rclpy
+        if (prefix / 'include' / 'rcl').is_dir():
+            return prefix
+    return Path(sys.prefix)
+
+
 # The slave's nominal servo tick in C (joint_slave/_fasttick.c, see fast_tick.py), against
 # rcl's headers and libraries from the ROS wheels (the environment's include/ and lib/), as
 # lower_body_msgs_py's _rclhot. Optional: without it the slave ticks in Python.
-_prefix = Path(sys.prefix)
+_prefix = _ros_prefix()
 _fast_tick = Extension(
     f'{package_name}._fasttick', sources=[f'{package_name}/_fasttick.c'],
     include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),

@@ -1,4 +1,5 @@
 """ament_python package lower_body_msgs_py (also installable with pip)."""
+import importlib.util
 import sys
 from glob import glob
 from pathlib import Path
@@ -13,11 +14,23 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
+
+def _ros_prefix() -> Path:
+    """The environment the ROS wheels are installed in (their include/ and lib/): the one
+    rclpy is in. Not sys.prefix alone: colcon points that at its install folder."""
+    spec = importlib.util.find_spec('rclpy')
+    if spec is not None and spec.origin:
+        prefix = Path(spec.origin).resolve().parents[4]  # lib/python3.x/site-packages/rclpy
+        if (prefix / 'include' / 'rcl').is_dir():
+            return prefix
+    return Path(sys.prefix)
+
+
 # LeanExecutor's hot wait over rcl's C API (lower_body_msgs_py/_rclhot.c). rcl's headers and
 # libraries come with the ROS wheels, in the environment's include/<package>/ and lib/.
 # Optional: where it cannot be built (no compiler, another ROS distribution) the executor
-# runs its Python path, and says so once (runtime.HOT_PATH).
-_prefix = Path(sys.prefix)
+# runs its Python path (runtime.hot_path() tells which).
+_prefix = _ros_prefix()
 _hot_path = Extension(
     f'{package_name}._rclhot', sources=[f'{package_name}/_rclhot.c'],
     include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
