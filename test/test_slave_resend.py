@@ -14,13 +14,11 @@ import pytest
 import rclpy
 import rclpy.executors
 from joint_slave.node import SlaveNode
-from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import setpoint_msg
-from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import Setpoint
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
+
+from .slave_peer import joint_states, sim_and_master_of
 
 pytestmark = pytest.mark.dds
 JOINT = 'right_knee_pitch'
@@ -34,30 +32,15 @@ def graph():
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[
         Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S)])
-    peer = rclpy.create_node('fake_sim_and_master', context=context)
-    states = peer.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
-    setpoints = peer.create_publisher(JointTrajectory, topics.setpoint(JOINT),
-                                      qos.supervised(slave.settings.lease_s))
-    answers = []
-    peer.create_subscription(JointState, topics.effort_command(JOINT), answers.append,
-                             qos.CONTROL)
-    for node in (slave, peer):
-        executor.add_node(node)
-    deadline = time.monotonic() + 10
-    while (states.get_subscription_count() == 0 or setpoints.get_subscription_count() == 0
-           or slave.pub_effort.get_subscription_count() == 0) and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-
-    def step_zero() -> JointState:
-        return JointState(name=list(ALL_JOINTS), position=[0.0] * len(ALL_JOINTS),
-                          velocity=[0.0] * len(ALL_JOINTS))
+    peer = sim_and_master_of(slave, executor)
+    states, setpoints, answers = peer.states, peer.setpoints, peer.answers
 
     def spin(seconds: float, resend_every_s: float | None) -> None:
         end = time.monotonic() + seconds
         next_send = time.monotonic()
         while time.monotonic() < end:
             if resend_every_s is not None and time.monotonic() >= next_send:
-                states.publish(step_zero())
+                states.publish(joint_states(0))
                 next_send += resend_every_s
             executor.spin_once(timeout_sec=0.01)
 
@@ -67,6 +50,8 @@ def graph():
     assert answers, 'the slave never answered step 0'
     yield slave, spin, answers
     executor.shutdown()
+    slave.destroy_node()  # not left to the garbage collector: it would stay on the graph
+    peer.node.destroy_node()
     context.try_shutdown()
 
 

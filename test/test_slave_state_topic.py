@@ -13,16 +13,14 @@ import time
 import pytest
 import rclpy
 import rclpy.executors
-from builtin_interfaces.msg import Time
 from joint_slave.node import SlaveNode
 from lower_body_msgs_py import qos, topics
 from lower_body_msgs_py.conversions import setpoint_msg
-from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import Setpoint
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory
+
+from .slave_peer import joint_states, sim_and_master_of
 
 pytestmark = pytest.mark.dds
 JOINT = 'right_knee_pitch'
@@ -34,16 +32,9 @@ def test_state_goes_out_only_while_a_reader_listens():
     rclpy.init(context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[Parameter('joint', value=JOINT)])
-    peer = rclpy.create_node('fake_sim_and_master', context=context)
+    peer = sim_and_master_of(slave, executor)
+    states, setpoints, answers = peer.states, peer.setpoints, peer.answers
     try:
-        states = peer.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
-        setpoints = peer.create_publisher(JointTrajectory, topics.setpoint(JOINT),
-                                          qos.supervised(slave.settings.lease_s))
-        answers = []
-        peer.create_subscription(JointState, topics.effort_command(JOINT), answers.append,
-                                 qos.CONTROL)
-        for node in (slave, peer):
-            executor.add_node(node)
         step = [0]
 
         def spin_until(done, seconds: float) -> bool:
@@ -53,9 +44,7 @@ def test_state_goes_out_only_while_a_reader_listens():
                 t = step[0] * STEP_NS
                 setpoints.publish(setpoint_msg(JOINT, Setpoint(t, 0.0, 0.0, 0.0, 0.0,
                                                                t + 100 * STEP_NS)))
-                states.publish(JointState(
-                    header=_header(t), name=list(ALL_JOINTS), position=[0.0] * len(ALL_JOINTS),
-                    velocity=[0.0] * len(ALL_JOINTS)))
+                states.publish(joint_states(t))
                 step[0] += 1
                 for _ in range(4):
                     executor.spin_once(timeout_sec=0.0005)
@@ -66,7 +55,7 @@ def test_state_goes_out_only_while_a_reader_listens():
         ticks_before = slave.ticks
 
         received: list[Float64MultiArray] = []
-        reader = peer.create_subscription(Float64MultiArray, topics.state(JOINT),
+        reader = peer.node.create_subscription(Float64MultiArray, topics.state(JOINT),
                                           received.append, qos.CONTROL)
         assert spin_until(lambda: len(received) >= 20, 10.0), \
             f'only {len(received)} states after a reader joined'
@@ -77,17 +66,12 @@ def test_state_goes_out_only_while_a_reader_listens():
         assert spin_until(lambda: False, 0.2) is False
         assert slave.ticks - matched_at - len(received) <= 2  # in flight at most
 
-        peer.destroy_subscription(reader)
+        peer.node.destroy_subscription(reader)
         assert spin_until(lambda: slave._state_readers == 0, 5.0), \
             'the slave still counts a reader that left'
     finally:
         executor.shutdown()
         slave.destroy_node()
-        peer.destroy_node()
+        peer.node.destroy_node()
         context.try_shutdown()
 
-
-def _header(t_ns: int):
-    msg = JointState().header
-    msg.stamp = Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-    return msg

@@ -228,24 +228,29 @@ class LeanExecutor(rclpy.executors.Executor):
 
     def _serve_lazy(self) -> None:
         """Take every message the lazy readers hold and run their callbacks."""
-        take_bytes = _rclhot.take if self._hot_path_rcl else None
         for i in self._hot_lazy_idx:
-            handle, msg_type, raw, callback, with_info = self._hot_subs[i]
-            while True:
-                if take_bytes is not None and self._hot_raw_takes[i]:
-                    msg = take_bytes(self._hot_sub_ptrs[i])
-                    if msg is None:
-                        break
-                    callback(msg)
-                else:
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    if with_info:
-                        callback(*taken)
-                    else:
-                        callback(taken[0])
-                self._end_if_entities_changed()
+            while self._serve_one(i):
+                pass
+
+    def _serve_one(self, i: int) -> bool:
+        """Take one message of hot subscription ``i`` and run its callback (False: none);
+        bytes through ``_rclhot.take`` on the C path."""
+        handle, msg_type, raw, callback, with_info = self._hot_subs[i]
+        if self._hot_path_rcl and self._hot_raw_takes[i]:
+            msg = _rclhot.take(self._hot_sub_ptrs[i])
+            if msg is None:
+                return False
+            callback(msg)
+        else:
+            taken = handle.take_message(msg_type, raw)
+            if taken is None:
+                return False
+            if with_info:
+                callback(*taken)
+            else:
+                callback(taken[0])
+        self._end_if_entities_changed()
+        return True
 
     @staticmethod
     def _wait_set(subs, timers, services, clients, guards, waitables, handle):
@@ -362,25 +367,10 @@ class LeanExecutor(rclpy.executors.Executor):
                     self._end_if_entities_changed()
             if self._hot_lazy_idx:
                 self._serve_lazy()
-            take_bytes = _rclhot.take
+            # One message per ready reader: a second one queued keeps it ready for the next
+            # wait, and the take that finds none (~6 µs) is saved.
             for j in ready_subs:
-                i = wait_idx[j]
-                handle, msg_type, raw, callback, with_info = self._hot_subs[i]
-                # One message per ready reader: a second one queued keeps it ready for the
-                # next wait, and the take that finds none (~6 µs) is saved.
-                if self._hot_raw_takes[i]:
-                    msg = take_bytes(self._hot_sub_ptrs[i])
-                    if msg is not None:
-                        callback(msg)
-                        self._end_if_entities_changed()
-                else:
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is not None:
-                        if with_info:
-                            callback(*taken)
-                        else:
-                            callback(taken[0])
-                        self._end_if_entities_changed()
+                self._serve_one(wait_idx[j])
             if ready_guards:
                 ptrs = self._hot_guard_ptrs
                 self._call_guards([ptrs[i] for i in ready_guards])
