@@ -11,3 +11,7 @@ os.environ['ROS_DOMAIN_ID'] = os.environ.get('LOWER_BODY_TEST_DOMAIN_ID',
                                              str(1 + os.getpid() % 100))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# The loop's switches (make bench's A/B variants) are the tests' to set: the suite tests
+# the default paths, and the tests of the others set them themselves.
+for _switch in ('LOWER_BODY_EXECUTOR', 'LOWER_BODY_HOT_PATH', 'LOWER_BODY_FAST_TICK'):
+    os.environ.pop(_switch, None)

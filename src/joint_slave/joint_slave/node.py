@@ -28,7 +28,7 @@ from lower_body_msgs_py.cdr import (
 )
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.runtime import raw_publish, run_node, set_lazy
+from lower_body_msgs_py.runtime import hot_path, raw_publish, run_node, set_lazy
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -113,9 +113,11 @@ class SlaveNode(LifecycleNode):
             self.trigger_configure()
             self.trigger_activate()
         g = self.settings.servo.gains
+        tick = 'C' if self._tick_callback != self._on_joint_states_raw else 'Python'
         self.get_logger().info(
             f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
-            f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}')
+            f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}, tick in {tick} '
+            f'(executor wait: {hot_path()})')
 
     # --- lifecycle -------------------------------------------------------------------------
 
