@@ -12,7 +12,8 @@
  * a non-finite value anywhere, a latched or de-energised servo, a lost sensor or master,
  * a listener on the state topic) goes to the Python callback untouched, before anything is
  * changed. The node's state is the node's: this reads it and, after a tick, writes what the
- * Python tick writes, through the same attributes.
+ * Python tick writes, through the same attributes, except the reading and the output,
+ * which the node builds from here when it needs them (SlaveNode._take_c_tick).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -35,6 +36,11 @@ enum {
 };
 
 typedef struct {
+    double q_d, v_d, a_d, ff, tau_a, effort, current, voltage, error;
+    int saturated;
+} Tick;
+
+typedef struct {
     PyObject_HEAD
     PyObject *node;         /* the SlaveNode */
     PyObject *fallback;     /* its Python callback, bytes -> None */
@@ -48,6 +54,10 @@ typedef struct {
     unsigned char *effort_template; /* the effort message, stamp and value to patch */
     Py_ssize_t effort_len, effort_stamp_at, effort_value_at;
     long long ticks;     /* ticks taken here, for the tests and the bench */
+    int has_last;        /* the values of the last tick taken here */
+    long long last_t;
+    double last_q, last_v, last_e;
+    Tick last;
     long long fallbacks; /* messages handed to Python */
 } FastTick;
 
@@ -55,8 +65,8 @@ static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
     *s_state_readers, *s_woken, *s_lockstep, *s_servo, *s_setpoints, *s_reader, *s_items,
     *s_length, *s_segments, *s_known, *s_energised, *s_latched, *s_config, *s_stamp_ns,
     *s_position, *s_velocity, *s_acceleration, *s_feedforward, *s_valid_for, *s_pub_effort,
-    *s_handle_attr, *s_pointer, *s_reading, *s_waiting, *s_hold, *s_last_output, *s_ticks,
-    *s_saturated_ticks, *s_last_wall;
+    *s_handle_attr, *s_pointer, *s_waiting, *s_hold, *s_ticks,
+    *s_saturated_ticks, *s_last_wall, *s_tick_in_c;
 
 static int intern_all(void)
 {
@@ -72,9 +82,9 @@ static int intern_all(void)
     I(s_acceleration, "acceleration_rad_s2"); I(s_feedforward, "feedforward_nm");
     I(s_valid_for, "valid_for_ns"); I(s_pub_effort, "pub_effort");
     I(s_handle_attr, "_Publisher__publisher"); I(s_pointer, "pointer");
-    I(s_reading, "_reading"); I(s_waiting, "_waiting_since"); I(s_hold, "_hold_position");
-    I(s_last_output, "_last_output"); I(s_ticks, "ticks");
+    I(s_waiting, "_waiting_since"); I(s_hold, "_hold_position"); I(s_ticks, "ticks");
     I(s_saturated_ticks, "saturated_ticks"); I(s_last_wall, "_last_reading_wall");
+    I(s_tick_in_c, "_tick_in_c");
 #undef I
     return 0;
 }
@@ -208,10 +218,6 @@ static uint32_t read_u32(const unsigned char *p, int little)
                         | (uint32_t)p[0] << 24;
 }
 
-typedef struct {
-    double q_d, v_d, a_d, ff, tau_a, effort, current, voltage, error;
-    int saturated;
-} Tick;
 
 /* JointServo.update for TRACK, from the desired motion on: 0 if any step is not nominal. */
 static int track(const double *k, double q, double v, double q_d, double v_d, double a_d,
@@ -423,14 +429,18 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
     int r = 0;
     r |= set_attr_steal(node, s_last_wall,
                         PyFloat_FromDouble((double)now.tv_sec + now.tv_nsec * 1e-9));
-    r |= set_attr_steal(node, s_reading, PyObject_CallFunction(
-        self->make_reading, "Lddd", t, q, v, e));
+    /* _reading and _last_output: kept here, built by reading() / output() when the node
+     * asks (SlaveNode._take_c_tick) */
+    self->has_last = 1;
+    self->last_t = t;
+    self->last_q = q;
+    self->last_v = v;
+    self->last_e = e;
+    self->last = out;
+    r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
     r |= PyObject_SetAttr(node, s_waiting, Py_None);
     r |= PyObject_SetAttr(servo, s_hold, Py_None);
     r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(t));
-    r |= set_attr_steal(node, s_last_output, PyObject_CallFunction(
-        self->make_output, "Lddddddi", t, q, v, out.effort, out.error, out.current,
-        out.voltage, out.saturated));
     r |= PyObject_SetAttr(node, s_last_command, command);
     Py_DECREF(command);
     Py_DECREF(servo);
@@ -512,6 +522,29 @@ static PyObject *FastTick_get_fallbacks(FastTick *self, void *closure)
     return PyLong_FromLongLong(self->fallbacks);
 }
 
+static PyObject *FastTick_reading(FastTick *self, PyObject *unused)
+{
+    if (!self->has_last) { Py_RETURN_NONE; }
+    return PyObject_CallFunction(self->make_reading, "Lddd", self->last_t, self->last_q,
+                                 self->last_v, self->last_e);
+}
+
+static PyObject *FastTick_output(FastTick *self, PyObject *unused)
+{
+    if (!self->has_last) { Py_RETURN_NONE; }
+    return PyObject_CallFunction(self->make_output, "Lddddddi", self->last_t, self->last_q,
+                                 self->last_v, self->last.effort, self->last.error,
+                                 self->last.current, self->last.voltage, self->last.saturated);
+}
+
+static PyMethodDef FastTick_methods[] = {
+    {"reading", (PyCFunction)FastTick_reading, METH_NOARGS,
+     "The JointReading of the last tick taken here (None before one)."},
+    {"output", (PyCFunction)FastTick_output, METH_NOARGS,
+     "The ServoOutput of the last tick taken here (None before one)."},
+    {NULL, NULL, 0, NULL},
+};
+
 static PyGetSetDef FastTick_getset[] = {
     {"ticks", (getter)FastTick_get_ticks, NULL, "ticks computed here", NULL},
     {"fallbacks", (getter)FastTick_get_fallbacks, NULL, "messages handed to Python", NULL},
@@ -533,6 +566,7 @@ static PyTypeObject FastTickType = {
     .tp_clear = (inquiry)FastTick_clear,
     .tp_call = (ternaryfunc)FastTick_call,
     .tp_getset = FastTick_getset,
+    .tp_methods = FastTick_methods,
 };
 
 static struct PyModuleDef module = {

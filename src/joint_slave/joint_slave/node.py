@@ -56,11 +56,12 @@ class SlaveNode(LifecycleNode):
         self.servo.energised = False  # until the lifecycle activates it
         self._active = False
         self.lockstep = self.settings.clock_mode == 'lockstep'
-        self._reading: JointReading | None = None
+        self._tick_in_c = False  # the C tick ran last: _reading, _last_output are its
+        self._reading_value: JointReading | None = None
         self._setpoints = SetpointBuffer()
         self._last_stamp = -1
         self._last_command = None
-        self._last_output = None
+        self._last_output_value = None
         self._waiting_since: float | None = None
         self._master_lost = False
         self._last_reading_wall = time.monotonic()
@@ -118,6 +119,39 @@ class SlaveNode(LifecycleNode):
             f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
             f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}, tick in {tick} '
             f'(executor wait: {hot_path()})')
+
+    # --- the last tick's reading and output (the C tick keeps its own until asked) --------
+
+    @property
+    def _reading(self) -> JointReading | None:
+        if self._tick_in_c:
+            self._take_c_tick()
+        return self._reading_value
+
+    @_reading.setter
+    def _reading(self, value: JointReading | None) -> None:
+        if self._tick_in_c:
+            self._take_c_tick()
+        self._reading_value = value
+
+    @property
+    def _last_output(self):
+        if self._tick_in_c:
+            self._take_c_tick()
+        return self._last_output_value
+
+    @_last_output.setter
+    def _last_output(self, value) -> None:
+        if self._tick_in_c:
+            self._take_c_tick()
+        self._last_output_value = value
+
+    def _take_c_tick(self) -> None:
+        """The reading and the output of the C tick that ran last, as the Python tick's
+        objects (built only when asked: five objects per tick were ~4 µs of Python)."""
+        self._tick_in_c = False
+        self._reading_value = self._tick_callback.reading()
+        self._last_output_value = self._tick_callback.output()
 
     # --- lifecycle -------------------------------------------------------------------------
 
