@@ -471,6 +471,7 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
         PyErr_SetString(PyExc_ValueError, "offsets outside the effort template");
         return -1;
     }
+    PyMem_Free(self->effort_template); /* __init__ called again */
     self->effort_template = PyMem_Malloc((size_t)tmpl.len);
     if (self->effort_template == NULL) { PyBuffer_Release(&tmpl); PyErr_NoMemory(); return -1; }
     memcpy(self->effort_template, tmpl.buf, (size_t)tmpl.len);
