@@ -302,6 +302,7 @@ class LeanExecutor(rclpy.executors.Executor):
         the executor's guard at shutdown), and this loop before collecting the entities
         again and every 64th time."""
         wakes = 0
+        tighten_timer_slack()
         self._serving = True  # hot waits repeat in C until Python has to act (_rclhot.serve)
         try:
             self._spin_loop(wakes)
@@ -613,6 +614,22 @@ class LeanExecutor(rclpy.executors.Executor):
             if isinstance(err, RCLError):
                 return
         self._run_events(data)
+
+
+def tighten_timer_slack() -> None:
+    """Let the kernel end this thread's timed waits on time (``PR_SET_TIMERSLACK``, 1 ns).
+
+    Linux lets a timed wait end up to the thread's timer slack late (default 50 µs), and a
+    wait that does not block at all is one too: the executor's cold poll (a zero-timeout
+    ``rcl_wait``) took 60 µs of wall time for 10 µs of CPU, 9.6 µs with 1 ns (measured
+    here), 100 times a second on the loop's thread, i.e. in the critical path of whatever
+    arrived meanwhile. Only the calling thread; nothing where ``prctl`` is missing.
+    """
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(29, 1, 0, 0, 0)  # PR_SET_TIMERSLACK = 29
+    except (OSError, AttributeError):
+        pass
 
 
 def _is_default_event_handler(waitable) -> bool:

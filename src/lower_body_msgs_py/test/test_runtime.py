@@ -448,3 +448,39 @@ def test_a_lazy_reader_never_wakes_the_executor_and_is_served_before_the_next_wa
         node.destroy_node()
     finally:
         context.try_shutdown()
+
+
+def test_the_spinning_thread_waits_with_a_timer_slack_of_1_ns():
+    """A zero-timeout rcl_wait slept the kernel's default 50 µs timer slack (a cold poll:
+    60 µs of wall time for 10 µs of CPU); spin() tightens its own thread's slack."""
+    import ctypes
+    import threading
+
+    from lower_body_msgs_py.runtime import LeanExecutor
+    from rclpy.executors import ExternalShutdownException
+
+    libc = ctypes.CDLL(None)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('slack', context=context)
+    seen = []
+
+    def tick():
+        seen.append(libc.prctl(30, 0, 0, 0, 0))  # PR_GET_TIMERSLACK
+        context.try_shutdown()
+
+    node.create_timer(0.01, tick)
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+
+    def spin():
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+    thread = threading.Thread(target=spin)
+    thread.start()
+    thread.join(5)
+    node.destroy_node()
+    assert seen[:1] == [1]
+    assert libc.prctl(30, 0, 0, 0, 0) > 1  # this thread's own is untouched
