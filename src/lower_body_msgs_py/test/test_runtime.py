@@ -460,6 +460,7 @@ def test_the_spinning_thread_waits_with_a_timer_slack_of_1_ns():
     from rclpy.executors import ExternalShutdownException
 
     libc = ctypes.CDLL(None)
+    libc.prctl(29, 50_000, 0, 0, 0)  # this thread: the default (another test's spin() ran here)
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('slack', context=context)
@@ -483,4 +484,4 @@ def test_the_spinning_thread_waits_with_a_timer_slack_of_1_ns():
     thread.join(5)
     node.destroy_node()
     assert seen[:1] == [1]
-    assert libc.prctl(30, 0, 0, 0, 0) > 1  # this thread's own is untouched
+    assert libc.prctl(30, 0, 0, 0, 0) == 50_000  # the other threads' are untouched
