@@ -161,8 +161,11 @@ class LeanExecutor(rclpy.executors.Executor):
         self._hot_timers = [(t.handle, t.callback) for t in timers]
         self._hot_guards = [g.handle for g in guards] + [self._guard.handle,
                                                          self._sigint_gc.handle]
-        self._hot_by_ptr = {entry[0].pointer: entry
-                            for entry in self._hot_subs + self._hot_timers}
+        # What rclpy's binding reports ready (pointers), as indices into the lists above.
+        self._hot_index = {entry[0].pointer: i
+                           for entries in (self._hot_subs, self._hot_timers)
+                           for i, entry in enumerate(entries)}
+        self._hot_guard_index = {h.pointer: i for i, h in enumerate(self._hot_guards)}
         # The same as rcl pointers, for the C path (_rclhot.wait returns indices into them).
         self._hot_ws_ptr = self._hot_ws.pointer
         self._hot_sub_ptrs = tuple(entry[0].pointer for entry in self._hot_subs)
@@ -329,11 +332,10 @@ class LeanExecutor(rclpy.executors.Executor):
             self._wake_hot_python(timeout_ns)
 
     def _wake_hot_rcl(self, timeout_ns: int) -> None:
-        """:meth:`_wake_hot_python` with the wait set filled, waited on and read in C, and
-        bytes taken in C. A callback that creates or destroys an entity ends the wake-up
-        (the C path holds raw pointers; rclpy's ``wake()`` flags it, and the lists are
-        collected again before the next wait): what was ready and not yet served is ready
-        again at that wait."""
+        """:meth:`_wake_hot_python` with the wait set filled, waited on and read in C, bytes
+        taken in C, and in :meth:`spin` the waits repeated in C (``_rclhot.serve``) until
+        Python has to act. :meth:`_end_if_entities_changed` matters more here: C holds raw
+        pointers."""
         wait_idx = self._hot_wait_idx  # the indices returned are into these entities
         if self._serving and self._serve_lazy_args is not None:
             try:
@@ -351,42 +353,16 @@ class LeanExecutor(rclpy.executors.Executor):
             ready_subs, ready_timers, ready_guards = _rclhot.wait(
                 self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
                 self._hot_guard_ptrs, timeout_ns)
-        if self._is_shutdown:
-            return
-        if ready_guards:
-            if not self._context.ok():
-                raise ExternalShutdownException()
-            if self._guard_index in ready_guards:
-                self._lists = None  # a node added or removed an entity: collect again
-                self._next_cold_ns = 0  # and serve what it added at once
-        try:
-            for i in ready_timers:
-                handle, callback = self._hot_timers[i]
-                if handle.is_timer_ready():
-                    handle.call_timer()
-                    callback()
-                    self._end_if_entities_changed()
-            if self._hot_lazy_idx:
-                self._serve_lazy()
-            # One message per ready reader: a second one queued keeps it ready for the next
-            # wait, and the take that finds none (~6 µs) is saved.
-            for j in ready_subs:
-                self._serve_one(wait_idx[j])
-            if ready_guards:
-                ptrs = self._hot_guard_ptrs
-                self._call_guards([ptrs[i] for i in ready_guards])
-        except _EntitiesChanged:
-            pass
-        except (InvalidHandle, RCLError) as err:
-            self._callback_failed(err)
+        self._run_ready([wait_idx[j] for j in ready_subs], ready_timers, ready_guards)
 
     def _wake_hot_python(self, timeout_ns: int) -> None:
-        """The hot wait through rclpy's binding.
+        """The hot wait through rclpy's binding (the C path's comparison, and where it is not
+        built).
 
-        Same order and semantics as :meth:`_wake` without services, clients and waitables,
-        with everything resolved at :meth:`_collect`: measured in a two-process echo, the
-        executor's own cost per wake-up was ~28 µs of the ~97 µs of CPU an echo took
-        (a bare wait/take/publish loop: ~69 µs); with this path ~65 µs."""
+        Subscriptions, timers and guard conditions only, resolved at :meth:`_collect`;
+        what is ready runs through :meth:`_run_ready`, as on the C path. Measured in a
+        two-process echo, the executor's own cost per wake-up was ~28 µs of the ~97 µs of
+        CPU an echo took (a bare wait/take/publish loop: ~69 µs); with this path ~65 µs."""
         ws = self._hot_ws
         ws.clear_entities()
         add = ws.add_subscription
@@ -400,37 +376,39 @@ class LeanExecutor(rclpy.executors.Executor):
         for handle in self._hot_guards:
             add(handle)
         ws.wait(timeout_ns)
+        index, guard_index = self._hot_index, self._hot_guard_index
+        self._run_ready(
+            [index[p] for p in ws.get_ready_entities('subscription')],
+            [index[p] for p in ws.get_ready_entities('timer')] if self._hot_timers else (),
+            [guard_index[p] for p in ws.get_ready_entities('guard_condition')])
+
+    def _run_ready(self, subs, timers, guards) -> None:
+        """Run what a hot wait found ready (indices into the hot lists), either path:
+        timers, the lazy readers, one message per ready reader (a second one queued keeps
+        it ready for the next wait, and the take that finds none, ~6 µs, is saved), then
+        the guard conditions."""
         if self._is_shutdown:
             return
-        ready_guards = ws.get_ready_entities('guard_condition')
-        if ready_guards:
+        if guards:
             if not self._context.ok():
                 raise ExternalShutdownException()
-            if self._guard.handle.pointer in ready_guards:
+            if self._guard_index in guards:
                 self._lists = None  # a node added or removed an entity: collect again
                 self._next_cold_ns = 0  # and serve what it added at once
-        by_ptr = self._hot_by_ptr
         try:
-            if self._hot_timers:
-                for p in ws.get_ready_entities('timer'):
-                    handle, callback = by_ptr[p]
-                    if handle.is_timer_ready():
-                        handle.call_timer()
-                        callback()
-                        self._end_if_entities_changed()
+            for i in timers:
+                handle, callback = self._hot_timers[i]
+                if handle.is_timer_ready():
+                    handle.call_timer()
+                    callback()
+                    self._end_if_entities_changed()
             if self._hot_lazy_idx:
                 self._serve_lazy()
-            for p in ws.get_ready_entities('subscription'):
-                handle, msg_type, raw, callback, with_info = by_ptr[p]
-                take = handle.take_message
-                while (taken := take(msg_type, raw)) is not None:
-                    if with_info:
-                        callback(*taken)
-                    else:
-                        callback(taken[0])
-                    self._end_if_entities_changed()
-            if ready_guards:
-                self._call_guards(ready_guards)
+            for i in subs:
+                self._serve_one(i)
+            if guards:
+                ptrs = self._hot_guard_ptrs
+                self._call_guards([ptrs[i] for i in guards])
         except _EntitiesChanged:
             pass
         except (InvalidHandle, RCLError) as err:
