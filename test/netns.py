@@ -27,6 +27,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -270,6 +271,9 @@ def stop_nodes(nodes: list[Node], grace_s: float = 8.0) -> None:
         alive = [n for n in nodes if n.process.poll() is None]
         if not alive:
             break
+        if sig == signal.SIGKILL:
+            for n in alive:
+                dump_stacks(n)
         for n in alive:
             try:
                 n.process.send_signal(sig)
@@ -280,6 +284,24 @@ def stop_nodes(nodes: list[Node], grace_s: float = 8.0) -> None:
             time.sleep(0.05)
     for n in nodes:
         n.process.wait(timeout=10)
+
+
+def dump_stacks(node: Node) -> None:
+    """Append the stacks of every thread of a node that outlived SIGINT and SIGTERM to its
+    log: the Python ones (py-spy) and, where gdb is installed, the native ones, so a hang in
+    CI says where it was."""
+    pid = str(node.process.pid)
+    commands = [[str(Path(sys.executable).with_name('py-spy')), 'dump', '--pid', pid]]
+    if shutil.which('gdb'):
+        commands.append(['gdb', '-p', pid, '-batch', '-nx', '-ex', 'thread apply all bt 30'])
+    with open(node.log, 'a') as log:
+        for cmd in commands:
+            try:
+                out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+                text = out.stdout + out.stderr
+            except (OSError, subprocess.TimeoutExpired) as err:
+                text = f'failed: {err}'
+            log.write(f'\n--- after SIGINT and SIGTERM, {cmd[0]}:\n{text}\n')
 
 
 def run_stack(hosts: TwoHosts, spec: StackSpec, folder: Path, timeout_s: float,

@@ -59,11 +59,12 @@ def test_every_console_script_is_in_lib_pkg(workspace):
 
 
 def test_the_c_extensions_are_built_and_installed(workspace):
-    """colcon builds the loop's C parts (setup.py's optional extensions) where there is a
+    """colcon builds the C parts (setup.py's optional extensions) where there is a
     compiler; the copy above leaves out the ones built in the source tree."""
     if shutil.which('cc') is None and shutil.which('gcc') is None:
         pytest.skip('no C compiler here')
-    for pkg, module in (('lower_body_msgs_py', '_rclhot'), ('joint_slave', '_fasttick')):
+    for pkg, module in (('lower_body_msgs_py', '_rclhot'), ('lower_body_msgs_py', '_deadline'),
+                        ('joint_slave', '_fasttick')):
         built = list((workspace / 'install' / pkg).glob(f'lib/python3*/site-packages/{pkg}/'
                                                         f'{module}*.so'))
         assert built, f'{pkg}.{module} was not built by colcon'

@@ -56,7 +56,11 @@ def runs(hosts, tmp_path_factory):
 def test_multihost_run_completes_and_every_node_exits_cleanly(runs):
     _single, multi, _rec, (t, _q, _v, _names) = runs
     assert multi.master_finished, multi.logs()[-4000:]
-    assert all(code == 0 for code in multi.codes.values()), multi.codes
+    assert all(code == 0 for code in multi.codes.values()), \
+        f'{multi.codes}\n{multi.failed_logs()}'
+    stuck = [n.spec.name for n in multi.nodes if 'the DDS teardown did not end' in n.output()]
+    if stuck:  # Fast DDS stuck deleting the participant: ended by runtime.teardown_deadline
+        print(f'\nended by their teardown deadline: {stuck}')
     assert 'Traceback' not in multi.logs()
     assert t[-1] >= DURATION_S
 

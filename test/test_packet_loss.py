@@ -201,7 +201,8 @@ def test_lossy_run_completes_or_stops_safely(loss_runs, clock_mode, loss):
     # No crash: every node exited 0 (an asked-for stop included), no traceback anywhere.
     # A node that outlived its SIGINT grace (8 s) and was ended by the harness's SIGTERM or
     # SIGKILL did not crash, but is reported: seen once in about five runs at 20 %, a slave
-    # on the lossy host whose DDS clean-up was slow.
+    # on the lossy host whose DDS clean-up was slow (before the teardown deadline, which
+    # now ends a node stuck there, see runtime.teardown_deadline).
     slow = {name: code for name, code in run.codes.items()
             if code in (-signal.SIGTERM, -signal.SIGKILL)}
     if slow:

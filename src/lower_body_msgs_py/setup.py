@@ -38,9 +38,15 @@ _hot_path = Extension(
     libraries=['rcl', 'rmw', 'rcutils'],
     extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
+# The exit deadline of a node's DDS teardown (lower_body_msgs_py/_deadline.c, runtime.py
+# arm_teardown_deadline): plain C and pthreads. Optional too (faulthandler stands in).
+_deadline = Extension(
+    f'{package_name}._deadline', sources=[f'{package_name}/_deadline.c'],
+    extra_compile_args=['-O2', '-std=gnu11'], optional=True)
+
 setup(
     name=package_name,
-    ext_modules=[_hot_path],
+    ext_modules=[_hot_path, _deadline],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

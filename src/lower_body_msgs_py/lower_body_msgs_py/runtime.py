@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 
 import rclpy
 import rclpy.executors
@@ -682,11 +682,13 @@ def make_executor(context=None):
     return LeanExecutor(context=context)
 
 
-def spin_until_shutdown(*nodes: Node) -> int:
+def spin_until_shutdown(*nodes: Node, teardown_deadline_s: float | None = None) -> int:
     """Spin ``nodes`` until Ctrl-C/SIGTERM or a node asks to stop; return the exit code.
 
     A node may set ``node.exit_code`` (int) and call ``rclpy.shutdown()`` or raise
-    ``SystemExit`` to finish.
+    ``SystemExit`` to finish. With ``teardown_deadline_s`` (a node's own process only, see
+    :func:`teardown_deadline`), each node's destruction must end within that time or the
+    process exits with the exit code.
     """
     executor = make_executor()
     for node in nodes:
@@ -708,15 +710,65 @@ def spin_until_shutdown(*nodes: Node) -> int:
     finally:
         while True:
             try:
-                _clean_up(nodes)
+                _clean_up(nodes, teardown_deadline_s)
                 break
             except KeyboardInterrupt:  # see _clean_up: retried, nothing is left half done
                 pass
+    return _exit_code(nodes)
+
+
+def _exit_code(nodes) -> int:
     return max((getattr(n, 'exit_code', 0) for n in nodes), default=0)
 
 
-def _clean_up(nodes) -> None:
-    """Destroy the nodes (each once) and shut rclpy down.
+#: How long a node's destruction (rclpy's and the DDS participant's teardown; a node's
+#: ``close_outputs()``, e.g. the recorder's file, runs before and outside it) may take in a
+#: node process before the process ends without it [s]. Measured with the whole destruction
+#: included: 36-137 ms for a slave, master or sim, up to 510 ms for the recorder of a
+#: two-leg run; the launcher's SIGINT grace is 5 s.
+TEARDOWN_DEADLINE_S = 3.0
+
+try:  # the exit deadline in C (_deadline.c), built by setup.py where a compiler is
+    from . import _deadline
+except ImportError:
+    _deadline = None
+
+
+@contextmanager
+def teardown_deadline(seconds: float, exit_code: int, who: str):
+    """End the process with ``exit_code`` if the block has not finished in ``seconds``.
+
+    For a node process's last act: rmw_fastrtps deletes the DDS participant when the last
+    node is destroyed, and Fast DDS 2.14 can stay stuck there for good (the main thread in
+    ``DomainParticipant::set_listener`` and a receive thread on a lock in the discovery
+    listener; gdb, multi-host test, about one run in 15 on a loaded host), holding the GIL,
+    so neither Python nor SIGTERM gets through and the launcher has to SIGKILL it. By then
+    everything the node had to do is done. A thread in C (:mod:`._deadline`) watches the
+    time; where it was not built, faulthandler's watchdog, which exits with 1 and prints
+    the stacks. Never use it in a process that runs anything else (a test session).
+    """
+    message = (f'{who}: the DDS teardown did not end within {seconds:g} s (Fast DDS, '
+               f'participant deletion); exiting with code {exit_code} without it')
+    if _deadline is not None:
+        _deadline.arm(seconds, exit_code, message)
+    else:
+        import faulthandler
+        import sys
+        print(f'{who}: teardown deadline {seconds:g} s (faulthandler)', file=sys.stderr)
+        faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        yield
+    finally:
+        if _deadline is not None:
+            _deadline.disarm()
+        else:
+            import faulthandler
+            faulthandler.cancel_dump_traceback_later()
+
+
+def _clean_up(nodes, deadline_s: float | None = None) -> None:
+    """Destroy the nodes (each once; within ``deadline_s`` each, see
+    :func:`teardown_deadline`) and shut rclpy down.
 
     One Ctrl-C both stops the executor (rclpy's handler shuts the context down) and raises
     ``KeyboardInterrupt`` at Python's next signal check, which can fall after the executor has
@@ -732,7 +784,14 @@ def _clean_up(nodes) -> None:
     for node in nodes:
         if not getattr(node, '_lower_body_destroyed', False):
             node._lower_body_destroyed = True
-            node.destroy_node()
+            if deadline_s is None:
+                node.destroy_node()
+                continue
+            close_outputs = getattr(node, 'close_outputs', None)
+            if close_outputs is not None:  # files are finished outside the deadline
+                close_outputs()
+            with teardown_deadline(deadline_s, _exit_code(nodes), node.get_name()):
+                node.destroy_node()
     rclpy.try_shutdown()
 
 
@@ -785,4 +844,4 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         rclpy.try_shutdown()
         return 0
-    return spin_until_shutdown(node)
+    return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S)

@@ -368,10 +368,15 @@ class SimNode(Node):
         arr.header.stamp = time_msg(self.stamp_ns)
         self.pub_diag.publish(arr)
 
-    def destroy_node(self):
+    def close_outputs(self) -> None:
+        """The probe's file and pybullet, before the node's DDS teardown (idempotent)."""
         if self.probe_output:
             self.probe.save(self.probe_output)
+            self.probe_output = None
         self.physics.close()
+
+    def destroy_node(self):
+        self.close_outputs()
         return super().destroy_node()
 
 

@@ -31,7 +31,7 @@ from lower_body_msgs_py.conversions import (
     time_msg,
 )
 from lower_body_msgs_py.joints import ALL_JOINTS
-from lower_body_msgs_py.runtime import spin_until_shutdown
+from lower_body_msgs_py.runtime import TEARDOWN_DEADLINE_S, spin_until_shutdown
 from lower_body_msgs_py.values import JointReading, Setpoint
 from lower_body_sim.probe import StepProbe
 from rclpy.node import Node
@@ -108,8 +108,14 @@ class SynthSim(Node):
             self.pub_clock.publish(self.clock)
         self.probe.published(self.step)
 
+    def close_outputs(self) -> None:
+        """The probe's file, before the node's DDS teardown (idempotent)."""
+        if self.probe_path:
+            self.probe.save(self.probe_path)
+            self.probe_path = None
+
     def destroy_node(self):
-        self.probe.save(self.probe_path)
+        self.close_outputs()
         return super().destroy_node()
 
 
@@ -203,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         node = SynthMaster(n)
     else:
         node = SynthSlave(n, int(argv[2]))
-    return spin_until_shutdown(node)
+    return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S)
 
 
 if __name__ == '__main__':

@@ -220,6 +220,10 @@ class RecorderNode(Node):
             self._stream = None
             print(f'recorder: {self.count} messages -> {self.path}', file=sys.stderr)
 
+    def close_outputs(self) -> None:
+        """The file, finished before the node's DDS teardown (runtime.teardown_deadline)."""
+        self.close()
+
     def destroy_node(self):
         self.close()
         return super().destroy_node()
