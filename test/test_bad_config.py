@@ -94,6 +94,11 @@ CASES: dict[str, Case] = {
     'master_unknown_joint': Case('master', 'master:\n  ros__parameters:\n'
                                            '    joints: [right_knee_pitch, right_elbow]\n',
                                  ("'joints'", 'expected distinct names', 'right_elbow')),
+    'sim_priority_out_of_range': Case('sim', 'lower_body_sim:\n  ros__parameters:\n'
+                                             '    clock_mode: realtime\n'
+                                             '    realtime_priority: 120\n',
+                                      ('realtime_priority', 'expected an integer in [0, 99]',
+                                       '120')),
     'master_negative_rate': Case('master', 'master:\n  ros__parameters:\n'
                                            '    task_rate_hz: -200.0\n',
                                  ('task_rate_hz', 'expected a number > 0')),

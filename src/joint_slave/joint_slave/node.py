@@ -19,7 +19,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py import qos, scheduling, topics
 from lower_body_msgs_py.cdr import (
     Float64MultiArrayWriter,
     JointEntryReader,
@@ -113,6 +113,7 @@ class SlaveNode(LifecycleNode):
         if self.settings.autostart:
             self.trigger_configure()
             self.trigger_activate()
+        scheduling.apply_from_parameter(self, realtime=not self.lockstep)
         g = self.settings.servo.gains
         tick = 'C' if self._tick_callback != self._on_joint_states_raw else 'Python'
         self.get_logger().info(

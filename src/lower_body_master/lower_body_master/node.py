@@ -21,7 +21,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from lower_body_msgs_py import qos, topics
+from lower_body_msgs_py import qos, scheduling, topics
 from lower_body_msgs_py.cdr import SetpointWriter
 from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, stamp_ns
 from lower_body_msgs_py.errors import InvalidInputError
@@ -106,6 +106,7 @@ class MasterNode(Node):
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         self.create_timer(s.lease_s / 3, self._assert_alive, clock=wall)
         self.create_timer(0.05, self._poll_watch, clock=wall)
+        scheduling.apply_from_parameter(self, realtime=s.clock_mode == 'realtime')
         self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '
                                f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}')
 

@@ -19,7 +19,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_description.actuators import load_actuators
 from lower_body_description.paths import urdf_path
-from lower_body_msgs_py import params, qos, topics
+from lower_body_msgs_py import params, qos, scheduling, topics
 from lower_body_msgs_py.cdr import JointEntryReader, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_entry, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
@@ -54,6 +54,7 @@ class SimNode(Node):
         self.clock_mode = params.choice(self, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
                                         'lockstep: step when all slaves answered; realtime: '
                                         'wall clock.')
+        scheduling.apply_from_parameter(self, realtime=self.clock_mode == 'realtime')
         dt = params.number(self, 'dt_s', 1e-3, 'Physics step [s].', strictly_positive=True)
         initial = params.number_list(self, 'initial_positions', [0.0] * len(ALL_JOINTS),
                                      f'Initial joint positions [rad] in the order {ALL_JOINTS}.')

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import statistics
 import sys
 import time
@@ -99,16 +100,16 @@ def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
 
 
 def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
-             mode: str = 'ppd') -> dict[str, dict]:
-    """N = 5 lockstep, one run per variant in turn (``run_stack`` keyword arguments), so
-    that drifting machine load hits every variant alike; ``ratio`` is the last variant's
-    median steps/s over the first's."""
+             mode: str = 'ppd', **common) -> dict[str, dict]:
+    """N = 5 (lockstep unless ``common`` says otherwise), one run per variant in turn
+    (``run_stack`` keyword arguments), so that drifting machine load hits every variant
+    alike; ``ratio`` is the last variant's median steps/s over the first's."""
     from .distributed import run_stack
     runs: dict[str, list] = {name: [] for name in variants}
     for _ in range(repeat):
         for name, kwargs in variants.items():
             _log(f'{what} A/B: {name} ...')
-            runs[name].append(run_stack('right', mode, window_s=window_s, **kwargs))
+            runs[name].append(run_stack('right', mode, window_s=window_s, **common, **kwargs))
     out = {name: _stack_summary(r) for name, r in runs.items()}
     first, last = list(variants)[0], list(variants)[-1]
     out['ratio'] = (out[last]['steps_per_s']['median']
@@ -132,6 +133,31 @@ def bench_native_ab(repeat: int, window_s: float) -> dict[str, dict]:
     executor's hot wait over rcl, ``_rclhot.c``; the slaves' nominal tick,
     ``_fasttick.c``), N5-ppd lockstep."""
     return bench_ab('C paths', {'python': {'env': PYTHON_PATHS}, 'c': {}}, repeat, window_s)
+
+
+#: The SCHED_FIFO priority of the scheduling A/B (ros2_control's default for its loop).
+FIFO_PRIORITY = 50
+
+
+def fifo_refused() -> str:
+    """Why this process's children cannot get SCHED_FIFO at :data:`FIFO_PRIORITY` ('' if
+    they can)."""
+    import resource
+    if os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= FIFO_PRIORITY:
+        return ''
+    return f'not root and RLIMIT_RTPRIO < {FIFO_PRIORITY}'
+
+
+def bench_scheduling_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """Real time at 1 kHz (N5-ppd): the default scheduler, SCHED_FIFO for the 1 kHz loop
+    (sim and slaves: ``lower_body_launch --rt-priority``), and for the master too
+    (``realtime_priority``, lower_body_msgs_py.scheduling)."""
+    def fifo(roles):
+        return {'extra': {role: {'realtime_priority': FIFO_PRIORITY} for role in roles}}
+    return bench_ab('real-time scheduling', {
+        'default': {}, 'fifo: sim, slaves, master': fifo(('sim', 'slave', 'master')),
+        'fifo: sim, slaves': fifo(('sim', 'slave'))},
+        repeat, window_s, clock_mode='realtime', dt_s=1e-3)
 
 
 def bench_lookahead_ab(repeat: int, window_s: float, mode: str) -> dict[str, dict]:
@@ -193,6 +219,9 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
         rt = ([('right', 'ppd', 'realtime', 1e-3)] if quick else
               [('right', 'ppd', 'realtime', 1e-3), ('right', 'ppd', 'realtime', 2e-3)])
         res['realtime'] = bench_stack(rt, repeat, window)
+        refused = fifo_refused()
+        res['scheduling_ab'] = ({'refused': refused} if refused else
+                                bench_scheduling_ab(repeat, window))
         res['executor_ab'] = bench_executor_ab(repeat, window)
         res['native_ab'] = bench_native_ab(repeat, window)
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
@@ -287,6 +316,22 @@ def tables(res: dict) -> str:
             out.append(f"| {k} | {_ms(v['deadline_miss_rate'])} | "
                        + (f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
                           f"{lat['max']['median']:.0f} |" if lat else '– |'))
+        ab = res.get('scheduling_ab')
+        if ab and 'refused' in ab:
+            out += ['', f"Real-time scheduling A/B not run: {ab['refused']}."]
+        elif ab:
+            out += ['', '### Real-time scheduling A/B (1 kHz, N5-ppd, alternating runs: the '
+                    f'default scheduler, or SCHED_FIFO {FIFO_PRIORITY} for every thread of the '
+                    'nodes named; `--rt-priority` is the last)', '',
+                    '| scheduler | deadline-miss rate | latency p50 / p99 / max [µs] |',
+                    '|---|---|---|']
+            for name, v in ab.items():
+                if name == 'ratio':
+                    continue
+                lat = v['latency_us']
+                out.append(f"| {name} | {_ms(v['deadline_miss_rate'])} | "
+                           + (f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
+                              f"{lat['max']['median']:.0f} |" if lat else '– |'))
         out += ['', '### Scaling (synthetic N-joint lockstep stack, mock plant; see '
                 '`bench/synthetic.py`)', '', '| N | steps/s | µs per step | latency p50 [µs] |',
                 '|---|---|---|---|']

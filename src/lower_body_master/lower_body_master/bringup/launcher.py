@@ -170,7 +170,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--foxglove', action='store_true',
                    help='also serve the run live to Foxglove (WebSocket, see --foxglove-port)')
     p.add_argument('--foxglove-port', type=int, default=8765)
+    p.add_argument('--rt-priority', type=_priority, default=0, metavar='1-99',
+                   help='real-time mode: run the 1 kHz loop (sim and slaves) under SCHED_FIFO '
+                        'at this priority (needs root, CAP_SYS_NICE or RLIMIT_RTPRIO; 0: off)')
     return p.parse_args(argv)
+
+
+def _priority(text: str) -> int:
+    from lower_body_msgs_py.scheduling import check_priority
+    try:
+        return check_priority(int(text))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def spec_from_args(a: argparse.Namespace) -> StackSpec:
@@ -178,7 +189,7 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
     return StackSpec(legs=a.legs, mode=a.mode, clock_mode=a.clock_mode, task=a.task,
                      paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
-                     foxglove_port=a.foxglove_port)
+                     foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority)
 
 
 def main(argv: list[str] | None = None) -> int:

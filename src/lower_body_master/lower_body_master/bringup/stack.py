@@ -51,6 +51,12 @@ class StackSpec:
     #: ``/lower_body/task_joint_states`` (when the task period is a whole number of sim
     #: steps) instead of waking at every step of ``/joint_states``.
     task_state_feed: bool = True
+    #: Real-time mode: SCHED_FIFO at this priority for the 1 kHz loop, the sim and the slaves
+    #: (``realtime_priority``, lower_body_msgs_py.scheduling); 0 keeps the default scheduler.
+    #: The master (200 Hz, set-points one period ahead) stays on the default scheduler: under
+    #: FIFO too, its burst each task period (trajectory, CTC terms, five set-points) took the
+    #: cores from the 1 kHz path (1 kHz misses 5-10 % against 0.1-3 %, make bench).
+    realtime_priority: int = 0
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
 
     @property
@@ -94,11 +100,12 @@ class StackSpec:
         joints = list(self.joints)
         n_subscribers = len(joints) + 1 + sum(map(bool, (self.record, self.tf, self.foxglove)))
         common = {'use_sim_time': lockstep}
+        loop = {'realtime_priority': self.realtime_priority} if self.realtime_priority else {}
         feed = self.task_state_period_steps()
         specs = [NodeSpec('sim', 'lower_body_sim', 'lower_body_sim.node', {
             'joints': joints, 'clock_mode': self.clock_mode,
             'initial_positions': self.initial_positions(),
-            'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed,
+            'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed, **loop,
             **self.extra.get('sim', {})})]
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             **common, 'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
@@ -110,7 +117,7 @@ class StackSpec:
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {
                 **common, 'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
-                **self.extra.get('slave', {})}))
+                **loop, **self.extra.get('slave', {})}))
         if self.record:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_master.bringup.recorder',
                                   {**common, 'output': self.record, 'joints': joints,

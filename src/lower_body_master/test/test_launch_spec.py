@@ -1,0 +1,33 @@
+"""What ``lower_body_launch`` starts for a command line (bringup.launcher, bringup.stack):
+pure, no process started."""
+from __future__ import annotations
+
+import pytest
+from lower_body_master.bringup.launcher import parse_args, spec_from_args
+
+
+def _params(argv: list[str]) -> dict[str, dict]:
+    return {spec.role if spec.role != 'slave' else spec.name: spec.parameters
+            for spec in spec_from_args(parse_args(argv)).nodes()}
+
+
+def test_rt_priority_puts_the_1_khz_loop_under_fifo_and_leaves_the_master_alone():
+    params = _params(['--clock-mode', 'realtime', '--rt-priority', '50'])
+    slaves = [k for k in params if k.endswith('_slave')]
+    assert len(slaves) == 5
+    for name in ['sim', *slaves]:
+        assert params[name]['realtime_priority'] == 50, name
+    assert 'realtime_priority' not in params['master']
+
+
+def test_without_rt_priority_no_node_asks_for_fifo():
+    params = _params(['--clock-mode', 'realtime'])
+    assert not any('realtime_priority' in p for p in params.values())
+
+
+@pytest.mark.parametrize('value', ['-1', '100', 'high', '2.5'])
+def test_an_rt_priority_outside_0_to_99_is_a_usage_error(value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        parse_args(['--rt-priority', value])
+    assert exc.value.code == 2
+    assert '--rt-priority' in capsys.readouterr().err
