@@ -55,7 +55,7 @@ class StackSpec:
     #: (``realtime_priority``, lower_body_msgs_py.scheduling); 0 keeps the default scheduler.
     #: The master (200 Hz, set-points one period ahead) stays on the default scheduler: under
     #: FIFO too, its burst each task period (trajectory, CTC terms, five set-points) took the
-    #: cores from the 1 kHz path (1 kHz misses 5-10 % against 0.1-3 %, make bench).
+    #: cores from the 1 kHz path (1 kHz misses 8 % against 0.3 %, medians of make bench).
     realtime_priority: int = 0
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
 
