@@ -6,7 +6,7 @@
  * get stuck there: the main thread in DomainParticipant::set_listener (waiting for the
  * discovery listener to be free) while a receive thread delivering another participant's
  * removal waits for a lock inside that listener. Caught with gdb in the multi-host test (a
- * node still there after its SIGINT and SIGTERM graces, 11 s, in about one run in 15 on a
+ * node still there after its SIGINT and SIGTERM graces, 11 s, in about one run in 20 on a
  * loaded host); it holds the GIL throughout, so no Python thread or signal handler runs and
  * SIGTERM does nothing. Everything the node had to do is
  * done by then. The deadline ends the process with the exit code it was given, after one

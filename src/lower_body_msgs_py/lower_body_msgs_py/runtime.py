@@ -741,7 +741,7 @@ def teardown_deadline(seconds: float, exit_code: int, who: str):
     For a node process's last act: rmw_fastrtps deletes the DDS participant when the last
     node is destroyed, and Fast DDS 2.14 can stay stuck there for good (the main thread in
     ``DomainParticipant::set_listener`` and a receive thread on a lock in the discovery
-    listener; gdb, multi-host test, about one run in 15 on a loaded host), holding the GIL,
+    listener; gdb, multi-host test, about one run in 20 on a loaded host), holding the GIL,
     so neither Python nor SIGTERM gets through and the launcher has to SIGKILL it. By then
     everything the node had to do is done. A thread in C (:mod:`._deadline`) watches the
     time; where it was not built, faulthandler's watchdog, which exits with 1 and prints
