@@ -30,4 +30,16 @@ def test_an_rt_priority_outside_0_to_99_is_a_usage_error(value, capsys):
     with pytest.raises(SystemExit) as exc:
         parse_args(['--rt-priority', value])
     assert exc.value.code == 2
-    assert '--rt-priority' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert '--rt-priority' in err and f'expected an integer in [0, 99], got {value!r}' in err
+
+
+def test_rt_priority_with_a_recorder_is_refused_on_two_cpus_and_allowed_on_more():
+    from lower_body_master.bringup.launcher import check_rt_priority
+
+    args = parse_args(['--clock-mode', 'realtime', '--rt-priority', '50'])
+    args.record = 'run.mcap'
+    assert 'drop one of them' in check_rt_priority(args, cpus=2)
+    assert check_rt_priority(args, cpus=8) == ''
+    args.rt_priority = 0
+    assert check_rt_priority(args, cpus=2) == ''

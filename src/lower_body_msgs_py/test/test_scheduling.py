@@ -15,8 +15,17 @@ import time
 import pytest
 from lower_body_msgs_py import scheduling
 
-can_fifo = os.geteuid() == 0 or scheduling._rtprio_limit() >= 10
-needs_fifo = pytest.mark.skipif(not can_fifo, reason='neither root nor RLIMIT_RTPRIO >= 10')
+
+def _kernel_grants_fifo(priority: int = 20) -> bool:
+    """Asked of the kernel by a child (root without CAP_SYS_NICE is refused too)."""
+    return subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, '
+                           f'os.SCHED_FIFO, os.sched_param({priority}))'],
+                          capture_output=True, timeout=60).returncode == 0
+
+
+needs_fifo = pytest.mark.skipif(not _kernel_grants_fifo(),
+                                reason='SCHED_FIFO 20 refused here (no CAP_SYS_NICE, '
+                                       'RLIMIT_RTPRIO < 20)')
 
 
 def _policies(pid: int) -> dict[int, int]:

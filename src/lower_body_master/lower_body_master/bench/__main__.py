@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import statistics
 import sys
 import time
@@ -141,11 +140,16 @@ FIFO_PRIORITY = 50
 
 def fifo_refused() -> str:
     """Why this process's children cannot get SCHED_FIFO at :data:`FIFO_PRIORITY` ('' if
-    they can)."""
-    import resource
-    if os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= FIFO_PRIORITY:
+    they can), asked of the kernel by a child (root without CAP_SYS_NICE, as in a default
+    container, is refused too)."""
+    import subprocess
+    probe = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, '
+                            f'os.SCHED_FIFO, os.sched_param({FIFO_PRIORITY}))'],
+                           capture_output=True, text=True, timeout=60)
+    if probe.returncode == 0:
         return ''
-    return f'not root and RLIMIT_RTPRIO < {FIFO_PRIORITY}'
+    return (f'SCHED_FIFO {FIFO_PRIORITY} refused here (no CAP_SYS_NICE and RLIMIT_RTPRIO < '
+            f'{FIFO_PRIORITY})')
 
 
 def bench_scheduling_ab(repeat: int, window_s: float) -> dict[str, dict]:

@@ -170,18 +170,47 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--foxglove', action='store_true',
                    help='also serve the run live to Foxglove (WebSocket, see --foxglove-port)')
     p.add_argument('--foxglove-port', type=int, default=8765)
-    p.add_argument('--rt-priority', type=_priority, default=0, metavar='1-99',
+    p.add_argument('--rt-priority', type=_priority, default=0, metavar='0-99',
                    help='real-time mode: run the 1 kHz loop (sim and slaves) under SCHED_FIFO '
-                        'at this priority (needs root, CAP_SYS_NICE or RLIMIT_RTPRIO; 0: off)')
-    return p.parse_args(argv)
+                        'at this priority (needs CAP_SYS_NICE or RLIMIT_RTPRIO; 0: off)')
+    args = p.parse_args(argv)
+    problem = check_rt_priority(args)
+    if problem:
+        p.error(problem)
+    return args
 
 
 def _priority(text: str) -> int:
     from lower_body_msgs_py.scheduling import check_priority
     try:
         return check_priority(int(text))
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer in [0, 99], got {text!r}') \
+            from None
+
+
+#: Up to this many CPUs, SCHED_FIFO for the loop is refused next to a recorder.
+SMALL_MACHINE_CPUS = 2
+
+
+def check_rt_priority(args: argparse.Namespace, cpus: int | None = None) -> str:
+    """Why ``--rt-priority`` cannot go with the rest of the command line ('' if it can).
+
+    With a recorder next to the 1 kHz loop, 2 cores are not enough: the slaves then
+    publish their servo state too, the recorder takes every message, and the FIFO loop left
+    the master (default scheduler) so little that it sent 5 % of its set-points and the
+    slaves braked (in 3 runs of 3 here, and in a README walk-through; on the default
+    scheduler the same run is fine, with more deadline misses). With the master and the
+    recorder under FIFO too (below the loop), the kernel's RT throttling stopped every
+    FIFO thread for the last 50 ms of each second, longer than the liveliness lease: worse.
+    ``--tf`` and ``--foxglove`` were not measured with it.
+    """
+    cpus = os.cpu_count() if cpus is None else cpus
+    if args.rt_priority and args.record and (cpus or 1) <= SMALL_MACHINE_CPUS:
+        return (f'--rt-priority with --record on {cpus} CPUs: the 1 kHz loop under SCHED_FIFO '
+                'and the recorder need more than this machine has (measured: the master '
+                'starved and the slaves braked); drop one of them')
+    return ''
 
 
 def spec_from_args(a: argparse.Namespace) -> StackSpec:

@@ -56,6 +56,9 @@ class StackSpec:
     #: The master (200 Hz, set-points one period ahead) stays on the default scheduler: under
     #: FIFO too, its burst each task period (trajectory, CTC terms, five set-points) took the
     #: cores from the 1 kHz path (1 kHz misses 8 % against 0.3 %, medians of make bench).
+    #: On top of a recorder, /tf or the live view on 2 cores the loop needs more than the CPU
+    #: has: the master got so little of what was left that it sent 5 % of its set-points
+    #: (the launcher refuses that combination there, see launcher.check_rt_priority).
     realtime_priority: int = 0
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)  # role -> overrides
 
