@@ -293,6 +293,8 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
         story = '\n'.join(line for line in log.lines if 'master' in line or joint in line)
         assert len(held), (f'{joint} never held: {seen}', story[-6000:])
         assert len(latched), (f'{joint} never braked: {seen}', story[-6000:])
+        # A frozen master's lease lapses: a loss (ERROR), not the run's end ("master left").
+        assert f'{joint}: master lost (liveliness)' in story, story[-6000:]
         hold_s, brake_s = held[0, 2] - expired, latched[0, 2] - expired
         print(f'\nfreeze master: {joint} held {hold_s * 1e3:.0f} ms and braked '
               f'{brake_s * 1e3:.0f} ms of sim time after its last set-point expired '

@@ -29,6 +29,7 @@ from lower_body_msgs_py.cdr import (
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import hot_path, raw_publish, run_node, set_lazy
+from lower_body_msgs_py.supervision import writer_left
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -209,7 +210,11 @@ class SlaveNode(LifecycleNode):
             return
         if info.alive_count == 0 and self._setpoints:
             self._master_lost = True
-            self.get_logger().error(f'{self.joint}: master lost (liveliness): hold, then brake')
+            if writer_left(info):  # the master ended (a run's planned end): the same stop
+                self.get_logger().info(f'{self.joint}: master left: hold, then brake')
+            else:  # its lease lapsed: hung, killed, cut off
+                self.get_logger().error(f'{self.joint}: master lost (liveliness): hold, then '
+                                        'brake')
             self._try_tick()
         elif info.alive_count > 0 and info.alive_count_change > 0:
             self.get_logger().info(f'{self.joint}: master alive')

@@ -20,6 +20,14 @@ class AliveCount(NamedTuple):
     alive_count: int
 
 
+def writer_left(info) -> bool:
+    """A liveliness change that takes the last writer away is its clean departure (True:
+    DDS removed the writer, as when a node ends), not a lapse (False: its lease expired
+    unasserted: hung, killed or cut off), read from rclpy's liveliness-changed status. A
+    lapse moves the writer to not-alive; a departure only takes it off the alive count."""
+    return info.not_alive_count_change <= 0 and info.alive_count_change < 0
+
+
 class LivelinessWatch:
     """Tracks which peers are alive; reports each loss and return once."""
 
