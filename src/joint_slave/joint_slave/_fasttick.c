@@ -53,6 +53,9 @@ typedef struct {
     double k[K_COUNT];
     unsigned char *effort_template; /* the effort message, stamp and value to patch */
     Py_ssize_t effort_len, effort_stamp_at, effort_value_at;
+    unsigned char *state_template;  /* the servo-state message (set_state_template), its */
+    Py_ssize_t state_len, state_data_at; /* nine values at state_data_at; NULL: Python's */
+    long long states;    /* servo states published here */
     long long ticks;     /* ticks taken here, for the tests and the bench */
     int has_last;        /* the values of the last tick taken here */
     long long last_t;
@@ -66,7 +69,10 @@ static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
     *s_length, *s_segments, *s_known, *s_energised, *s_latched, *s_config, *s_stamp_ns,
     *s_position, *s_velocity, *s_acceleration, *s_feedforward, *s_valid_for, *s_pub_effort,
     *s_handle_attr, *s_pointer, *s_waiting, *s_hold, *s_ticks,
-    *s_saturated_ticks, *s_last_wall, *s_tick_in_c;
+    *s_saturated_ticks, *s_last_wall, *s_tick_in_c, *s_pub_state;
+
+/* ServoMode.TRACK (servo.py): the only mode a tick taken here is in. */
+#define MODE_TRACK 1
 
 static int intern_all(void)
 {
@@ -84,7 +90,7 @@ static int intern_all(void)
     I(s_handle_attr, "_Publisher__publisher"); I(s_pointer, "pointer");
     I(s_waiting, "_waiting_since"); I(s_hold, "_hold_position"); I(s_ticks, "ticks");
     I(s_saturated_ticks, "saturated_ticks"); I(s_last_wall, "_last_reading_wall");
-    I(s_tick_in_c, "_tick_in_c");
+    I(s_tick_in_c, "_tick_in_c"); I(s_pub_state, "pub_state");
 #undef I
     return 0;
 }
@@ -283,6 +289,58 @@ static int set_attr_steal(PyObject *obj, PyObject *name, PyObject *value)
     return r;
 }
 
+/* The rcl publisher of node.<attr> (rclpy's Publisher), or NULL with an exception. */
+static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *node, PyObject *attr,
+                                           const char *what)
+{
+    PyObject *pub = PyObject_GetAttr(node, attr);
+    PyObject *inner = pub ? PyObject_GetAttr(pub, s_handle_attr) : NULL;
+    PyObject *ptr = inner ? PyObject_GetAttr(inner, s_pointer) : NULL; /* raises if destroyed */
+    Py_XDECREF(pub);
+    Py_XDECREF(inner);
+    if (ptr == NULL) { return NULL; }
+    const rcl_publisher_t *publisher = PyLong_AsVoidPtr(ptr);
+    Py_DECREF(ptr);
+    if (publisher == NULL || !rcl_publisher_is_valid(publisher)) {
+        if (!PyErr_Occurred()) {
+            rcl_reset_error();
+            PyErr_Format(self->error_type, "the %s publisher is destroyed or invalid", what);
+        }
+        return NULL;
+    }
+    return publisher;
+}
+
+/* Publish the servo state of a TRACK tick: the template with the nine values of
+ * ServoState.as_tuple() (stamp in seconds, q, v, effort, error, current, voltage,
+ * saturated, mode) in the order and arithmetic of the Python tick. 0, or -1 raised. */
+static int publish_state(FastTick *self, PyObject *node, long long t, double q, double v,
+                         const Tick *out)
+{
+    const rcl_publisher_t *publisher = publisher_of(self, node, s_pub_state, "servo state");
+    if (publisher == NULL) { return -1; }
+    const double values[9] = {(double)t * 1e-9, q, v, out->effort, out->error, out->current,
+                              out->voltage, (double)out->saturated, (double)MODE_TRACK};
+    unsigned char *buf = PyMem_Malloc((size_t)self->state_len);
+    if (buf == NULL) { PyErr_NoMemory(); return -1; }
+    memcpy(buf, self->state_template, (size_t)self->state_len);
+    memcpy(buf + self->state_data_at, values, sizeof values); /* little-endian, as CDR here */
+    rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
+    msg.buffer = buf;
+    msg.buffer_length = msg.buffer_capacity = (size_t)self->state_len;
+    msg.allocator = rcutils_get_default_allocator();
+    rcl_ret_t ret = rcl_publish_serialized_message(publisher, &msg, NULL);
+    PyMem_Free(buf);
+    if (ret != RCL_RET_OK) {
+        PyErr_Format(self->error_type, "failed to publish the servo state: %s",
+                     rcl_get_error_string().str);
+        rcl_reset_error();
+        return -1;
+    }
+    self->states++;
+    return 0;
+}
+
 static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
 {
     PyObject *raw;
@@ -317,8 +375,10 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
     if ((flag = get_truth(node, s_master_lost)) != 0) {
         return flag < 0 ? NULL : hand_over(self, raw);
     }
-    if ((flag = get_truth(node, s_state_readers)) != 0) { /* Python publishes the state */
-        return flag < 0 ? NULL : hand_over(self, raw);
+    int state_readers = get_truth(node, s_state_readers);
+    if (state_readers < 0) { return NULL; }
+    if (state_readers && self->state_template == NULL) { /* Python publishes the state */
+        return hand_over(self, raw);
     }
     if ((flag = get_truth(node, s_woken)) != 0) { /* lockstep waiting, or its first tick */
         return flag < 0 ? NULL : hand_over(self, raw);
@@ -394,22 +454,8 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
     memcpy(c + self->effort_stamp_at, &c_sec, 4);
     memcpy(c + self->effort_stamp_at + 4, &c_ns, 4);
     memcpy(c + self->effort_value_at, &out.effort, 8);
-    PyObject *pub = PyObject_GetAttr(node, s_pub_effort);
-    PyObject *inner = pub ? PyObject_GetAttr(pub, s_handle_attr) : NULL;
-    PyObject *ptr = inner ? PyObject_GetAttr(inner, s_pointer) : NULL; /* raises if destroyed */
-    Py_XDECREF(pub);
-    Py_XDECREF(inner);
-    if (ptr == NULL) { Py_DECREF(command); Py_DECREF(servo); return NULL; }
-    const rcl_publisher_t *publisher = PyLong_AsVoidPtr(ptr);
-    Py_DECREF(ptr);
-    if (publisher == NULL || !rcl_publisher_is_valid(publisher)) {
-        if (!PyErr_Occurred()) {
-            rcl_reset_error();
-            PyErr_SetString(self->error_type, "the effort publisher is destroyed or invalid");
-        }
-        Py_DECREF(command); Py_DECREF(servo);
-        return NULL;
-    }
+    const rcl_publisher_t *publisher = publisher_of(self, node, s_pub_effort, "effort");
+    if (publisher == NULL) { Py_DECREF(command); Py_DECREF(servo); return NULL; }
     rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
     msg.buffer = c;
     msg.buffer_length = (size_t)self->effort_len;
@@ -419,6 +465,12 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
         PyErr_Format(self->error_type, "failed to publish the effort command: %s",
                      rcl_get_error_string().str);
         rcl_reset_error();
+        Py_DECREF(command); Py_DECREF(servo);
+        return NULL;
+    }
+
+    /* --- the servo state, where anyone listens: ServoState.as_tuple() of a TRACK tick --- */
+    if (state_readers && publish_state(self, node, t, q, v, &out) < 0) {
         Py_DECREF(command); Py_DECREF(servo);
         return NULL;
     }
@@ -494,6 +546,7 @@ static void FastTick_dealloc(FastTick *self)
     Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
     Py_CLEAR(self->servo_key);
     PyMem_Free(self->effort_template);
+    PyMem_Free(self->state_template);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -538,7 +591,36 @@ static PyObject *FastTick_output(FastTick *self, PyObject *unused)
                                  self->last.current, self->last.voltage, self->last.saturated);
 }
 
+static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
+{
+    Py_buffer tmpl;
+    Py_ssize_t data_at;
+    if (!PyArg_ParseTuple(args, "y*n", &tmpl, &data_at)) { return NULL; }
+    if (data_at < 0 || data_at + 9 * 8 != tmpl.len) {
+        PyBuffer_Release(&tmpl);
+        PyErr_SetString(PyExc_ValueError, "nine float64 values must end the state template");
+        return NULL;
+    }
+    unsigned char *copy = PyMem_Malloc((size_t)tmpl.len);
+    if (copy == NULL) { PyBuffer_Release(&tmpl); return PyErr_NoMemory(); }
+    memcpy(copy, tmpl.buf, (size_t)tmpl.len);
+    PyMem_Free(self->state_template);
+    self->state_template = copy;
+    self->state_len = tmpl.len;
+    self->state_data_at = data_at;
+    PyBuffer_Release(&tmpl);
+    Py_RETURN_NONE;
+}
+
+static PyObject *FastTick_get_states(FastTick *self, void *closure)
+{
+    return PyLong_FromLongLong(self->states);
+}
+
 static PyMethodDef FastTick_methods[] = {
+    {"set_state_template", (PyCFunction)FastTick_set_state_template, METH_VARARGS,
+     "set_state_template(template, data_at): publish the servo state here too (the "
+     "Float64MultiArrayWriter's bytes, its nine values at data_at)."},
     {"reading", (PyCFunction)FastTick_reading, METH_NOARGS,
      "The JointReading of the last tick taken here (None before one)."},
     {"output", (PyCFunction)FastTick_output, METH_NOARGS,
@@ -549,6 +631,7 @@ static PyMethodDef FastTick_methods[] = {
 static PyGetSetDef FastTick_getset[] = {
     {"ticks", (getter)FastTick_get_ticks, NULL, "ticks computed here", NULL},
     {"fallbacks", (getter)FastTick_get_fallbacks, NULL, "messages handed to Python", NULL},
+    {"states", (getter)FastTick_get_states, NULL, "servo states published here", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 

@@ -15,8 +15,9 @@ and nothing else:
   changed: another layout, an older or re-sent step, no set-point, one due in lockstep (the
   wait), one stale enough to hold or brake, an absurd or over-speed reading, a non-finite
   value on the way, a latched or de-energised servo, a lost sensor or master, the first
-  tick after a wait, or a listener on the state topic (the recorder: Python publishes it).
-  Every safety behaviour therefore stays the Python code's.
+  tick after a wait. Every safety behaviour therefore stays the Python code's.
+- Where anyone listens to the servo state (the recorder), the C tick publishes it too, the
+  bytes of ``Float64MultiArrayWriter.serialize(ServoState.as_tuple())`` (tested).
 - The node's state stays the node's attributes: C reads them at each message and writes
   what the Python tick writes.
 
@@ -84,5 +85,8 @@ def make_fast_tick(node, fallback):
     if n_effort != 1 or any(n for _at, n, _f in writer._at[:2]):
         return fallback
     template = writer.serialize(0, effort=(0.0,))
-    return _FastTick(node, fallback, constants, JointReading, _track_output,
-                              RCLError, template, stamp_at, value_at)
+    tick = _FastTick(node, fallback, constants, JointReading, _track_output, RCLError,
+                     template, stamp_at, value_at)
+    state = node._state_cdr  # the servo state, for its listeners (the recorder)
+    tick.set_state_template(state._template, state._data_at)
+    return tick

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 import random
+import time
 
 import pytest
 import rclpy
+import rclpy.executors
 from joint_slave import fast_tick
 from joint_slave.node import SlaveNode
 from lower_body_msgs_py.joints import ALL_JOINTS
@@ -129,6 +131,62 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
         assert c.ticks > 1000, f'only {c.ticks} of {fast.ticks} ticks in C: the test is moot'
         assert c.fallbacks > 100
     finally:
+        fast.destroy_node()
+        reference.destroy_node()
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(context, mode):
+    """The recorder listening: the C tick publishes the servo state itself (the C tick had
+    handed every such tick to Python). Every state the reference publishes, the fast twin
+    publishes too, with the same bytes: from Python where it fell back (captured), from C
+    otherwise (taken off DDS by a raw reader of the topic)."""
+    from lower_body_msgs_py import qos, topics
+    from std_msgs.msg import Float64MultiArray
+
+    fast, reference = _twins(context, mode, 'realtime')
+    listener = rclpy.create_node('state_listener', context=context)
+    from_c: list[bytes] = []
+    listener.create_subscription(Float64MultiArray, topics.state(JOINT), from_c.append,
+                                 qos.CONTROL, raw=True)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(listener)
+    published: dict[str, list[bytes]] = {'fast': [], 'reference': []}
+    try:
+        for name, node in (('fast', fast), ('reference', reference)):
+            node._state_readers = 1  # as the matched event would set it
+            node.pub_state.publish = published[name].append  # Python's publishes, captured
+        end = time.monotonic() + 10
+        while fast.pub_state.get_subscription_count() == 0 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        lim = fast.servo.config.limits
+        rng = random.Random(f'state-{mode}')
+        t, in_c = 0, 0
+        for k in range(800):
+            if rng.random() < 0.25 or k == 0:
+                sp = _setpoint(rng, t, lim.lower_rad, lim.upper_rad)
+                for node in (fast, reference):
+                    node._on_valid_setpoint(sp)
+            t += STEP_NS
+            q, v = _reading(rng, lim.lower_rad, lim.upper_rad)
+            raw = _states(t, q, v)
+            before = (fast._tick_callback.states, len(published['fast']))
+            fast._tick_callback(raw)
+            reference._on_joint_states_raw(raw)
+            if fast._tick_callback.states > before[0]:  # published in C: wait for it
+                in_c += 1
+                end = time.monotonic() + 5
+                while not from_c and time.monotonic() < end:
+                    executor.spin_once(timeout_sec=0.01)
+                assert from_c, f'message {k}: the C tick\'s state never arrived'
+                published['fast'].append(from_c.pop(0))
+            assert published['fast'] == published['reference'], f'message {k} differs'
+            for node in (fast, reference):
+                node._state_readers = 1  # the watchdog would refresh it from the graph
+        assert in_c > 300, f'only {in_c} states published in C: the test is moot'
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
         fast.destroy_node()
         reference.destroy_node()
 
