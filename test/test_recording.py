@@ -53,6 +53,8 @@ def run(tmp_path_factory):
         for j in RIGHT:
             node = nodes[f'{j}_slave']
             node.pub_state = _Tap(node.pub_state, live[j])
+            if hasattr(node._tick_callback, 'set_state_template'):  # the C tick's own
+                node._tick_callback.set_state_template(None)  # publish would pass the tap
 
     spec = StackSpec(duration_s=0.25, settle_s=0.05, record=str(path))
     nodes = run_inprocess(spec, timeout_s=120, started=started)

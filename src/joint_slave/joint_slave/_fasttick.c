@@ -595,6 +595,11 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
 {
     Py_buffer tmpl;
     Py_ssize_t data_at;
+    if (PyTuple_GET_SIZE(args) == 1 && PyTuple_GET_ITEM(args, 0) == Py_None) {
+        PyMem_Free(self->state_template); /* None: Python publishes the state again */
+        self->state_template = NULL;
+        Py_RETURN_NONE;
+    }
     if (!PyArg_ParseTuple(args, "y*n", &tmpl, &data_at)) { return NULL; }
     if (data_at < 0 || data_at + 9 * 8 != tmpl.len) {
         PyBuffer_Release(&tmpl);
@@ -620,7 +625,8 @@ static PyObject *FastTick_get_states(FastTick *self, void *closure)
 static PyMethodDef FastTick_methods[] = {
     {"set_state_template", (PyCFunction)FastTick_set_state_template, METH_VARARGS,
      "set_state_template(template, data_at): publish the servo state here too (the "
-     "Float64MultiArrayWriter's bytes, its nine values at data_at)."},
+     "Float64MultiArrayWriter's bytes, its nine values at data_at); "
+     "set_state_template(None): hand such ticks to Python again."},
     {"reading", (PyCFunction)FastTick_reading, METH_NOARGS,
      "The JointReading of the last tick taken here (None before one)."},
     {"output", (PyCFunction)FastTick_output, METH_NOARGS,
