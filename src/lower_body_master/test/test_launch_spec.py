@@ -43,3 +43,5 @@ def test_rt_priority_with_a_recorder_is_refused_on_two_cpus_and_allowed_on_more(
     assert check_rt_priority(args, cpus=8) == ''
     args.rt_priority = 0
     assert check_rt_priority(args, cpus=2) == ''
+    lockstep = parse_args(['--rt-priority', '50', '--record', 'run.mcap'])  # ignored there
+    assert check_rt_priority(lockstep, cpus=2) == ''

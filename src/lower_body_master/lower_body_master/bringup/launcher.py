@@ -206,7 +206,8 @@ def check_rt_priority(args: argparse.Namespace, cpus: int | None = None) -> str:
     ``--tf`` and ``--foxglove`` were not measured with it.
     """
     cpus = os.cpu_count() if cpus is None else cpus
-    if args.rt_priority and args.record and (cpus or 1) <= SMALL_MACHINE_CPUS:
+    if args.rt_priority and args.record and args.clock_mode == 'realtime' \
+            and (cpus or 1) <= SMALL_MACHINE_CPUS:  # lockstep ignores the priority
         return (f'--rt-priority with --record on {cpus} CPUs: the 1 kHz loop under SCHED_FIFO '
                 'and the recorder need more than this machine has (measured: the master '
                 'starved and the slaves braked); drop one of them')
