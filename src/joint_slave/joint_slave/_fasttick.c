@@ -55,6 +55,7 @@ typedef struct {
     Py_ssize_t effort_len, effort_stamp_at, effort_value_at;
     unsigned char *state_template;  /* the servo-state message (set_state_template), its */
     Py_ssize_t state_len, state_data_at; /* nine values at state_data_at; NULL: Python's */
+    unsigned char *state_buf;       /* state_len bytes: the template, values patched in */
     long long states;    /* servo states published here */
     long long ticks;     /* ticks taken here, for the tests and the bench */
     int has_last;        /* the values of the last tick taken here */
@@ -321,8 +322,7 @@ static int publish_state(FastTick *self, PyObject *node, long long t, double q, 
     if (publisher == NULL) { return -1; }
     const double values[9] = {(double)t * 1e-9, q, v, out->effort, out->error, out->current,
                               out->voltage, (double)out->saturated, (double)MODE_TRACK};
-    unsigned char *buf = PyMem_Malloc((size_t)self->state_len);
-    if (buf == NULL) { PyErr_NoMemory(); return -1; }
+    unsigned char *buf = self->state_buf; /* the GIL is held: one tick at a time */
     memcpy(buf, self->state_template, (size_t)self->state_len);
     memcpy(buf + self->state_data_at, values, sizeof values); /* little-endian, as CDR here */
     rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
@@ -330,7 +330,6 @@ static int publish_state(FastTick *self, PyObject *node, long long t, double q, 
     msg.buffer_length = msg.buffer_capacity = (size_t)self->state_len;
     msg.allocator = rcutils_get_default_allocator();
     rcl_ret_t ret = rcl_publish_serialized_message(publisher, &msg, NULL);
-    PyMem_Free(buf);
     if (ret != RCL_RET_OK) {
         PyErr_Format(self->error_type, "failed to publish the servo state: %s",
                      rcl_get_error_string().str);
@@ -547,6 +546,7 @@ static void FastTick_dealloc(FastTick *self)
     Py_CLEAR(self->servo_key);
     PyMem_Free(self->effort_template);
     PyMem_Free(self->state_template);
+    PyMem_Free(self->state_buf);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -597,7 +597,8 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
     Py_ssize_t data_at;
     if (PyTuple_GET_SIZE(args) == 1 && PyTuple_GET_ITEM(args, 0) == Py_None) {
         PyMem_Free(self->state_template); /* None: Python publishes the state again */
-        self->state_template = NULL;
+        PyMem_Free(self->state_buf);
+        self->state_template = self->state_buf = NULL;
         Py_RETURN_NONE;
     }
     if (!PyArg_ParseTuple(args, "y*n", &tmpl, &data_at)) { return NULL; }
@@ -607,10 +608,16 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
         return NULL;
     }
     unsigned char *copy = PyMem_Malloc((size_t)tmpl.len);
-    if (copy == NULL) { PyBuffer_Release(&tmpl); return PyErr_NoMemory(); }
+    unsigned char *buf = PyMem_Malloc((size_t)tmpl.len);
+    if (copy == NULL || buf == NULL) {
+        PyMem_Free(copy); PyMem_Free(buf); PyBuffer_Release(&tmpl);
+        return PyErr_NoMemory();
+    }
     memcpy(copy, tmpl.buf, (size_t)tmpl.len);
     PyMem_Free(self->state_template);
+    PyMem_Free(self->state_buf);
     self->state_template = copy;
+    self->state_buf = buf;
     self->state_len = tmpl.len;
     self->state_data_at = data_at;
     PyBuffer_Release(&tmpl);

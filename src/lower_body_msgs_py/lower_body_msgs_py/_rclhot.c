@@ -327,6 +327,13 @@ static int take_and_call(PyObject *executor, rcl_subscription_t *sub, PyObject *
     return 1;
 }
 
+/* take_and_call() on the subscription whose rcl pointer is item. */
+static int serve_reader(PyObject *executor, PyObject *item, PyObject *callback, int drain)
+{
+    rcl_subscription_t *sub = as_pointer(item);
+    return sub == NULL ? -1 : take_and_call(executor, sub, callback, drain);
+}
+
 PyDoc_STRVAR(serve_doc,
 "serve(executor, wait_set_ptr, subscriptions, timers, guards, deadline_ns, callbacks,\n"
 "      lazy, lazy_callbacks) -> (subs, timers, guards) | None\n\n"
@@ -390,15 +397,12 @@ static PyObject *serve(PyObject *self, PyObject *args)
             }
         }
         for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(lazy); ++i) {
-            rcl_subscription_t *sub = as_pointer(PyTuple_GET_ITEM(lazy, i));
-            if (sub == NULL) {
+            int r = serve_reader(executor, PyTuple_GET_ITEM(lazy, i),
+                                 PyTuple_GET_ITEM(lazy_callbacks, i), 1);
+            if (r < 0) {
                 return NULL;
             }
-            int r = take_and_call(executor, sub, PyTuple_GET_ITEM(lazy_callbacks, i), 1);
-            if (r <= 0) {
-                if (r < 0) {
-                    return NULL;
-                }
+            if (r == 0) {
                 Py_RETURN_NONE;
             }
         }
@@ -416,16 +420,12 @@ static PyObject *serve(PyObject *self, PyObject *args)
             }
         }
         for (Py_ssize_t k = 0; k < count; ++k) {
-            Py_ssize_t i = ready[k];
-            rcl_subscription_t *sub = as_pointer(PyTuple_GET_ITEM(subs, i));
-            if (sub == NULL) {
+            int r = serve_reader(executor, PyTuple_GET_ITEM(subs, ready[k]),
+                                 PyTuple_GET_ITEM(callbacks, ready[k]), 0);
+            if (r < 0) {
                 return NULL;
             }
-            int r = take_and_call(executor, sub, PyTuple_GET_ITEM(callbacks, i), 0);
-            if (r <= 0) {
-                if (r < 0) {
-                    return NULL;
-                }
+            if (r == 0) {
                 Py_RETURN_NONE;
             }
         }
