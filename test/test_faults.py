@@ -301,13 +301,15 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
               f'({(latched[0, 0] - t_stop) * 1e3:.0f} ms wall after SIGSTOP); final mode after '
               f'enable: {modes[-1, 1]:.0f}')
         # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
-        # got (the recorder may have seen one or two more the frozen master had in flight);
+        # got (the recorder may have seen one or two more the frozen master had in flight,
+        # or one fewer: its copy of the last one lost and repaired by the reliable writer
+        # only after SIGCONT, so left out above; seen once: held 104 ms after);
         # the two timeouts measured from the same expiry differ by exactly 0.2 s. The servo
         # sees time only at its ticks (the readings it gets: best effort, so one may be
         # skipped under load): each mode change lies after the tick before the first state
         # showing it and at or before that state, so 0.2 s lies between
         # (tick before brake - first hold) and (first brake - tick before hold).
-        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.002 + 1e-9, (seen, story[-6000:])
+        assert 0.1 - 0.011 <= hold_s <= 0.1 + 0.005 + 0.002 + 1e-9, (seen, story[-6000:])
         stamps = np.unique(modes[:, 2])
         before_hold = stamps[stamps < held[0, 2]][-1]
         before_brake = stamps[stamps < latched[0, 2]][-1]

@@ -1,7 +1,7 @@
 """ament_python package lower_body_sim (also installable with pip)."""
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'lower_body_sim'
 
@@ -11,8 +11,16 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
+# The sim's nominal effort-command callback in C (lower_body_sim/_effortgate.c, see
+# effort_gate.py): Python's C API only. Optional: without it the sim takes every command in
+# Python.
+_effort_gate = Extension(f'{package_name}._effortgate',
+                         sources=[f'{package_name}/_effortgate.c'],
+                         extra_compile_args=['-O2', '-std=c11'], optional=True)
+
 setup(
     name=package_name,
+    ext_modules=[_effort_gate],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

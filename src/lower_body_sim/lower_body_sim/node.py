@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 
+from .effort_gate import in_c, make_effort_gate
 from .lockstep import ResendBackoff, StepBarrier
 from .physics import PybulletLowerBody
 from .probe import StepProbe
@@ -174,10 +175,12 @@ class SimNode(Node):
         self.lost = self.watch.lost
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         self._heartbeats = {}
+        self._command_callbacks = {}  # the nominal answer in C, every other in Python
         for joint in self.driven:
-            self.create_subscription(
-                JointState, topics.effort_command(joint),
-                lambda m, j=joint: self._on_command_raw(j, m), qos.LOOP_READER, raw=True)
+            self._command_callbacks[joint] = callback = make_effort_gate(
+                self, joint, lambda m, j=joint: self._on_command_raw(j, m))
+            self.create_subscription(JointState, topics.effort_command(joint), callback,
+                                     qos.LOOP_READER, raw=True)
             self._heartbeats[joint] = self.create_subscription(  # liveliness only, no samples
                 Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
@@ -189,8 +192,10 @@ class SimNode(Node):
             self.create_timer(dt, self._on_realtime_tick, clock=wall)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         self.create_timer(0.05, self._poll_watch, clock=wall)
+        gate = 'C' if all(map(in_c, self._command_callbacks.values())) else 'Python'
         self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
-                               f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}')
+                               f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}, '
+                               f'effort commands in {gate}')
         self.barrier.open(0)
         if self._started:
             self._publish_state()

@@ -123,14 +123,17 @@ def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
 
 
 #: The loop's C paths off: the executor's hot wait through rclpy's binding, the slaves'
-#: tick in Python (runtime.HOT_PATH_ENV, joint_slave.fast_tick.ENV).
-PYTHON_PATHS = {'LOWER_BODY_HOT_PATH': 'python', 'LOWER_BODY_FAST_TICK': '0'}
+#: tick and the sim's effort commands in Python (runtime.HOT_PATH_ENV,
+#: joint_slave.fast_tick.ENV, lower_body_sim.effort_gate.ENV).
+PYTHON_PATHS = {'LOWER_BODY_HOT_PATH': 'python', 'LOWER_BODY_FAST_TICK': '0',
+                'LOWER_BODY_EFFORT_GATE': '0'}
 
 
 def bench_native_ab(repeat: int, window_s: float) -> dict[str, dict]:
     """The loop in Python (rclpy's binding, the Python tick) vs its C paths (the
     executor's hot wait over rcl, ``_rclhot.c``; the slaves' nominal tick,
-    ``_fasttick.c``), N5-ppd lockstep."""
+    ``_fasttick.c``; the sim's nominal effort command, ``_effortgate.c``), N5-ppd
+    lockstep."""
     return bench_ab('C paths', {'python': {'env': PYTHON_PATHS}, 'c': {}}, repeat, window_s)
 
 

@@ -1,0 +1,67 @@
+"""The sim's effort-command callback in C (``_effortgate.c``) for the nominal answer.
+
+In lockstep the sim takes N effort commands per step, and all but the last only record an
+answer: read the command, count it for the latency probe, keep it as the joint's newest,
+file it with the barrier, push the re-send back. With seven processes on two cores each
+such callback runs on cold caches, several times its warm cost, on the sim's thread, the
+loop's critical path (issue 6). ``EffortGate`` does exactly this in C:
+
+- The Python callback (``SimNode._on_command_raw`` and ``_on_command``) is the reference.
+  The gate first decides, changing nothing, whether a message is that case: the layout the
+  joint's ``JointEntryReader`` knows, a command for this joint with one finite effort, a
+  stamp that is not negative, and (in lockstep) an answer to the open step that is this
+  joint's first and not the one that completes the step; not the answer that completes the
+  probe's latency sample either. Then it makes the changes the Python path makes, in its
+  order, on the same objects.
+- Everything else goes to the Python callback untouched: a new or malformed layout, a
+  rejected command, an answer for another step or a second one (the barrier counts those),
+  and the completing answer, so that the step itself (physics, the next ``/joint_states``)
+  and every watchdog stay Python's. In real time only the probe and the newest-command
+  arrays are written, as in Python.
+
+``test_effort_gate.py`` feeds a sim with the gate and one without the same random and
+boundary messages and compares their state after each one. ``LOWER_BODY_EFFORT_GATE=0``
+turns it off (for comparison: ``make bench``); where the extension was not built the sim
+takes every command in Python.
+"""
+from __future__ import annotations
+
+import inspect
+import os
+
+from lower_body_msgs_py.joints import ALL_JOINTS
+
+try:
+    from . import _effortgate
+except ImportError:  # not built (no compiler): Python takes every command
+    _effortgate = None
+else:
+    class _EffortGate(_effortgate.EffortGate):
+        """The C type with a signature: rclpy inspects a callback's to decide whether it
+        takes the message info too (this one takes the message only)."""
+
+        __signature__ = inspect.signature(lambda raw: None)
+
+#: Environment variable: ``0`` takes every command in Python even where the gate is built.
+ENV = 'LOWER_BODY_EFFORT_GATE'
+
+
+def available() -> bool:
+    """The gate is built and not turned off."""
+    return _effortgate is not None and os.environ.get(ENV, '1') != '0'
+
+
+def in_c(callback) -> bool:
+    """``callback`` is the C gate (not its Python fallback)."""
+    return _effortgate is not None and isinstance(callback, _effortgate.EffortGate)
+
+
+def make_effort_gate(node, joint: str, fallback):
+    """The C callback of ``joint``'s effort commands for ``node`` (a ``SimNode``), handing
+    every other case to ``fallback`` (bytes -> None); ``fallback`` itself where the gate is
+    not available."""
+    if not available():
+        return fallback
+    return _EffortGate(node, joint, ALL_JOINTS.index(joint), fallback,
+                       node.clock_mode == 'lockstep', node._command_readers[joint], node.probe,
+                       node.barrier, node.resend)

@@ -1,0 +1,174 @@
+"""The sim's C effort gate (``_effortgate.c``) against its reference, the Python callback.
+
+Two sims drive the same joints and take the same effort-command messages: one through the
+C gate, one through ``SimNode._on_command_raw`` only. After every message both must be in
+the same state, to the bit: the step, the barrier (open stamp, who answered, who is
+expected, the efforts, the ignored count), the latency probe's counts, the newest commands
+and their stamps, the rejected count, the re-send schedule, the brakes, the physics state
+and the applied torques. The messages cover the nominal answer and every case the gate
+hands to Python (the completing answer, duplicates, older and newer steps, a joint lost and
+back, other layouts, a command for another joint, two efforts, non-finite efforts, negative
+stamps, truncated bytes), in lockstep and real time; the gate must have taken a good share
+of the answers, or the test says nothing.
+"""
+from __future__ import annotations
+
+import math
+import random
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from lower_body_msgs_py.cdr import JointStateWriter
+from lower_body_msgs_py.joints import leg_joints
+from lower_body_sim import effort_gate
+from lower_body_sim.node import SimNode
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+pytestmark = [pytest.mark.dds,
+              pytest.mark.skipif(effort_gate._effortgate is None, reason='C gate not built')]
+DRIVEN = list(leg_joints('right'))
+STEP_NS = 1_000_000
+_WRITERS = {j: JointStateWriter([j], 0, 0, 1) for j in DRIVEN}  # a slave's layout
+
+
+@pytest.fixture
+def context():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+def _twins(context, monkeypatch, clock_mode: str):
+    def sim(name):
+        return SimNode(name, context=context, parameter_overrides=[
+            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value=clock_mode)])
+    gated = sim('gated_sim')
+    monkeypatch.setenv(effort_gate.ENV, '0')
+    reference = sim('reference_sim')
+    monkeypatch.delenv(effort_gate.ENV)
+    assert all(map(effort_gate.in_c, gated._command_callbacks.values()))
+    assert not any(map(effort_gate.in_c, reference._command_callbacks.values()))
+    return gated, reference
+
+
+def _command(joint: str, t_ns: int, effort: float) -> bytes:
+    return _WRITERS[joint].serialize(t_ns, effort=(effort,))
+
+
+def _message(joint: str, **fields) -> bytes:
+    t_ns = fields.pop('t_ns')
+    msg = JointState(**fields)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    return serialize_message(msg)
+
+
+def _odd(rng: random.Random, joint: str, t_ns: int) -> bytes:
+    """A message on ``joint``'s topic that is not its slave's nominal answer."""
+    other = rng.choice([j for j in DRIVEN if j != joint])
+    e = rng.uniform(-30.0, 30.0)
+    return rng.choice([
+        lambda: _command(joint, t_ns, rng.choice([math.nan, math.inf, -math.inf])),
+        lambda: _command(joint, t_ns - STEP_NS, e),                 # an older step
+        lambda: _command(joint, t_ns + STEP_NS, e),                 # a step not open yet
+        lambda: _command(joint, -STEP_NS, e),                       # a negative stamp
+        lambda: _command(other, t_ns, e),                           # another joint's
+        lambda: _command(joint, t_ns, e)[:-3],                      # truncated
+        lambda: _message(joint, t_ns=t_ns, name=[joint], position=[0.1], effort=[e]),
+        lambda: _message(joint, t_ns=t_ns, name=[joint, other], effort=[e, e]),
+        lambda: _message(joint, t_ns=t_ns, name=[joint], effort=[]),
+    ])()
+
+
+def _state_of(sim: SimNode):
+    b, p, r = sim.barrier, sim.probe, sim.resend
+    q, v = sim.physics.read()
+    return (sim.step, b.stamp_ns, sorted(b._have), sorted(b.expected), b._efforts.tobytes(),
+            b.ignored, list(p._step_of), list(p._answers), p.samples, sim._latest.tobytes(),
+            sim._latest_stamp.tobytes(), sim.rejected, r._interval, r.resent,
+            sim.deadline_misses, sim.braked.tobytes(), q.tobytes(), v.tobytes(),
+            np.asarray(sim.applied).tobytes())
+
+
+def _feed(sims, joint: str, raw: bytes) -> None:
+    for sim in sims:
+        sim._command_callbacks[joint](raw)
+    assert _state_of(sims[0]) == _state_of(sims[1])
+
+
+def _taken(sim: SimNode) -> int:
+    return sum(cb.taken for cb in sim._command_callbacks.values())
+
+
+def test_lockstep_answers_leave_both_sims_in_the_same_state(context, monkeypatch):
+    gated, reference = _twins(context, monkeypatch, 'lockstep')
+    sims = (gated, reference)
+    rng = random.Random(6)
+    steps = 300
+    for _ in range(steps):
+        t = gated.stamp_ns
+        assert reference.stamp_ns == t
+        if rng.random() < 0.04:  # a slave lost, or back (the barrier's expected set)
+            joint = rng.choice(DRIVEN)
+            what = 'back' if joint in gated.lost or rng.random() < 0.3 else 'lost'
+            for sim in sims:
+                sim.lost.discard(joint) if what == 'back' else sim.lost.add(joint)
+                sim._apply(joint, what)
+            assert _state_of(gated) == _state_of(reference)
+            if gated.stamp_ns != t:
+                continue
+        for joint in rng.sample(DRIVEN, len(DRIVEN)):
+            if rng.random() < 0.08:
+                _feed(sims, joint, _odd(rng, joint, t))
+            _feed(sims, joint, _command(joint, t, rng.uniform(-40.0, 40.0)))
+            if rng.random() < 0.05:  # a re-sent step answered again
+                _feed(sims, joint, _command(joint, t, rng.uniform(-40.0, 40.0)))
+            if gated.stamp_ns != t:
+                break
+        for joint in gated.barrier.missing:  # answers lost to odd messages above
+            _feed(sims, joint, _command(joint, t, 0.5))
+        assert gated.stamp_ns == t + STEP_NS
+    fallbacks = sum(cb.fallbacks for cb in gated._command_callbacks.values())
+    assert _taken(gated) > 2.5 * steps, (_taken(gated), fallbacks)  # ~4 of 5 answers
+    assert fallbacks >= steps  # the completing answers at least
+    assert gated.rejected > 0 and gated.barrier.ignored > 0
+
+
+def test_real_time_answers_leave_both_sims_in_the_same_state(context, monkeypatch):
+    gated, reference = _twins(context, monkeypatch, 'realtime')
+    sims = (gated, reference)
+    rng = random.Random(7)
+    steps = 300
+    for _ in range(steps):
+        t = gated.stamp_ns
+        for joint in rng.sample(DRIVEN, len(DRIVEN)):
+            r = rng.random()
+            if r < 0.08:
+                _feed(sims, joint, _odd(rng, joint, t))
+            elif r < 0.12:
+                continue  # late: a deadline miss
+            _feed(sims, joint, _command(joint, t - (STEP_NS if r < 0.2 else 0),
+                                        rng.uniform(-40.0, 40.0)))
+        for sim in sims:
+            sim._on_realtime_tick()
+        assert _state_of(gated) == _state_of(reference)
+    assert _taken(gated) > 2.5 * steps
+    assert gated.deadline_misses > 0
+
+
+def test_an_answer_taken_in_c_pushes_the_re_send_back(context, monkeypatch):
+    """ResendBackoff.progressed at the answer's time: the next re-send is first_s away."""
+    gated, _ = _twins(context, monkeypatch, 'lockstep')
+    joint = DRIVEN[0]
+    gated._command_callbacks[joint](_command(joint, gated.stamp_ns, 1.0))  # learns the layout
+    gated._advance(np.zeros(len(gated.applied)))  # the next step, nothing answered yet
+    time.sleep(0.02)
+    before = gated._command_callbacks[joint].taken
+    gated._command_callbacks[joint](_command(joint, gated.stamp_ns, 1.0))
+    assert gated._command_callbacks[joint].taken == before + 1
+    assert gated.resend._due_s == pytest.approx(time.monotonic() + gated.resend.first_s,
+                                                abs=5e-3)
