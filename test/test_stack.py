@@ -74,6 +74,18 @@ def test_multi_process_run_through_the_launcher_equals_the_in_process_run(runs):
         first_difference(t_a[:n], q_l[:n], v_l[:n], q_a[:n], v_a[:n]), errors[-30:])
 
 
+def test_the_launchers_recording_hears_every_slave_from_the_first_step(runs):
+    """The sim starts once every node reads /joint_states, and the recorder reads it only
+    once it hears the rest of the loop: every slave's servo state is there from step 0,
+    one per step, however late discovery matched its writers."""
+    _code, _children, rec, (t_l, _q, _v, _), _errors = runs['launcher']
+    for joint in JOINTS:
+        t = rec.joints[joint].t_s
+        assert t[0] == 0.0, (joint, t[:3])
+        assert np.allclose(np.diff(t), 1e-3), joint
+        assert len(t) >= len(t_l) - 1, joint  # the last may have been in flight
+
+
 def test_launcher_leaves_no_process_behind(runs):
     _code, children, _rec, _states, _errors = runs['launcher']
     assert len(children) == 1 + 1 + len(JOINTS) + 1  # sim, master, slaves, recorder

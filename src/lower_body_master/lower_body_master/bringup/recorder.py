@@ -122,16 +122,48 @@ class RecorderNode(Node):
         self._seq: dict[str, int] = {}
         self._first_ns = self._last_ns = None
         self.count = 0
+        self.hold_s = params.number(
+            self, 'hold_joint_states_s', 0.0,
+            'Subscribe to /joint_states only once every other topic of the loop has its '
+            'publisher, waiting at most this long [s, wall] (0: at once). A sim that waits '
+            'for this node\'s /joint_states reader (the launcher\'s, wait_for_nodes) then '
+            'starts only when the recording can hear the whole loop, so no slave\'s first '
+            'commands are missing from it.', minimum=0.0)
         self._recorded: dict[str, object] = {}
-        for topic, datatype in known_topics(joints).items():
-            self._subscribe(topic, datatype)
+        known = known_topics(joints)
+        for topic, datatype in known.items():
+            if topic != topics.JOINT_STATES or not self.hold_s:
+                self._subscribe(topic, datatype)
         # The loop's topics: once each has its publisher, the recording is complete (logged
         # once, so a test or a user knows when a fault can be injected and seen).
-        self._awaited = sorted(t for t in known_topics(joints)
+        self._awaited = sorted(t for t in known
                                if t not in (topics.JOINT_TRAJECTORY, topics.DIAGNOSTICS,
                                             topics.CLOCK))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._holding = bool(self.hold_s)
+        #: The loop's topics without a publisher when /joint_states was subscribed (held).
+        self.unheard_at_start: list[str] | None = None
+        if self._holding:
+            self._hold_until = time.monotonic() + self.hold_s
+            self._hold_timer = self.create_timer(0.02, self._open_joint_states, clock=wall)
         self.create_timer(0.5, self._scan_graph, clock=wall)
+
+    def _open_joint_states(self) -> None:
+        """Subscribe to /joint_states once the rest of the loop is heard (or at the end of
+        ``hold_joint_states_s``, naming what is still silent)."""
+        silent = [t for t in self._awaited
+                  if t != topics.JOINT_STATES and not self._recorded[t].get_publisher_count()]
+        if silent and time.monotonic() < self._hold_until:
+            return
+        self.unheard_at_start = silent
+        if silent:
+            self.get_logger().warning(
+                f'recorder: no publisher after {self.hold_s:.1f} s on {silent}; recording '
+                '/joint_states anyway (those topics are recorded from their first match on)')
+        self._hold_timer.cancel()
+        self.destroy_timer(self._hold_timer)
+        self._holding = False
+        self._subscribe(topics.JOINT_STATES, KNOWN_TYPES[topics.JOINT_STATES])
 
     def _subscribe(self, topic: str, datatype: str) -> None:
         if topic in self._types:
@@ -177,12 +209,13 @@ class RecorderNode(Node):
 
     def _scan_graph(self) -> None:
         if self._awaited:
-            self._awaited = [t for t in self._awaited
-                             if not self._recorded[t].get_publisher_count()]
+            self._awaited = [t for t in self._awaited if t not in self._recorded
+                             or not self._recorded[t].get_publisher_count()]
             if not self._awaited:
                 self.get_logger().info('recorder: every topic of the loop has its publisher')
         for topic, types in self.get_topic_names_and_types():
-            if topic not in self._types and types and topic.count('/') >= 1:
+            if topic not in self._types and types and topic.count('/') >= 1 and not (
+                    self._holding and topic == topics.JOINT_STATES):
                 try:
                     self._subscribe(topic, types[0])
                 except (FileNotFoundError, ImportError, AttributeError, ValueError):

@@ -18,6 +18,9 @@ from ..trajectory import paper_experiment
 
 #: Tasks whose duration_s is the walk's duration (ramps included).
 GAIT_TASKS = ('walk', 'turn')
+#: The recorder holds its /joint_states reader (the sim's start gate) until it hears every
+#: other topic of the loop, at most this long [s] (``hold_joint_states_s``).
+RECORDER_HOLD_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -124,7 +127,8 @@ class StackSpec:
         if self.record:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_master.bringup.recorder',
                                   {**common, 'output': self.record, 'joints': joints,
-                                   'run_info': json.dumps(self.run_info())}))
+                                   'run_info': json.dumps(self.run_info()),
+                                   'hold_joint_states_s': RECORDER_HOLD_S}))
         if self.tf:
             specs.append(NodeSpec('state_publisher', 'robot_state_publisher',
                                   'lower_body_description.state_publisher',
