@@ -121,6 +121,9 @@ def test_every_message_decodes_and_counts_match_the_run(run):
     recorded = len(stamps)
     assert stamps == {k * 1_000_000 for k in range(recorded)}
     assert recorded in (sim.step, sim.step + 1)
+    timing = report.read_recording(path).timing  # the report's Timing, from the file alone
+    assert timing.steps == recorded and timing.sim_s == pytest.approx((recorded - 1) * 1e-3)
+    assert timing.sim_values['clock_mode'] == 'lockstep' and timing.wall_s > 0
     assert all(list(m.name) == list(ALL_JOINTS) for m in decoded[topics.JOINT_STATES])
     clock_ns = {m.clock.sec * 10**9 + m.clock.nanosec for m in decoded[topics.CLOCK]}
     last_clock = max(clock_ns)  # /clock every 10 steps, the last possibly in flight

@@ -148,7 +148,10 @@ class SimNode(Node):
         self.barrier = StepBarrier(self.driven, ALL_JOINTS)
         self.step = 0
         self.applied = np.zeros(len(ALL_JOINTS))
-        self.deadline_misses = 0
+        self.deadline_misses = 0  # late or missing commands, per joint and step
+        self.missed_steps = 0  # real-time steps some driven joint's command was late for
+        self.realtime_steps = 0
+        self._window_from = (0, 0)  # (realtime_steps, missed_steps) at the last diagnostics
         self.rejected = 0
         self.braked = np.zeros(len(ALL_JOINTS), bool)
         self._brake_at = np.full(len(ALL_JOINTS), np.nan)
@@ -332,16 +335,20 @@ class SimNode(Node):
             self._stepping_since = time.monotonic()
         efforts = np.zeros(len(ALL_JOINTS))
         expected = self.stamp_ns
+        late = 0
         for joint in self.driven:
             i = ALL_JOINTS.index(joint)
             age_s = (expected - self._latest_stamp[i]) * 1e-9
             if self._latest_stamp[i] != expected:
-                self.deadline_misses += 1
+                late += 1
             if self._latest_stamp[i] < 0 or age_s > self.command_timeout_s or joint in self.lost:
                 self.braked[i] = True
             else:
                 self.braked[i] = False
                 efforts[i] = self._latest[i]
+        self.deadline_misses += late
+        self.missed_steps += late > 0
+        self.realtime_steps += 1
         self._advance(efforts)
 
     def _publish_state(self) -> None:
@@ -357,14 +364,31 @@ class SimNode(Node):
             self.pub_clock.publish(self._clock)
         self.probe.published(self.step)
 
+    def next_diagnostic_values(self) -> dict[str, object]:
+        """What the next ``/diagnostics`` reports; in real time the steps missed since the last
+        report too (``missed_steps_recent``: steps, of ``realtime_steps_recent``, for which
+        some driven joint's command had not arrived by the next step), so a reader gets
+        the current rate and not one diluted by, or dominated by, the start-up."""
+        steps0, missed0 = self._window_from
+        self._window_from = (self.realtime_steps, self.missed_steps)
+        recent = self.realtime_steps - steps0
+        realtime = {'realtime_steps': self.realtime_steps, 'missed_steps': self.missed_steps,
+                    'realtime_steps_recent': recent,
+                    'missed_steps_recent': self.missed_steps - missed0,
+                    'missed_steps_recent_percent':
+                        f'{100.0 * (self.missed_steps - missed0) / recent:.2f}' if recent
+                        else 'nan'} if self.clock_mode == 'realtime' else {}
+        return {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
+                'lost_slaves': ','.join(sorted(self.lost)),
+                'deadline_misses': self.deadline_misses, **realtime,
+                'rejected_commands': self.rejected,
+                'ignored_answers': self.barrier.ignored, 'resent_steps': self.resend.resent,
+                'waiting_for': ','.join(self.barrier.missing),
+                'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
+                **self.probe.values()}
+
     def _publish_diagnostics(self) -> None:
-        values = {'step': self.step, 'sim_time_s': f'{self.stamp_ns * 1e-9:.3f}',
-                  'lost_slaves': ','.join(sorted(self.lost)),
-                  'deadline_misses': self.deadline_misses, 'rejected_commands': self.rejected,
-                  'ignored_answers': self.barrier.ignored, 'resent_steps': self.resend.resent,
-                  'waiting_for': ','.join(self.barrier.missing),
-                  'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
-                  **self.probe.values()}
+        values = self.next_diagnostic_values()
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR if self.lost else
                                   DiagnosticStatus.OK, name='lower_body_sim',
                                   hardware_id='pybullet', message=self.clock_mode,

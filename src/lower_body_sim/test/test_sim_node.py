@@ -86,3 +86,41 @@ def test_lockstep_start_waits_for_the_named_subscribers_not_for_a_count():
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
+
+
+def test_real_time_diagnostics_count_missed_steps_per_step_and_per_report():
+    """A step is missed when some driven joint's command for it has not arrived by the next
+    step: counted once per step (``missed_steps``; ``deadline_misses`` counts per joint),
+    and per /diagnostics report (the ``_recent`` keys), so the current rate is not the
+    run's average."""
+    from lower_body_msgs_py.cdr import JointStateWriter
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        sim = SimNode(context=context, parameter_overrides=[
+            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')])
+        writers = {j: JointStateWriter([j], 0, 0, 1) for j in DRIVEN}
+
+        def steps(n: int, late: set[str]) -> None:
+            for _ in range(n):
+                for j in DRIVEN:
+                    if j not in late:
+                        raw = writers[j].serialize(sim.stamp_ns, effort=(0.0,))
+                        sim._command_callbacks[j](raw)
+                sim._on_realtime_tick()
+
+        sim.next_diagnostic_values()  # the window starts here
+        steps(6, set())
+        steps(3, {DRIVEN[0]})
+        steps(1, set(DRIVEN))
+        first = sim.next_diagnostic_values()
+        steps(10, set())
+        second = sim.next_diagnostic_values()
+        assert (sim.realtime_steps, sim.missed_steps, sim.deadline_misses) == (20, 4, 5)
+        assert (first['realtime_steps_recent'], first['missed_steps_recent'],
+                first['missed_steps_recent_percent']) == (10, 4, '40.00')
+        assert (second['realtime_steps_recent'], second['missed_steps_recent'],
+                second['missed_steps_recent_percent']) == (10, 0, '0.00')
+        sim.destroy_node()
+    finally:
+        context.try_shutdown()

@@ -18,8 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from lower_body_description.actuators import load_actuators
 from lower_body_msgs_py import topics
+from lower_body_msgs_py.cdr import header_stamp_ns_from_cdr
+from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import paper_number
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS
 from mcap.exceptions import McapError
@@ -67,11 +70,28 @@ class JointSeries:
 
 
 @dataclass(frozen=True)
+class RunTiming:
+    """How the run went in time, from its recording: the /joint_states the sim published
+    (their stamps and the wall time they were recorded at) and the sim's /diagnostics."""
+
+    steps: int              # distinct /joint_states stamps
+    sim_s: float            # from the first to the last of them
+    wall_s: float           # recorded (wall time) between those two
+    sim_values: dict        # the sim's last /diagnostics key/values ({} if none recorded)
+    window_miss_percent: list  # real time: missed steps per /diagnostics report (>= 100 steps)
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else math.nan
+
+
+@dataclass(frozen=True)
 class Recording:
     """What a report needs from one recording."""
 
     run: dict
     joints: dict[str, JointSeries]
+    timing: RunTiming | None = None
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -92,7 +112,9 @@ def read_recording(path: str | Path) -> Recording:
             except (McapError, struct.error):
                 pass
     prefix, suffix = topics.NAMESPACE + '/', '/state'
+    timing = _TimingReader()
     for _schema, channel, message in iter_messages(path):
+        timing.add(channel.topic, message)
         if channel.topic.startswith(prefix) and channel.topic.endswith(suffix):
             joint = channel.topic[len(prefix):-len(suffix)]
             msg = deserialize_message(message.data, Float64MultiArray)
@@ -107,7 +129,49 @@ def read_recording(path: str | Path) -> Recording:
         series[joint] = JointSeries(col['stamp_s'], col['position_rad'], col['error_rad'],
                                     col['effort_nm'], col['current_a'], col['voltage_v'],
                                     col['saturated'] > 0.5)
-    return Recording(run, series)
+    return Recording(run, series, timing.result())
+
+
+class _TimingReader:
+    """Collects :class:`RunTiming` from the messages of a recording, in log order."""
+
+    def __init__(self):
+        self._stamps: set[int] = set()
+        self._first = self._last = None  # (stamp ns, log time ns)
+        self._values: dict = {}
+        self._windows: list[float] = []
+
+    def add(self, topic: str, message) -> None:
+        if topic == topics.JOINT_STATES:
+            try:
+                stamp = header_stamp_ns_from_cdr(message.data)
+            except InvalidInputError:
+                return
+            self._stamps.add(stamp)
+            if self._first is None:
+                self._first = (stamp, message.log_time)
+            self._last = (stamp, message.log_time)
+        elif topic == topics.DIAGNOSTICS:
+            try:
+                msg = deserialize_message(message.data, DiagnosticArray)
+            except RuntimeError:  # rclpy's RMWError: a message we cannot read does not count
+                return
+            for status in msg.status:
+                if status.name != 'lower_body_sim':
+                    continue
+                self._values = {kv.key: kv.value for kv in status.values}
+                self._values['clock_mode'] = status.message
+                try:
+                    if int(self._values.get('realtime_steps_recent', 0)) >= 100:
+                        self._windows.append(float(self._values['missed_steps_recent_percent']))
+                except (KeyError, ValueError):
+                    pass
+
+    def result(self) -> RunTiming | None:
+        if self._first is None:
+            return None
+        return RunTiming(len(self._stamps), (self._last[0] - self._first[0]) * 1e-9,
+                         (self._last[1] - self._first[1]) * 1e-9, self._values, self._windows)
 
 
 def read_joint_states(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
@@ -288,6 +352,37 @@ def _resolution(runs: dict[str, Recording]) -> str:
             'servo sees it only to the nearest count.' + why + '\n\n')
 
 
+def _timing(runs: dict[str, Recording]) -> str:
+    """The Timing section: each run's steps, sim and wall time, misses, latency."""
+    rows = []
+    for mode, rec in runs.items():
+        t = rec.timing
+        if t is None:
+            continue
+        v = t.sim_values
+        clock = v.get('clock_mode') or rec.run.get('clock_mode', '?')
+        if clock == 'realtime' and 'realtime_steps' in v:
+            n, m = int(v['realtime_steps']), int(v['missed_steps'])
+            missed = f'{m} of {n} ({100.0 * m / n:.2f} %)' if n else '–'
+            w = t.window_miss_percent
+            per_report = (f'{np.median(w):.2f} / {max(w):.2f} %' if w else '–')
+        else:
+            missed = per_report = '– (lockstep waits for every answer)'
+        latency = ' / '.join(v.get(f'latency_{k}_us', '–') for k in ('p50', 'p99', 'max'))
+        rows.append(f'| {mode} | {clock} | {t.steps} | {t.sim_s:.3f} | {t.wall_s:.2f} | '
+                    f'{t.real_time_factor:.2f} | {missed} | {per_report} | {latency} |')
+    if not rows:
+        return ''
+    return ('\n## Timing\n\nFrom each recording alone: the `/joint_states` the sim published '
+            '(sim time from the first to the last, and the wall time between their recording) '
+            'and its last `/diagnostics` (a missed step: some slave\'s command for it had not '
+            'arrived by the next step; per report: over each 0.5 s `/diagnostics` window; '
+            'latency: sensor → command over the newest 4096 steps at the end).\n\n'
+            '| run | clock | steps | sim time [s] | wall time [s] | real-time factor | '
+            'missed steps | per report: median / worst | latency p50 / p99 / max [µs] |\n'
+            '|---|---|---|---|---|---|---|---|---|\n' + '\n'.join(rows) + '\n')
+
+
 def write_report(runs: dict[str, Recording], out: Path, extra: str = '') -> Path:
     """``report.md`` and the plots for one or more recordings (keyed by mode)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -309,6 +404,7 @@ gives no final error for joint 1 beyond "reached without oscillation" (shown as 
 {_table(runs)}
 
 {_comparison(runs)}{_resolution(runs)}{_why_smaller(first)}
+{_timing(runs)}
 {extra}
 
 ## Plots
