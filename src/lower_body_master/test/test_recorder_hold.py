@@ -55,29 +55,35 @@ def graph(tmp_path):
     context.try_shutdown()
 
 
-def _reads_joint_states(observer, name: str) -> bool:
-    return any(i.node_name == name
-               for i in observer.get_subscriptions_info_by_topic(topics.JOINT_STATES))
+def _reads_joint_states(observer, name: str, topic: str = topics.JOINT_STATES) -> bool:
+    return any(i.node_name == name for i in observer.get_subscriptions_info_by_topic(topic))
 
 
-def test_the_joint_states_reader_opens_once_the_rest_of_the_loop_is_heard(graph):
+def test_the_joint_states_readers_open_once_the_rest_of_the_loop_is_heard(graph):
+    """Neither /joint_states nor the task-rate copy the sim also publishes (the sim's gate
+    counts a reader of either; the graph scan subscribes to every topic it sees)."""
     recorder, peer, spin_until = graph
     rec = recorder(hold_s=20.0)
     loop = peer('fake_loop')
-    spin_until(lambda: False, 1.0)
-    assert not _reads_joint_states(loop, rec.get_name())  # held: nothing else is heard
+    loop.create_publisher(JointState, topics.TASK_JOINT_STATES, qos.CONTROL)
+    loop.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
+    spin_until(lambda: False, 1.5)  # three graph scans
+    for topic in (topics.JOINT_STATES, topics.TASK_JOINT_STATES):  # held: nothing else heard
+        assert not _reads_joint_states(loop, rec.get_name(), topic), topic
     for topic, kind in zip(LOOP, (JointTrajectory, JointState, Float64MultiArray)):
         loop.create_publisher(kind, topic, qos.CONTROL)
     waited = spin_until(lambda: _reads_joint_states(loop, rec.get_name()), 10.0)
     assert _reads_joint_states(loop, rec.get_name()), 'the hold never ended'
     assert waited < 10.0 and rec.unheard_at_start == []  # heard, not timed out
+    spin_until(lambda: _reads_joint_states(loop, rec.get_name(), topics.TASK_JOINT_STATES), 3.0)
+    assert _reads_joint_states(loop, rec.get_name(), topics.TASK_JOINT_STATES)
 
 
 def test_a_loop_never_heard_ends_the_hold_at_its_limit_and_says_what_is_silent(graph):
     recorder, peer, spin_until = graph
+    start = time.monotonic()  # before the recorder: its hold starts in its constructor
     rec = recorder(hold_s=0.5)
     observer = peer('observer')
-    start = time.monotonic()
     spin_until(lambda: _reads_joint_states(observer, rec.get_name()), 10.0)
     assert _reads_joint_states(observer, rec.get_name())
     assert time.monotonic() - start >= 0.5

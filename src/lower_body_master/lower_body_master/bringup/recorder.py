@@ -34,6 +34,10 @@ KNOWN_TYPES = {
 }
 
 
+#: The sim starts once every node of the launcher reads one of these (its start gate).
+_START_GATE = (topics.JOINT_STATES, topics.TASK_JOINT_STATES)
+
+
 def known_topics(joints) -> dict[str, str]:
     """Topic -> type of everything the stack publishes for ``joints``."""
     found = dict(KNOWN_TYPES)
@@ -124,9 +128,10 @@ class RecorderNode(Node):
         self.count = 0
         self.hold_s = params.number(
             self, 'hold_joint_states_s', 0.0,
-            'Subscribe to /joint_states only once every other topic of the loop has its '
-            'publisher, waiting at most this long [s, wall] (0: at once). A sim that waits '
-            'for this node\'s /joint_states reader (the launcher\'s, wait_for_nodes) then '
+            'Subscribe to /joint_states (and the task-rate copy) only once every other topic '
+            'of the loop has its publisher, waiting at most this long [s, wall] (0: at once). '
+            'A sim that waits for this node\'s joint-states reader (the launcher\'s, '
+            'wait_for_nodes) then '
             'starts only when the recording can hear the whole loop, so no slave\'s first '
             'commands are missing from it.', minimum=0.0)
         self._recorded: dict[str, object] = {}
@@ -164,6 +169,7 @@ class RecorderNode(Node):
         self.destroy_timer(self._hold_timer)
         self._holding = False
         self._subscribe(topics.JOINT_STATES, KNOWN_TYPES[topics.JOINT_STATES])
+        self._scan_graph()  # the task-rate copy too, now, not at the next scan
 
     def _subscribe(self, topic: str, datatype: str) -> None:
         if topic in self._types:
@@ -215,7 +221,7 @@ class RecorderNode(Node):
                 self.get_logger().info('recorder: every topic of the loop has its publisher')
         for topic, types in self.get_topic_names_and_types():
             if topic not in self._types and types and topic.count('/') >= 1 and not (
-                    self._holding and topic == topics.JOINT_STATES):
+                    self._holding and topic in _START_GATE):
                 try:
                     self._subscribe(topic, types[0])
                 except (FileNotFoundError, ImportError, AttributeError, ValueError):

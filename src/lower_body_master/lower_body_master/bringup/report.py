@@ -375,9 +375,10 @@ def _timing(runs: dict[str, Recording]) -> str:
         return ''
     return ('\n## Timing\n\nFrom each recording alone: the `/joint_states` the sim published '
             '(sim time from the first to the last, and the wall time between their recording) '
-            'and its last `/diagnostics` (a missed step: some slave\'s command for it had not '
-            'arrived by the next step; per report: over each 0.5 s `/diagnostics` window; '
-            'latency: sensor → command over the newest 4096 steps at the end).\n\n'
+            'and its last `/diagnostics` (missed steps: those for which some slave\'s command '
+            'had not arrived by the next step, counted up to that last report, which comes '
+            'every 0.5 s; per report: over each report\'s window; latency: sensor → command '
+            'over the newest 4096 steps at that report).\n\n'
             '| run | clock | steps | sim time [s] | wall time [s] | real-time factor | '
             'missed steps | per report: median / worst | latency p50 / p99 / max [µs] |\n'
             '|---|---|---|---|---|---|---|---|---|\n' + '\n'.join(rows) + '\n')
