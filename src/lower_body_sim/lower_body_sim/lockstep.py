@@ -1,6 +1,8 @@
 """The lockstep barrier: the sim advances only when every driven joint answered this step."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -75,7 +77,21 @@ class ResendBackoff:
     answer to it), then at doubling intervals up to ``max_s`` while nothing arrives: on a
     lossy link every round brings answers and the interval stays short; a machine that is
     merely slow (starved, not lossy) gets a handful of re-sends per step, not a flood.
+
+    A machine that is slow for a while waits longer before the first re-send: at least
+    :attr:`GAP_FACTOR` times the longest recent gap between two progress events that ended
+    without a re-send (a natural gap, the slaves merely slow; it is forgotten with time
+    constant :attr:`MEMORY_S`). Each re-send makes every slave answer again, so re-sending
+    at ``first_s`` while the slaves are starved for longer than that only adds work: two
+    ten-slave stacks side by side re-sent 0.7 times per step and made 80 steps/s each.
+    Gaps that end after a re-send (a loss) do not count, so loss recovery stays at
+    ``first_s``.
     """
+
+    #: The first re-send waits at least this many times the longest recent natural gap.
+    GAP_FACTOR = 2.0
+    #: Time constant [s] over which a long natural gap is forgotten.
+    MEMORY_S = 0.25
 
     def __init__(self, first_s: float, max_s: float, now_s: float):
         if not (0 < first_s <= max_s):
@@ -83,13 +99,27 @@ class ResendBackoff:
                              f'{max_s}')
         self.first_s, self.max_s = first_s, max_s
         self.resent = 0
+        self.reset(now_s)
+
+    def reset(self, now_s: float) -> None:
+        """Forget the gaps so far (the loop starts now: the wait before it is no gap)."""
+        self.slow_gap_s = 0.0  # the longest recent natural gap, decaying
+        self._last_s = now_s
+        self._resent_since = True  # nothing to measure before the first progress
         self.progressed(now_s)
 
     def progressed(self, now_s: float) -> None:
         """The step advanced or got an answer at ``now_s``: the next re-send is ``first_s``
-        away."""
+        away, or more while recent natural gaps were long."""
+        gap = now_s - self._last_s
+        self.slow_gap_s *= math.exp(-max(gap, 0.0) / self.MEMORY_S)
+        if not self._resent_since:
+            self.slow_gap_s = max(self.slow_gap_s, gap)
+        self._last_s = now_s
+        self._resent_since = False
         self._interval = self.first_s
-        self._due_s = now_s + self.first_s
+        self._due_s = now_s + min(self.max_s, max(self.first_s,
+                                                  self.GAP_FACTOR * self.slow_gap_s))
 
     def due(self, now_s: float) -> bool:
         """True (once) when a re-send is due; the one after comes twice as late."""
@@ -98,4 +128,5 @@ class ResendBackoff:
         self._interval = min(2.0 * self._interval, self.max_s)
         self._due_s = now_s + self._interval
         self.resent += 1
+        self._resent_since = True
         return True

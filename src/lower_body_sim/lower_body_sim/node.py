@@ -306,6 +306,7 @@ class SimNode(Node):
             if now - self._matched_at < 0.3:  # let the other topics' discovery finish too
                 return
             self._started = True
+            self.resend.reset(now)  # the wait for the subscribers is no gap of the loop
             self.get_logger().info('sim: every subscriber is here, starting')
         if self.clock_mode == 'lockstep' and self.resend.due(time.monotonic()):
             self._publish_state()

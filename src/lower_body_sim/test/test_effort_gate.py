@@ -161,7 +161,7 @@ def test_real_time_answers_leave_both_sims_in_the_same_state(context, monkeypatc
 
 
 def test_an_answer_taken_in_c_pushes_the_re_send_back(context, monkeypatch):
-    """ResendBackoff.progressed at the answer's time: the next re-send is first_s away."""
+    """ResendBackoff.progressed, at the answer's time."""
     gated, _ = _twins(context, monkeypatch, 'lockstep')
     joint = DRIVEN[0]
     gated._command_callbacks[joint](_command(joint, gated.stamp_ns, 1.0))  # learns the layout
@@ -170,5 +170,5 @@ def test_an_answer_taken_in_c_pushes_the_re_send_back(context, monkeypatch):
     before = gated._command_callbacks[joint].taken
     gated._command_callbacks[joint](_command(joint, gated.stamp_ns, 1.0))
     assert gated._command_callbacks[joint].taken == before + 1
-    assert gated.resend._due_s == pytest.approx(time.monotonic() + gated.resend.first_s,
-                                                abs=5e-3)
+    assert gated.resend._last_s == pytest.approx(time.monotonic(), abs=5e-3)
+    assert gated.resend._due_s >= gated.resend._last_s + gated.resend.first_s
