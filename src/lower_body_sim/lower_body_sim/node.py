@@ -85,7 +85,9 @@ class SimNode(Node):
             self, 'resend_period_s', 0.005,
             'Lockstep: re-send the current step when it has not been fully answered within '
             'this wall time [s] (a datagram lost by a best-effort reader), then at doubling '
-            'intervals up to resend_max_s.', strictly_positive=True)
+            'intervals up to resend_max_s; at first no sooner than twice the longest recent '
+            'gap between answers that came without a re-send (a loaded machine, not a loss: '
+            'lockstep.ResendBackoff).', strictly_positive=True)
         resend_max_s = params.number(self, 'resend_max_s', 0.1,
                                      'Lockstep: longest interval between re-sends [s].',
                                      strictly_positive=True)
