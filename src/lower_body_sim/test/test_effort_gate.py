@@ -36,24 +36,31 @@ _WRITERS = {j: JointStateWriter([j], 0, 0, 1) for j in DRIVEN}  # a slave's layo
 
 
 @pytest.fixture
-def context():
+def twins(monkeypatch):
+    """twins(clock_mode) -> (a sim with the gate, one without); destroyed afterwards (a
+    node left to the garbage collector stays on the graph: test_cli counted these)."""
     context = rclpy.Context()
     rclpy.init(context=context)
-    yield context
+    nodes = []
+
+    def make(clock_mode: str):
+        def sim(name):
+            node = SimNode(name, context=context, parameter_overrides=[
+                Parameter('joints', value=DRIVEN), Parameter('clock_mode', value=clock_mode)])
+            nodes.append(node)
+            return node
+        gated = sim('gated_sim')
+        monkeypatch.setenv(effort_gate.ENV, '0')
+        reference = sim('reference_sim')
+        monkeypatch.delenv(effort_gate.ENV)
+        assert all(map(effort_gate.in_c, gated._command_callbacks.values()))
+        assert not any(map(effort_gate.in_c, reference._command_callbacks.values()))
+        return gated, reference
+
+    yield make
+    for node in nodes:
+        node.destroy_node()
     context.try_shutdown()
-
-
-def _twins(context, monkeypatch, clock_mode: str):
-    def sim(name):
-        return SimNode(name, context=context, parameter_overrides=[
-            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value=clock_mode)])
-    gated = sim('gated_sim')
-    monkeypatch.setenv(effort_gate.ENV, '0')
-    reference = sim('reference_sim')
-    monkeypatch.delenv(effort_gate.ENV)
-    assert all(map(effort_gate.in_c, gated._command_callbacks.values()))
-    assert not any(map(effort_gate.in_c, reference._command_callbacks.values()))
-    return gated, reference
 
 
 def _command(joint: str, t_ns: int, effort: float) -> bytes:
@@ -104,8 +111,8 @@ def _taken(sim: SimNode) -> int:
     return sum(cb.taken for cb in sim._command_callbacks.values())
 
 
-def test_lockstep_answers_leave_both_sims_in_the_same_state(context, monkeypatch):
-    gated, reference = _twins(context, monkeypatch, 'lockstep')
+def test_lockstep_answers_leave_both_sims_in_the_same_state(twins):
+    gated, reference = twins('lockstep')
     sims = (gated, reference)
     rng = random.Random(6)
     steps = 300
@@ -138,8 +145,8 @@ def test_lockstep_answers_leave_both_sims_in_the_same_state(context, monkeypatch
     assert gated.rejected > 0 and gated.barrier.ignored > 0
 
 
-def test_real_time_answers_leave_both_sims_in_the_same_state(context, monkeypatch):
-    gated, reference = _twins(context, monkeypatch, 'realtime')
+def test_real_time_answers_leave_both_sims_in_the_same_state(twins):
+    gated, reference = twins('realtime')
     sims = (gated, reference)
     rng = random.Random(7)
     steps = 300
@@ -160,9 +167,9 @@ def test_real_time_answers_leave_both_sims_in_the_same_state(context, monkeypatc
     assert gated.deadline_misses > 0
 
 
-def test_an_answer_taken_in_c_pushes_the_re_send_back(context, monkeypatch):
+def test_an_answer_taken_in_c_pushes_the_re_send_back(twins):
     """ResendBackoff.progressed, at the answer's time."""
-    gated, _ = _twins(context, monkeypatch, 'lockstep')
+    gated, _ = twins('lockstep')
     joint = DRIVEN[0]
     gated._command_callbacks[joint](_command(joint, gated.stamp_ns, 1.0))  # learns the layout
     gated._advance(np.zeros(len(gated.applied)))  # the next step, nothing answered yet

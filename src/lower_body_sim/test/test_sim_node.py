@@ -96,6 +96,7 @@ def test_real_time_diagnostics_count_missed_steps_per_step_and_per_report():
     from lower_body_msgs_py.cdr import JointStateWriter
     context = rclpy.Context()
     rclpy.init(context=context)
+    sim = None
     try:
         sim = SimNode(context=context, parameter_overrides=[
             Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')])
@@ -121,6 +122,7 @@ def test_real_time_diagnostics_count_missed_steps_per_step_and_per_report():
                 first['missed_steps_recent_percent']) == (10, 4, '40.00')
         assert (second['realtime_steps_recent'], second['missed_steps_recent'],
                 second['missed_steps_recent_percent']) == (10, 0, '0.00')
-        sim.destroy_node()
     finally:
+        if sim is not None:
+            sim.destroy_node()
         context.try_shutdown()
