@@ -254,11 +254,13 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
                                                    self->slot + 1, &efforts) == 0)) {
         views = 3;
     }
-    if (views < 3) {
+    if (views < 3) { /* not the arrays this was written for (another platform's int64
+                        format, say): Python's path, which takes any */
         if (views >= 1) { PyBuffer_Release(&latest); }
         if (views >= 2) { PyBuffer_Release(&latest_stamp); }
         Py_XDECREF(have); Py_DECREF(answers);
-        return NULL;
+        PyErr_Clear();
+        return hand_over(self, raw);
     }
 
     /* --- the Python path's changes, in its order --- */

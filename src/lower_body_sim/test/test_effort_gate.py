@@ -179,3 +179,21 @@ def test_an_answer_taken_in_c_pushes_the_re_send_back(twins):
     assert gated._command_callbacks[joint].taken == before + 1
     assert gated.resend._last_s == pytest.approx(time.monotonic(), abs=5e-3)
     assert gated.resend._due_s >= gated.resend._last_s + gated.resend.first_s
+
+
+def test_arrays_of_another_layout_send_every_answer_to_python(twins):
+    """The gate writes the newest-command arrays in place; arrays it was not written for
+    (here int32 stamps) make it hand the message over, never fail."""
+    gated, reference = twins('lockstep')
+    for sim in (gated, reference):
+        sim._latest_stamp = sim._latest_stamp.astype(np.int32)
+    sims = (gated, reference)
+    t = gated.stamp_ns
+    for joint in DRIVEN:  # step 0: every reader learns its layout (Python)
+        _feed(sims, joint, _command(joint, t, 1.0))
+    assert gated.stamp_ns == t + STEP_NS
+    before = gated._command_callbacks[DRIVEN[0]].fallbacks
+    _feed(sims, DRIVEN[0], _command(DRIVEN[0], gated.stamp_ns, 2.0))  # nominal, but...
+    assert _taken(gated) == 0
+    assert gated._command_callbacks[DRIVEN[0]].fallbacks == before + 1
+    assert gated._latest_stamp[gated._index[DRIVEN[0]]] == gated.stamp_ns
