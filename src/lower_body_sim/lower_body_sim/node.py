@@ -340,7 +340,7 @@ class SimNode(Node):
         expected = self.stamp_ns
         late = 0
         for joint in self.driven:
-            i = ALL_JOINTS.index(joint)
+            i = self._index[joint]
             age_s = (expected - self._latest_stamp[i]) * 1e-9
             if self._latest_stamp[i] != expected:
                 late += 1

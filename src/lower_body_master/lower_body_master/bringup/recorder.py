@@ -134,10 +134,11 @@ class RecorderNode(Node):
             'wait_for_nodes) then '
             'starts only when the recording can hear the whole loop, so no slave\'s first '
             'commands are missing from it.', minimum=0.0)
+        self._holding = bool(self.hold_s)  # the start gate's topics not subscribed yet
         self._recorded: dict[str, object] = {}
         known = known_topics(joints)
         for topic, datatype in known.items():
-            if topic != topics.JOINT_STATES or not self.hold_s:
+            if not (self._holding and topic in _START_GATE):
                 self._subscribe(topic, datatype)
         # The loop's topics: once each has its publisher, the recording is complete (logged
         # once, so a test or a user knows when a fault can be injected and seen).
@@ -145,7 +146,6 @@ class RecorderNode(Node):
                                if t not in (topics.JOINT_TRAJECTORY, topics.DIAGNOSTICS,
                                             topics.CLOCK))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._holding = bool(self.hold_s)
         #: The loop's topics without a publisher when /joint_states was subscribed (held).
         self.unheard_at_start: list[str] | None = None
         if self._holding:
