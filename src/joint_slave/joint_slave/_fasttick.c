@@ -19,12 +19,15 @@
 #include <Python.h>
 
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <string.h>
 #include <time.h>
 
 #include <rcl/error_handling.h>
+#include <rcl/guard_condition.h>
 #include <rcl/publisher.h>
+#include <rcl/subscription.h>
 #include <rcutils/allocator.h>
 #include <rmw/serialized_message.h>
 
@@ -39,6 +42,33 @@ typedef struct {
     double q_d, v_d, a_d, ff, tau_a, effort, current, voltage, error;
     int saturated;
 } Tick;
+
+/* What a tick needs to know of the node, read by read_snap() from its attributes (with the
+ * GIL): the GIL-held callback reads it at each message, resume() once for the receive
+ * thread. MAX_* bound what is kept; a node beyond them is not nominal (Python ticks). */
+#define MAX_SEGMENTS 32
+#define MAX_SKELETON 4096
+#define MAX_SETPOINTS 16
+
+typedef struct {
+    long long stamp, valid_for;
+    double position, velocity, acceleration, feedforward;
+} Sp;
+
+typedef struct {
+    int nominal;         /* no flag of the node sends this message to Python */
+    Py_ssize_t length;   /* the reader's known layout: length, skeleton, offsets */
+    int n_segments;
+    Py_ssize_t seg_start[MAX_SEGMENTS], seg_len[MAX_SEGMENTS];
+    unsigned char skeleton[MAX_SKELETON];
+    Py_ssize_t at[3];
+    long long last_stamp;
+    int lockstep, state_readers;
+    int n_sp;
+    Sp sp[MAX_SETPOINTS]; /* SetpointBuffer.items, oldest first */
+    double k[K_COUNT];
+    const rcl_publisher_t *effort_pub, *state_pub; /* resume() only */
+} Snap;
 
 typedef struct {
     PyObject_HEAD
@@ -63,6 +93,26 @@ typedef struct {
     double last_q, last_v, last_e;
     Tick last;
     long long fallbacks; /* messages handed to Python */
+    /* --- the tick in Fast DDS's receive thread (attach(); fast_tick.py, "ReceiveTick") ---
+     * lock guards everything below and, once attached, last*, has_last, cmd and state_buf:
+     * the receive thread and the Python thread both tick here. The receive thread never
+     * takes the GIL; the Python thread holds lock only around C code (no Python runs). */
+    pthread_mutex_t lock;
+    int attached, armed;
+    const rcl_subscription_t *rx_sub;         /* /joint_states, taken in the receive thread */
+    const rcl_guard_condition_t *rx_guard;    /* wakes Python for a handed-over message */
+    rcl_serialized_message_t rx_msg;
+    Snap *armed_snap;                         /* the node's state as resume() read it */
+    Snap *next_snap, *call_snap;              /* resume()'s next one; FastTick_call's */
+    int has_cmd;
+    unsigned char *cmd;                       /* the last effort command (effort_len bytes) */
+    unsigned char *handoff;                   /* a message for Python (keep last, as depth 1) */
+    size_t handoff_len, handoff_cap;
+    int has_handoff;
+    long long pending_ticks, pending_sat;     /* taken in the receive thread, not yet synced */
+    int pending_wall;
+    double wall;                              /* time.monotonic() of the newest reading */
+    long long rx_ticks, rx_resends, rx_older, handoffs, rx_errors;
 } FastTick;
 
 static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
@@ -158,50 +208,6 @@ static int refresh_constants(FastTick *self, PyObject *servo)
     if (key == NULL) { return -1; }
     Py_XSETREF(self->servo_key, key);
     return 0;
-}
-
-/* The reader's known layout, or 0 if raw is not of it. at[3]: offsets (-1: none). */
-static int layout_matches(PyObject *reader, const unsigned char *buf, Py_ssize_t len,
-                          Py_ssize_t at[3], int *little)
-{
-    int ok = 1;
-    long long length = get_ll(reader, s_length, &ok);
-    if (!ok) { PyErr_Clear(); return 0; }
-    if (length != len || len < 12) { return 0; }
-    PyObject *segments = PyObject_GetAttr(reader, s_segments);
-    if (segments == NULL) { PyErr_Clear(); return 0; }
-    int match = PyTuple_Check(segments);
-    for (Py_ssize_t i = 0; match && i < PyTuple_GET_SIZE(segments); ++i) {
-        PyObject *seg = PyTuple_GET_ITEM(segments, i); /* (start, end, bytes) */
-        if (!PyTuple_Check(seg) || PyTuple_GET_SIZE(seg) != 3) { match = 0; break; }
-        Py_ssize_t start = PyLong_AsSsize_t(PyTuple_GET_ITEM(seg, 0));
-        PyObject *b = PyTuple_GET_ITEM(seg, 2);
-        if (start < 0 || !PyBytes_Check(b) || start + PyBytes_GET_SIZE(b) > len) {
-            PyErr_Clear(); match = 0; break;
-        }
-        match = memcmp(buf + start, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b)) == 0;
-    }
-    Py_DECREF(segments);
-    if (!match) { return 0; }
-    PyObject *known = PyObject_GetAttr(reader, s_known);
-    if (known == NULL) { PyErr_Clear(); return 0; }
-    /* (stamp struct, f64 struct, names, counts, index, (at_p, at_v, at_e)) */
-    if (!PyTuple_Check(known) || PyTuple_GET_SIZE(known) != 6
-            || !PyTuple_Check(PyTuple_GET_ITEM(known, 5))
-            || PyTuple_GET_SIZE(PyTuple_GET_ITEM(known, 5)) != 3) {
-        Py_DECREF(known);
-        return 0;
-    }
-    PyObject *offsets = PyTuple_GET_ITEM(known, 5);
-    for (int i = 0; i < 3; ++i) {
-        PyObject *o = PyTuple_GET_ITEM(offsets, i);
-        at[i] = o == Py_None ? -1 : PyLong_AsSsize_t(o);
-        if (at[i] == -1 && PyErr_Occurred()) { PyErr_Clear(); Py_DECREF(known); return 0; }
-        if (at[i] + 8 > len) { Py_DECREF(known); return 0; }
-    }
-    Py_DECREF(known);
-    *little = buf[1] == 1;
-    return 1;
 }
 
 static double read_f64(const unsigned char *p, int little)
@@ -312,32 +318,240 @@ static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *node, PyObj
     return publisher;
 }
 
-/* Publish the servo state of a TRACK tick: the template with the nine values of
- * ServoState.as_tuple() (stamp in seconds, q, v, effort, error, current, voltage,
- * saturated, mode) in the order and arithmetic of the Python tick. 0, or -1 raised. */
-static int publish_state(FastTick *self, PyObject *node, long long t, double q, double v,
-                         const Tick *out)
+/* The reader's known layout into s (its length, skeleton and offsets); 0 if it has none
+ * this can keep (then no message is of it here). */
+static int read_layout(PyObject *reader, Snap *s)
 {
-    const rcl_publisher_t *publisher = publisher_of(self, node, s_pub_state, "servo state");
-    if (publisher == NULL) { return -1; }
-    const double values[9] = {(double)t * 1e-9, q, v, out->effort, out->error, out->current,
-                              out->voltage, (double)out->saturated, (double)MODE_TRACK};
-    unsigned char *buf = self->state_buf; /* the GIL is held: one tick at a time */
-    memcpy(buf, self->state_template, (size_t)self->state_len);
-    memcpy(buf + self->state_data_at, values, sizeof values); /* little-endian, as CDR here */
+    int ok = 1;
+    s->length = -1;
+    long long length = get_ll(reader, s_length, &ok);
+    if (!ok) { PyErr_Clear(); return 0; }
+    PyObject *segments = PyObject_GetAttr(reader, s_segments);
+    if (segments == NULL) { PyErr_Clear(); return 0; }
+    int fits = PyTuple_Check(segments) && PyTuple_GET_SIZE(segments) <= MAX_SEGMENTS;
+    Py_ssize_t used = 0;
+    s->n_segments = 0;
+    for (Py_ssize_t i = 0; fits && i < PyTuple_GET_SIZE(segments); ++i) {
+        PyObject *seg = PyTuple_GET_ITEM(segments, i); /* (start, end, bytes) */
+        if (!PyTuple_Check(seg) || PyTuple_GET_SIZE(seg) != 3) { fits = 0; break; }
+        Py_ssize_t start = PyLong_AsSsize_t(PyTuple_GET_ITEM(seg, 0));
+        PyObject *b = PyTuple_GET_ITEM(seg, 2);
+        if (start < 0 || !PyBytes_Check(b) || start + PyBytes_GET_SIZE(b) > length
+                || used + PyBytes_GET_SIZE(b) > MAX_SKELETON) {
+            PyErr_Clear(); fits = 0; break;
+        }
+        memcpy(s->skeleton + used, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+        s->seg_start[i] = start;
+        s->seg_len[i] = PyBytes_GET_SIZE(b);
+        used += PyBytes_GET_SIZE(b);
+        s->n_segments = (int)i + 1;
+    }
+    Py_DECREF(segments);
+    if (!fits) { return 0; }
+    PyObject *known = PyObject_GetAttr(reader, s_known);
+    if (known == NULL) { PyErr_Clear(); return 0; }
+    /* (stamp struct, f64 struct, names, counts, index, (at_p, at_v, at_e)) */
+    if (!PyTuple_Check(known) || PyTuple_GET_SIZE(known) != 6
+            || !PyTuple_Check(PyTuple_GET_ITEM(known, 5))
+            || PyTuple_GET_SIZE(PyTuple_GET_ITEM(known, 5)) != 3) {
+        Py_DECREF(known);
+        return 0;
+    }
+    PyObject *offsets = PyTuple_GET_ITEM(known, 5);
+    for (int i = 0; i < 3; ++i) {
+        PyObject *o = PyTuple_GET_ITEM(offsets, i);
+        s->at[i] = o == Py_None ? -1 : PyLong_AsSsize_t(o);
+        if (s->at[i] == -1 && PyErr_Occurred()) { PyErr_Clear(); Py_DECREF(known); return 0; }
+        if (s->at[i] + 8 > length) { Py_DECREF(known); return 0; }
+    }
+    Py_DECREF(known);
+    s->length = (Py_ssize_t)length;
+    return 1;
+}
+
+/* What a tick needs of the node, into s (the GIL held): 0, or -1 with an exception.
+ * s->nominal is 0 where a flag of the node sends every new step to Python: a lost sensor
+ * or master, a state listener without the state template, a lockstep wait (or its first
+ * tick), a de-energised or latched servo, more set-points than this keeps. */
+static int read_snap(FastTick *self, PyObject *node, Snap *s)
+{
+    int ok = 1, flag;
+    s->nominal = 0;
+    s->n_sp = 0;
+    s->effort_pub = s->state_pub = NULL;
+    s->last_stamp = get_ll(node, s_last_stamp, &ok);
+    if (!ok) { return -1; }
+    PyObject *reader = PyObject_GetAttr(node, s_reader);
+    if (reader == NULL) { return -1; }
+    int layout = read_layout(reader, s);
+    Py_DECREF(reader);
+    if ((flag = get_truth(node, s_sensor_lost)) != 0) { return flag < 0 ? -1 : 0; }
+    if ((flag = get_truth(node, s_master_lost)) != 0) { return flag < 0 ? -1 : 0; }
+    s->state_readers = get_truth(node, s_state_readers);
+    if (s->state_readers < 0) { return -1; }
+    if (s->state_readers && self->state_template == NULL) { return 0; } /* Python's */
+    if ((flag = get_truth(node, s_woken)) != 0) { return flag < 0 ? -1 : 0; }
+    s->lockstep = get_truth(node, s_lockstep);
+    if (s->lockstep < 0) { return -1; }
+    PyObject *servo = PyObject_GetAttr(node, s_servo);
+    if (servo == NULL) { return -1; }
+    int energised = refresh_constants(self, servo) < 0 ? -1 : get_truth(servo, s_energised);
+    int latched = energised < 0 ? -1 : get_truth(servo, s_latched);
+    Py_DECREF(servo);
+    if (energised < 0 || latched < 0) { return -1; }
+    memcpy(s->k, self->k, sizeof s->k);
+    if (!energised || latched) { return 0; }
+    PyObject *buffer = PyObject_GetAttr(node, s_setpoints);
+    PyObject *items = buffer ? PyObject_GetAttr(buffer, s_items) : NULL;
+    Py_XDECREF(buffer);
+    if (items == NULL) { return -1; }
+    if (!PyList_Check(items) || PyList_GET_SIZE(items) > MAX_SETPOINTS) {
+        Py_DECREF(items);
+        return 0;
+    }
+    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(items); ++i) {
+        PyObject *sp = PyList_GET_ITEM(items, i);
+        Sp *c = &s->sp[i];
+        c->stamp = get_ll(sp, s_stamp_ns, &ok);
+        c->valid_for = get_ll(sp, s_valid_for, &ok);
+        c->position = get_double(sp, s_position, &ok);
+        c->velocity = get_double(sp, s_velocity, &ok);
+        c->acceleration = get_double(sp, s_acceleration, &ok);
+        c->feedforward = get_double(sp, s_feedforward, &ok);
+        if (!ok) { Py_DECREF(items); return -1; }
+    }
+    s->n_sp = (int)PyList_GET_SIZE(items);
+    Py_DECREF(items);
+    s->nominal = layout;
+    return 0;
+}
+
+typedef struct {
+    long long t;
+    double q, v, e;
+    Tick out;
+} Decision;
+
+/* What decide() finds a message to be. */
+enum { D_PYTHON, D_TICK, D_OLDER, D_RESENT };
+
+/* The message against the node's state s, changing nothing (no Python, no GIL needed):
+ * D_TICK with the tick in d; D_OLDER, an older step of the known layout (the Python
+ * callback ignores it); D_RESENT, the step ticked last, asked again (it answers with the
+ * same command); D_PYTHON, everything else. */
+static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decision *d)
+{
+    /* --- _on_joint_states_raw: this joint's entry at the reader's known offsets --- */
+    if (s->length < 0 || len != s->length || len < 12) { return D_PYTHON; }
+    const unsigned char *skeleton = s->skeleton;
+    for (int i = 0; i < s->n_segments; ++i) {
+        if (memcmp(buf + s->seg_start[i], skeleton, (size_t)s->seg_len[i]) != 0) {
+            return D_PYTHON;
+        }
+        skeleton += s->seg_len[i];
+    }
+    const Py_ssize_t *at = s->at;
+    if (at[0] < 0 || at[1] < 0) { return D_PYTHON; } /* rejected there */
+    int little = buf[1] == 1;
+    int32_t sec = (int32_t)read_u32(buf + 4, little);
+    uint32_t nanosec = read_u32(buf + 8, little);
+    long long t = (long long)sec * 1000000000LL + (long long)nanosec;
+    double q = read_f64(buf + at[0], little);
+    double v = read_f64(buf + at[1], little);
+    double e = at[2] < 0 ? 0.0 : read_f64(buf + at[2], little);
+    if (t < s->last_stamp) { return D_OLDER; }
+    if (t == s->last_stamp) { return D_RESENT; }
+    if (t < 0 || !s->nominal) { return D_PYTHON; }
+    const double *k = s->k;
+    if (!(fabs(q) <= k[K_SANE_Q] && fabs(v) <= k[K_SANE_V]) || fabs(v) > k[K_V_MAX]) {
+        return D_PYTHON; /* a sensor fault, the over-speed brake */
+    }
+    /* --- _try_tick: the set-point of this step (SetpointBuffer.at) --- */
+    const Sp *sp = NULL;
+    for (int i = s->n_sp - 1; i >= 0; --i) {
+        if (s->sp[i].stamp <= t) { sp = &s->sp[i]; break; }
+    }
+    if (sp == NULL) { return D_PYTHON; }
+    long long expires = sp->stamp + sp->valid_for;
+    if (s->lockstep && t >= expires) { return D_PYTHON; } /* the lockstep wait */
+    /* _mode_for: TRACK only */
+    double age_s = (double)(t - expires) * 1e-9;
+    if (age_s > k[K_BRAKE_TIMEOUT] || age_s > k[K_HOLD_TIMEOUT]) { return D_PYTHON; }
+    /* Setpoint.desired_at */
+    double tau = (double)(t - sp->stamp) * 1e-9;
+    double q_d = sp->position + sp->velocity * tau + 0.5 * sp->acceleration * tau * tau;
+    double v_d = sp->velocity + sp->acceleration * tau;
+    double ff = k[K_USE_FF] != 0.0 ? sp->feedforward : 0.0;
+    if (!track(k, q, v, q_d, v_d, sp->acceleration, ff, &d->out)) {
+        return D_PYTHON; /* Python holds or raises, as it would */
+    }
+    d->t = t; d->q = q; d->v = v; d->e = e;
+    return D_TICK;
+}
+
+static rcl_ret_t publish_bytes(const rcl_publisher_t *publisher, unsigned char *buf,
+                               size_t len)
+{
     rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
     msg.buffer = buf;
-    msg.buffer_length = msg.buffer_capacity = (size_t)self->state_len;
+    msg.buffer_length = msg.buffer_capacity = len;
     msg.allocator = rcutils_get_default_allocator();
-    rcl_ret_t ret = rcl_publish_serialized_message(publisher, &msg, NULL);
-    if (ret != RCL_RET_OK) {
-        PyErr_Format(self->error_type, "failed to publish the servo state: %s",
-                     rcl_get_error_string().str);
-        rcl_reset_error();
-        return -1;
+    return rcl_publish_serialized_message(publisher, &msg, NULL);
+}
+
+/* What emit() failed at (0: nothing). */
+enum { E_OK, E_EFFORT, E_STATE };
+
+/* Publish the tick d (self->lock held once attached): the effort command, the writer's
+ * bytes with stamp and value patched, kept in self->cmd; where anyone listens, the servo
+ * state, ServoState.as_tuple() of a TRACK tick (stamp in seconds, q, v, effort, error,
+ * current, voltage, saturated, mode) in the order and arithmetic of the Python tick. */
+static int emit(FastTick *self, const rcl_publisher_t *effort_pub,
+                const rcl_publisher_t *state_pub, const Decision *d)
+{
+    unsigned char *c = self->cmd;
+    memcpy(c, self->effort_template, (size_t)self->effort_len);
+    int32_t c_sec = (int32_t)(d->t / 1000000000LL);
+    uint32_t c_ns = (uint32_t)(d->t % 1000000000LL);
+    memcpy(c + self->effort_stamp_at, &c_sec, 4);
+    memcpy(c + self->effort_stamp_at + 4, &c_ns, 4);
+    memcpy(c + self->effort_value_at, &d->out.effort, 8);
+    self->has_cmd = 1;
+    if (publish_bytes(effort_pub, c, (size_t)self->effort_len) != RCL_RET_OK) {
+        return E_EFFORT;
+    }
+    if (state_pub == NULL) { return E_OK; }
+    const Tick *out = &d->out;
+    const double values[9] = {(double)d->t * 1e-9, d->q, d->v, out->effort, out->error,
+                              out->current, out->voltage, (double)out->saturated,
+                              (double)MODE_TRACK};
+    unsigned char *buf = self->state_buf;
+    memcpy(buf, self->state_template, (size_t)self->state_len);
+    memcpy(buf + self->state_data_at, values, sizeof values); /* little-endian, as CDR here */
+    if (publish_bytes(state_pub, buf, (size_t)self->state_len) != RCL_RET_OK) {
+        return E_STATE;
     }
     self->states++;
-    return 0;
+    return E_OK;
+}
+
+/* The reading and output of the tick just taken, for reading() and output(). */
+static void record(FastTick *self, const Decision *d)
+{
+    self->has_last = 1;
+    self->last_t = d->t;
+    self->last_q = d->q;
+    self->last_v = d->v;
+    self->last_e = d->e;
+    self->last = d->out;
+    self->ticks++;
+}
+
+static double monotonic_s(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now); /* time.monotonic() */
+    return (double)now.tv_sec + now.tv_nsec * 1e-9;
 }
 
 static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
@@ -345,165 +559,304 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
     PyObject *raw;
     if (!PyArg_ParseTuple(args, "O", &raw)) { return NULL; }
     if (!PyBytes_Check(raw)) { return hand_over(self, raw); }
-    const unsigned char *buf = (const unsigned char *)PyBytes_AS_STRING(raw);
-    Py_ssize_t len = PyBytes_GET_SIZE(raw);
     PyObject *node = self->node;
-    int ok = 1;
-
-    /* --- _on_joint_states_raw: this joint's entry at the reader's known offsets --- */
-    PyObject *reader = PyObject_GetAttr(node, s_reader);
-    if (reader == NULL) { return NULL; }
-    Py_ssize_t at[3];
-    int little = 1;
-    int same = layout_matches(reader, buf, len, at, &little);
-    Py_DECREF(reader);
-    if (!same || at[0] < 0 || at[1] < 0) { return hand_over(self, raw); }
-    int32_t sec = (int32_t)read_u32(buf + 4, little);
-    uint32_t nanosec = read_u32(buf + 8, little);
-    long long t = (long long)sec * 1000000000LL + (long long)nanosec;
-    double q = read_f64(buf + at[0], little);
-    double v = read_f64(buf + at[1], little);
-    double e = at[2] < 0 ? 0.0 : read_f64(buf + at[2], little);
-    long long last = get_ll(node, s_last_stamp, &ok);
-    if (!ok) { return NULL; }
-    if (t <= last || t < 0) { return hand_over(self, raw); } /* older, or a re-sent step */
-    int flag;
-    if ((flag = get_truth(node, s_sensor_lost)) != 0) {
-        return flag < 0 ? NULL : hand_over(self, raw);
+    Snap *s = self->call_snap;
+    if (read_snap(self, node, s) < 0) { return NULL; }
+    Decision d;
+    if (decide(s, (const unsigned char *)PyBytes_AS_STRING(raw), PyBytes_GET_SIZE(raw), &d)
+            != D_TICK) {
+        return hand_over(self, raw); /* older and re-sent steps too: Python's */
     }
-    if ((flag = get_truth(node, s_master_lost)) != 0) {
-        return flag < 0 ? NULL : hand_over(self, raw);
+    const rcl_publisher_t *effort_pub = publisher_of(self, node, s_pub_effort, "effort");
+    if (effort_pub == NULL) { return NULL; }
+    const rcl_publisher_t *state_pub = NULL;
+    if (s->state_readers
+            && (state_pub = publisher_of(self, node, s_pub_state, "servo state")) == NULL) {
+        return NULL;
     }
-    int state_readers = get_truth(node, s_state_readers);
-    if (state_readers < 0) { return NULL; }
-    if (state_readers && self->state_template == NULL) { /* Python publishes the state */
-        return hand_over(self, raw);
-    }
-    if ((flag = get_truth(node, s_woken)) != 0) { /* lockstep waiting, or its first tick */
-        return flag < 0 ? NULL : hand_over(self, raw);
-    }
-    int lockstep = get_truth(node, s_lockstep);
-    if (lockstep < 0) { return NULL; }
-
-    /* --- _try_tick: the set-point of this step (SetpointBuffer.at) --- */
-    PyObject *servo = PyObject_GetAttr(node, s_servo);
-    if (servo == NULL) { return NULL; }
-    if (refresh_constants(self, servo) < 0) { Py_DECREF(servo); return NULL; }
-    int energised = get_truth(servo, s_energised);
-    int latched = get_truth(servo, s_latched);
-    if (energised < 0 || latched < 0) { Py_DECREF(servo); return NULL; }
-    const double *k = self->k;
-    if (!energised || latched || !(fabs(q) <= k[K_SANE_Q] && fabs(v) <= k[K_SANE_V])
-            || fabs(v) > k[K_V_MAX]) {
-        Py_DECREF(servo);
-        return hand_over(self, raw); /* OFF, LATCHED, a sensor fault, the over-speed brake */
-    }
-    PyObject *buffer = PyObject_GetAttr(node, s_setpoints);
-    if (buffer == NULL) { Py_DECREF(servo); return NULL; }
-    PyObject *items = PyObject_GetAttr(buffer, s_items);
-    Py_DECREF(buffer);
-    if (items == NULL || !PyList_Check(items)) {
-        Py_XDECREF(items); Py_DECREF(servo);
-        return PyErr_Occurred() ? NULL : hand_over(self, raw);
-    }
-    PyObject *sp = NULL;
-    long long sp_stamp = 0;
-    for (Py_ssize_t i = PyList_GET_SIZE(items) - 1; i >= 0; --i) {
-        PyObject *cand = PyList_GET_ITEM(items, i);
-        long long s = get_ll(cand, s_stamp_ns, &ok);
-        if (!ok) { Py_DECREF(items); Py_DECREF(servo); return NULL; }
-        if (s <= t) { sp = cand; sp_stamp = s; break; }
-    }
-    if (sp == NULL) { Py_DECREF(items); Py_DECREF(servo); return hand_over(self, raw); }
-    Py_INCREF(sp);
-    Py_DECREF(items);
-    long long valid_for = get_ll(sp, s_valid_for, &ok);
-    double p0 = get_double(sp, s_position, &ok);
-    double v0 = get_double(sp, s_velocity, &ok);
-    double a0 = get_double(sp, s_acceleration, &ok);
-    double ff0 = get_double(sp, s_feedforward, &ok);
-    Py_DECREF(sp);
-    if (!ok) { Py_DECREF(servo); return NULL; }
-    long long expires = sp_stamp + valid_for;
-    if (lockstep && t >= expires) { Py_DECREF(servo); return hand_over(self, raw); }
-    /* _mode_for: TRACK only */
-    double age_s = (double)(t - expires) * 1e-9;
-    if (age_s > k[K_BRAKE_TIMEOUT] || age_s > k[K_HOLD_TIMEOUT]) {
-        Py_DECREF(servo);
-        return hand_over(self, raw);
-    }
-    /* Setpoint.desired_at */
-    double tau = (double)(t - sp_stamp) * 1e-9;
-    double q_d = p0 + v0 * tau + 0.5 * a0 * tau * tau;
-    double v_d = v0 + a0 * tau;
-    double ff = k[K_USE_FF] != 0.0 ? ff0 : 0.0;
-    Tick out;
-    if (!track(k, q, v, q_d, v_d, a0, ff, &out)) {
-        Py_DECREF(servo);
-        return hand_over(self, raw); /* Python holds or raises, as it would */
-    }
-
-    /* --- the effort command: the writer's bytes, stamp and value patched, published --- */
-    PyObject *command = PyBytes_FromStringAndSize((const char *)self->effort_template,
-                                                  self->effort_len);
-    if (command == NULL) { Py_DECREF(servo); return NULL; }
-    unsigned char *c = (unsigned char *)PyBytes_AS_STRING(command);
-    int32_t c_sec = (int32_t)(t / 1000000000LL);
-    uint32_t c_ns = (uint32_t)(t % 1000000000LL);
-    memcpy(c + self->effort_stamp_at, &c_sec, 4);
-    memcpy(c + self->effort_stamp_at + 4, &c_ns, 4);
-    memcpy(c + self->effort_value_at, &out.effort, 8);
-    const rcl_publisher_t *publisher = publisher_of(self, node, s_pub_effort, "effort");
-    if (publisher == NULL) { Py_DECREF(command); Py_DECREF(servo); return NULL; }
-    rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
-    msg.buffer = c;
-    msg.buffer_length = (size_t)self->effort_len;
-    msg.buffer_capacity = (size_t)self->effort_len;
-    msg.allocator = rcutils_get_default_allocator();
-    if (rcl_publish_serialized_message(publisher, &msg, NULL) != RCL_RET_OK) {
-        PyErr_Format(self->error_type, "failed to publish the effort command: %s",
+    pthread_mutex_lock(&self->lock);
+    int failed = emit(self, effort_pub, state_pub, &d);
+    if (!failed) { record(self, &d); }
+    PyObject *command = failed ? NULL : PyBytes_FromStringAndSize((const char *)self->cmd,
+                                                                  self->effort_len);
+    pthread_mutex_unlock(&self->lock);
+    if (failed) {
+        PyErr_Format(self->error_type, "failed to publish the %s: %s",
+                     failed == E_EFFORT ? "effort command" : "servo state",
                      rcl_get_error_string().str);
         rcl_reset_error();
-        Py_DECREF(command); Py_DECREF(servo);
         return NULL;
     }
-
-    /* --- the servo state, where anyone listens: ServoState.as_tuple() of a TRACK tick --- */
-    if (state_readers && publish_state(self, node, t, q, v, &out) < 0) {
-        Py_DECREF(command); Py_DECREF(servo);
-        return NULL;
-    }
+    if (command == NULL) { return NULL; }
 
     /* --- what the Python tick leaves behind --- */
-    struct timespec now;
-    clock_gettime(CLOCK_MONOTONIC, &now);
-    int r = 0;
-    r |= set_attr_steal(node, s_last_wall,
-                        PyFloat_FromDouble((double)now.tv_sec + now.tv_nsec * 1e-9));
+    int r = 0, ok = 1;
+    r |= set_attr_steal(node, s_last_wall, PyFloat_FromDouble(monotonic_s()));
     /* _reading and _last_output: kept here, built by reading() / output() when the node
      * asks (SlaveNode._take_c_tick) */
-    self->has_last = 1;
-    self->last_t = t;
-    self->last_q = q;
-    self->last_v = v;
-    self->last_e = e;
-    self->last = out;
     r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
     r |= PyObject_SetAttr(node, s_waiting, Py_None);
-    r |= PyObject_SetAttr(servo, s_hold, Py_None);
-    r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(t));
+    PyObject *servo = PyObject_GetAttr(node, s_servo);
+    r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
+    Py_XDECREF(servo);
+    r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(d.t));
     r |= PyObject_SetAttr(node, s_last_command, command);
     Py_DECREF(command);
-    Py_DECREF(servo);
     long long ticks = get_ll(node, s_ticks, &ok);
     long long sat = get_ll(node, s_saturated_ticks, &ok);
     if (r || !ok) { return NULL; }
     if (set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + 1)) < 0
             || set_attr_steal(node, s_saturated_ticks,
-                              PyLong_FromLongLong(sat + out.saturated)) < 0) {
+                              PyLong_FromLongLong(sat + d.out.saturated)) < 0) {
         return NULL;
     }
-    self->ticks++;
+    Py_RETURN_NONE;
+}
+
+/* ======================= the tick in Fast DDS's receive thread =======================
+ *
+ * attach() registers rx_on_message as the /joint_states reader's on-new-message callback
+ * (rmw's listener, run in Fast DDS's receive thread). It takes each message and, while
+ * armed, decides and ticks on armed_snap, the node's state as resume() read it; a tick,
+ * an older step and a re-sent one are done there without Python. Anything else, or any
+ * message while disarmed, is kept for Python (take_handoff, keep last: the reader's
+ * depth is 1), disarms, and triggers rx_guard so the executor wakes. The executor calls
+ * pause() before Python runs any callback of the node (the ticks taken here are then
+ * written to the node's attributes) and resume() after (armed again if the node is
+ * nominal and nothing waits for Python). This thread never takes the GIL; the Python
+ * thread holds self->lock only around C code. */
+
+static void rx_hand_over(FastTick *self, const unsigned char *buf, size_t len)
+{
+    self->armed = 0;
+    if (len > self->handoff_cap) {
+        unsigned char *bigger = realloc(self->handoff, len);
+        if (bigger == NULL) { self->rx_errors++; return; } /* lost, as an overwritten sample */
+        self->handoff = bigger;
+        self->handoff_cap = len;
+    }
+    memcpy(self->handoff, buf, len);
+    self->handoff_len = len;
+    self->has_handoff = 1;
+    self->handoffs++;
+    if (self->rx_guard != NULL && rcl_trigger_guard_condition(
+            (rcl_guard_condition_t *)self->rx_guard) != RCL_RET_OK) {
+        rcl_reset_error();
+        self->rx_errors++; /* the executor's next wake (at the latest its cold poll) takes it */
+    }
+}
+
+/* One message in the receive thread (self->lock held). */
+static void rx_handle(FastTick *self, const unsigned char *buf, size_t len)
+{
+    if (self->armed) {
+        Snap *s = self->armed_snap;
+        Decision d;
+        int what = decide(s, buf, (Py_ssize_t)len, &d);
+        if (what == D_TICK) {
+            if (emit(self, s->effort_pub, s->state_readers ? s->state_pub : NULL, &d) == E_OK) {
+                record(self, &d);
+                s->last_stamp = d.t;
+                self->pending_ticks++;
+                self->pending_sat += d.out.saturated;
+                self->pending_wall = 1;
+                self->wall = monotonic_s();
+                self->rx_ticks++;
+                return;
+            }
+            rcl_reset_error();
+            self->rx_errors++; /* Python ticks it again, and says what fails */
+        } else if (what == D_OLDER) {
+            self->rx_older++;
+            return;
+        } else if (what == D_RESENT && self->has_cmd) {
+            self->pending_wall = 1; /* a re-sent step is sensor data too (node.py) */
+            self->wall = monotonic_s();
+            if (publish_bytes(s->effort_pub, self->cmd, (size_t)self->effort_len)
+                    == RCL_RET_OK) {
+                self->rx_resends++;
+                return;
+            }
+            rcl_reset_error();
+            self->rx_errors++;
+        }
+    }
+    rx_hand_over(self, buf, len);
+}
+
+static void rx_on_message(const void *user_data, size_t number_of_events)
+{
+    FastTick *self = (FastTick *)user_data;
+    (void)number_of_events;
+    pthread_mutex_lock(&self->lock);
+    for (int i = 0; i < 64 && self->attached; ++i) {
+        rmw_message_info_t info = rmw_get_zero_initialized_message_info();
+        rcl_ret_t ret = rcl_take_serialized_message(self->rx_sub, &self->rx_msg, &info, NULL);
+        if (ret != RCL_RET_OK) {
+            if (ret != RCL_RET_SUBSCRIPTION_TAKE_FAILED) {
+                rcl_reset_error();
+                self->rx_errors++;
+            }
+            break;
+        }
+        rx_handle(self, self->rx_msg.buffer, self->rx_msg.buffer_length);
+    }
+    pthread_mutex_unlock(&self->lock);
+}
+
+static PyObject *FastTick_attach(FastTick *self, PyObject *args)
+{
+    PyObject *sub_ptr, *guard_ptr;
+    if (!PyArg_ParseTuple(args, "OO", &sub_ptr, &guard_ptr)) { return NULL; }
+    if (self->attached) { Py_RETURN_TRUE; }
+    const rcl_subscription_t *sub = PyLong_AsVoidPtr(sub_ptr);
+    const rcl_guard_condition_t *guard = PyLong_AsVoidPtr(guard_ptr);
+    if (PyErr_Occurred()) { return NULL; }
+    if (sub == NULL || guard == NULL || !rcl_subscription_is_valid(sub)) {
+        rcl_reset_error();
+        PyErr_SetString(PyExc_ValueError, "attach() needs a valid subscription and guard");
+        return NULL;
+    }
+    rcutils_allocator_t alloc = rcutils_get_default_allocator();
+    rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
+    if (rmw_serialized_message_init(&msg, 1024, &alloc) != RMW_RET_OK) {
+        rcl_reset_error();
+        return PyErr_NoMemory();
+    }
+    pthread_mutex_lock(&self->lock);
+    self->rx_msg = msg;
+    self->rx_sub = sub;
+    self->rx_guard = guard;
+    self->armed = 0;
+    self->attached = 1; /* before the callback: rmw calls it at once for waiting messages */
+    pthread_mutex_unlock(&self->lock);
+    Py_INCREF(self); /* rmw holds a pointer to self until detach() */
+    if (rcl_subscription_set_on_new_message_callback(sub, rx_on_message, self) != RCL_RET_OK) {
+        rcl_reset_error();
+        pthread_mutex_lock(&self->lock);
+        self->attached = 0;
+        pthread_mutex_unlock(&self->lock);
+        if (rmw_serialized_message_fini(&self->rx_msg) != RMW_RET_OK) { rcl_reset_error(); }
+        Py_DECREF(self);
+        Py_RETURN_FALSE; /* this rmw cannot: the executor takes the messages */
+    }
+    Py_RETURN_TRUE;
+}
+
+static PyObject *FastTick_detach(FastTick *self, PyObject *unused)
+{
+    if (!self->attached) { Py_RETURN_NONE; }
+    rcl_ret_t ret;
+    /* rmw waits for a callback under way; that callback needs self->lock, never the GIL */
+    Py_BEGIN_ALLOW_THREADS
+    ret = rcl_subscription_set_on_new_message_callback(self->rx_sub, NULL, NULL);
+    Py_END_ALLOW_THREADS
+    if (ret != RCL_RET_OK) { rcl_reset_error(); }
+    pthread_mutex_lock(&self->lock);
+    self->attached = 0;
+    self->armed = 0;
+    self->rx_sub = NULL;
+    self->rx_guard = NULL;
+    pthread_mutex_unlock(&self->lock);
+    if (rmw_serialized_message_fini(&self->rx_msg) != RMW_RET_OK) { rcl_reset_error(); }
+    Py_DECREF(self);
+    Py_RETURN_NONE;
+}
+
+static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
+{
+    pthread_mutex_lock(&self->lock);
+    self->armed = 0;
+    long long n = self->pending_ticks, sat = self->pending_sat, last_t = self->last_t;
+    int wall_changed = self->pending_wall;
+    double wall = self->wall;
+    PyObject *command = n ? PyBytes_FromStringAndSize((const char *)self->cmd,
+                                                      self->effort_len) : NULL;
+    self->pending_ticks = self->pending_sat = 0;
+    self->pending_wall = 0;
+    pthread_mutex_unlock(&self->lock);
+    /* --- the ticks taken in the receive thread, as FastTick_call leaves them --- */
+    PyObject *node = self->node;
+    int r = 0, ok = 1;
+    if (wall_changed) { r |= set_attr_steal(node, s_last_wall, PyFloat_FromDouble(wall)); }
+    if (n) {
+        if (command == NULL) { return NULL; }
+        r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
+        r |= PyObject_SetAttr(node, s_waiting, Py_None);
+        PyObject *servo = PyObject_GetAttr(node, s_servo);
+        r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
+        Py_XDECREF(servo);
+        r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(last_t));
+        r |= PyObject_SetAttr(node, s_last_command, command);
+        Py_DECREF(command);
+        long long ticks = get_ll(node, s_ticks, &ok);
+        long long saturated = get_ll(node, s_saturated_ticks, &ok);
+        if (r || !ok) { return NULL; }
+        r |= set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + n));
+        r |= set_attr_steal(node, s_saturated_ticks, PyLong_FromLongLong(saturated + sat));
+    }
+    if (r) { return NULL; }
+    return PyLong_FromLongLong(n);
+}
+
+static PyObject *FastTick_resume(FastTick *self, PyObject *unused)
+{
+    PyObject *node = self->node;
+    Snap *s = self->next_snap;
+    if (read_snap(self, node, s) < 0) { return NULL; }
+    if (!s->nominal) { Py_RETURN_FALSE; }
+    s->effort_pub = publisher_of(self, node, s_pub_effort, "effort");
+    if (s->effort_pub != NULL && s->state_readers) {
+        s->state_pub = publisher_of(self, node, s_pub_state, "servo state");
+    }
+    if (s->effort_pub == NULL || (s->state_readers && s->state_pub == NULL)) {
+        PyErr_Clear(); /* the Python callback will say so at the next message */
+        Py_RETURN_FALSE;
+    }
+    PyObject *command = PyObject_GetAttr(node, s_last_command);
+    if (command == NULL) { return NULL; }
+    int has_cmd = PyBytes_Check(command) && PyBytes_GET_SIZE(command) == self->effort_len;
+    pthread_mutex_lock(&self->lock);
+    int arm = !self->has_handoff;
+    if (arm) {
+        self->next_snap = self->armed_snap;
+        self->armed_snap = s;
+        if (has_cmd) {
+            memcpy(self->cmd, PyBytes_AS_STRING(command), (size_t)self->effort_len);
+        }
+        self->has_cmd = has_cmd;
+        self->armed = 1;
+    }
+    pthread_mutex_unlock(&self->lock);
+    Py_DECREF(command);
+    return PyBool_FromLong(arm);
+}
+
+static PyObject *FastTick_take_handoff(FastTick *self, PyObject *unused)
+{
+    pthread_mutex_lock(&self->lock);
+    PyObject *raw = NULL;
+    int had = self->has_handoff;
+    if (had) {
+        raw = PyBytes_FromStringAndSize((const char *)self->handoff,
+                                        (Py_ssize_t)self->handoff_len);
+        self->has_handoff = 0;
+    }
+    pthread_mutex_unlock(&self->lock);
+    if (!had) { Py_RETURN_NONE; }
+    return raw;
+}
+
+static PyObject *FastTick_offer(FastTick *self, PyObject *arg)
+{
+    if (!PyBytes_Check(arg)) {
+        PyErr_SetString(PyExc_TypeError, "offer() takes bytes");
+        return NULL;
+    }
+    pthread_mutex_lock(&self->lock);
+    rx_handle(self, (const unsigned char *)PyBytes_AS_STRING(arg),
+              (size_t)PyBytes_GET_SIZE(arg));
+    pthread_mutex_unlock(&self->lock);
     Py_RETURN_NONE;
 }
 
@@ -526,6 +879,13 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
     self->effort_template = PyMem_Malloc((size_t)tmpl.len);
     if (self->effort_template == NULL) { PyBuffer_Release(&tmpl); PyErr_NoMemory(); return -1; }
     memcpy(self->effort_template, tmpl.buf, (size_t)tmpl.len);
+    unsigned char *cmd = PyMem_Malloc((size_t)tmpl.len);
+    if (cmd == NULL) { PyBuffer_Release(&tmpl); PyErr_NoMemory(); return -1; }
+    pthread_mutex_lock(&self->lock);
+    PyMem_Free(self->cmd);
+    self->cmd = cmd;
+    self->has_cmd = 0;
+    pthread_mutex_unlock(&self->lock);
     self->effort_len = tmpl.len;
     self->effort_stamp_at = stamp_at;
     self->effort_value_at = value_at;
@@ -538,9 +898,31 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
     return 0;
 }
 
+static PyObject *FastTick_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
+{
+    FastTick *self = (FastTick *)PyType_GenericNew(type, args, kwargs);
+    if (self == NULL) { return NULL; }
+    pthread_mutex_init(&self->lock, NULL);
+    self->rx_msg = rmw_get_zero_initialized_serialized_message();
+    self->armed_snap = PyMem_Calloc(1, sizeof(Snap));
+    self->next_snap = PyMem_Calloc(1, sizeof(Snap));
+    self->call_snap = PyMem_Calloc(1, sizeof(Snap));
+    if (!self->armed_snap || !self->next_snap || !self->call_snap) {
+        Py_DECREF(self);
+        return PyErr_NoMemory();
+    }
+    return (PyObject *)self;
+}
+
 static void FastTick_dealloc(FastTick *self)
 {
-    PyObject_GC_UnTrack(self);
+    PyObject_GC_UnTrack(self); /* attached, rmw would hold a reference: never here then */
+    PyMem_Free(self->armed_snap);
+    PyMem_Free(self->next_snap);
+    PyMem_Free(self->call_snap);
+    PyMem_Free(self->cmd);
+    free(self->handoff);
+    pthread_mutex_destroy(&self->lock);
     Py_CLEAR(self->node); Py_CLEAR(self->fallback); Py_CLEAR(self->constants_fn);
     Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
     Py_CLEAR(self->servo_key);
@@ -578,17 +960,26 @@ static PyObject *FastTick_get_fallbacks(FastTick *self, void *closure)
 
 static PyObject *FastTick_reading(FastTick *self, PyObject *unused)
 {
-    if (!self->has_last) { Py_RETURN_NONE; }
-    return PyObject_CallFunction(self->make_reading, "Lddd", self->last_t, self->last_q,
-                                 self->last_v, self->last_e);
+    pthread_mutex_lock(&self->lock);
+    int has = self->has_last;
+    long long t = self->last_t;
+    double q = self->last_q, v = self->last_v, e = self->last_e;
+    pthread_mutex_unlock(&self->lock);
+    if (!has) { Py_RETURN_NONE; }
+    return PyObject_CallFunction(self->make_reading, "Lddd", t, q, v, e);
 }
 
 static PyObject *FastTick_output(FastTick *self, PyObject *unused)
 {
-    if (!self->has_last) { Py_RETURN_NONE; }
-    return PyObject_CallFunction(self->make_output, "Lddddddi", self->last_t, self->last_q,
-                                 self->last_v, self->last.effort, self->last.error,
-                                 self->last.current, self->last.voltage, self->last.saturated);
+    pthread_mutex_lock(&self->lock);
+    int has = self->has_last;
+    long long t = self->last_t;
+    double q = self->last_q, v = self->last_v;
+    Tick last = self->last;
+    pthread_mutex_unlock(&self->lock);
+    if (!has) { Py_RETURN_NONE; }
+    return PyObject_CallFunction(self->make_output, "Lddddddi", t, q, v, last.effort,
+                                 last.error, last.current, last.voltage, last.saturated);
 }
 
 static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
@@ -596,9 +987,11 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
     Py_buffer tmpl;
     Py_ssize_t data_at;
     if (PyTuple_GET_SIZE(args) == 1 && PyTuple_GET_ITEM(args, 0) == Py_None) {
+        pthread_mutex_lock(&self->lock);
         PyMem_Free(self->state_template); /* None: Python publishes the state again */
         PyMem_Free(self->state_buf);
         self->state_template = self->state_buf = NULL;
+        pthread_mutex_unlock(&self->lock);
         Py_RETURN_NONE;
     }
     if (!PyArg_ParseTuple(args, "y*n", &tmpl, &data_at)) { return NULL; }
@@ -614,12 +1007,14 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
         return PyErr_NoMemory();
     }
     memcpy(copy, tmpl.buf, (size_t)tmpl.len);
+    pthread_mutex_lock(&self->lock);
     PyMem_Free(self->state_template);
     PyMem_Free(self->state_buf);
     self->state_template = copy;
     self->state_buf = buf;
     self->state_len = tmpl.len;
     self->state_data_at = data_at;
+    pthread_mutex_unlock(&self->lock);
     PyBuffer_Release(&tmpl);
     Py_RETURN_NONE;
 }
@@ -627,6 +1022,25 @@ static PyObject *FastTick_set_state_template(FastTick *self, PyObject *args)
 static PyObject *FastTick_get_states(FastTick *self, void *closure)
 {
     return PyLong_FromLongLong(self->states);
+}
+
+static PyObject *FastTick_get_rx_counts(FastTick *self, void *closure)
+{
+    pthread_mutex_lock(&self->lock);
+    long long c[5] = {self->rx_ticks, self->rx_resends, self->rx_older, self->handoffs,
+                      self->rx_errors};
+    pthread_mutex_unlock(&self->lock);
+    return Py_BuildValue("(LLLLL)", c[0], c[1], c[2], c[3], c[4]);
+}
+
+static PyObject *FastTick_get_armed(FastTick *self, void *closure)
+{
+    return PyBool_FromLong(self->armed);
+}
+
+static PyObject *FastTick_get_attached(FastTick *self, void *closure)
+{
+    return PyBool_FromLong(self->attached);
 }
 
 static PyMethodDef FastTick_methods[] = {
@@ -638,6 +1052,19 @@ static PyMethodDef FastTick_methods[] = {
      "The JointReading of the last tick taken here (None before one)."},
     {"output", (PyCFunction)FastTick_output, METH_NOARGS,
      "The ServoOutput of the last tick taken here (None before one)."},
+    {"attach", (PyCFunction)FastTick_attach, METH_VARARGS,
+     "attach(subscription_pointer, guard_pointer): take /joint_states in Fast DDS's "
+     "receive thread (rmw's on-new-message callback); False where rmw cannot."},
+    {"detach", (PyCFunction)FastTick_detach, METH_NOARGS,
+     "Stop taking messages in the receive thread (waits for a callback under way)."},
+    {"pause", (PyCFunction)FastTick_pause, METH_NOARGS,
+     "Disarm, and write the ticks taken in the receive thread to the node; their number."},
+    {"resume", (PyCFunction)FastTick_resume, METH_NOARGS,
+     "Read the node's state and arm, if it is nominal and no message waits for Python."},
+    {"take_handoff", (PyCFunction)FastTick_take_handoff, METH_NOARGS,
+     "The message kept for Python (bytes), or None."},
+    {"offer", (PyCFunction)FastTick_offer, METH_O,
+     "offer(raw): what the receive thread does with a message (for the tests)."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -645,6 +1072,11 @@ static PyGetSetDef FastTick_getset[] = {
     {"ticks", (getter)FastTick_get_ticks, NULL, "ticks computed here", NULL},
     {"fallbacks", (getter)FastTick_get_fallbacks, NULL, "messages handed to Python", NULL},
     {"states", (getter)FastTick_get_states, NULL, "servo states published here", NULL},
+    {"rx_counts", (getter)FastTick_get_rx_counts, NULL,
+     "receive thread: (ticks, re-sent answers, older steps ignored, handed to Python, "
+     "errors)", NULL},
+    {"armed", (getter)FastTick_get_armed, NULL, "the receive thread ticks now", NULL},
+    {"attached", (getter)FastTick_get_attached, NULL, "attach() registered it", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 
@@ -656,7 +1088,7 @@ static PyTypeObject FastTickType = {
     .tp_doc = "FastTick(node, fallback, constants, JointReading, make_output, RCLError, "
               "effort_template, stamp_at, value_at): a slave's /joint_states callback "
               "(fast_tick.py).",
-    .tp_new = PyType_GenericNew,
+    .tp_new = FastTick_new,
     .tp_init = (initproc)FastTick_init,
     .tp_dealloc = (destructor)FastTick_dealloc,
     .tp_traverse = (traverseproc)FastTick_traverse,

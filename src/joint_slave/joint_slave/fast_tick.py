@@ -47,6 +47,9 @@ else:
 
 #: Environment variable: ``0`` ticks in Python even where the C tick is built.
 ENV = 'LOWER_BODY_FAST_TICK'
+#: Environment variable: ``0`` keeps the C tick in the executor's thread (no
+#: :class:`ReceiveThreadTick`).
+RECEIVE_THREAD_ENV = 'LOWER_BODY_RECEIVE_THREAD_TICK'
 
 
 def available() -> bool:
@@ -90,3 +93,70 @@ def make_fast_tick(node, fallback):
     state = node._state_cdr  # the servo state, for its listeners (the recorder)
     tick.set_state_template(state._template, state._data_at)
     return tick
+
+
+def receive_thread_available(tick) -> bool:
+    """``tick`` is the C tick and the receive-thread tick is not turned off."""
+    return (_fasttick is not None and isinstance(tick, _fasttick.FastTick)
+            and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
+
+
+class ReceiveThreadTick:
+    """The C tick run in Fast DDS's receive thread, for :class:`LeanExecutor`'s
+    ``receive_thread_ticks`` protocol (issue 6).
+
+    A slave's Python thread woke once per step only to take the /joint_states message and
+    call the C tick: per step and slave ~150 µs of CPU in its Python thread against ~39 µs
+    in its Fast DDS receive thread, which had already received the message (N5, ninth
+    round of bench/HISTORY.md). Attached, the C tick is rmw's on-new-message callback of
+    the reader: it takes every message there and ticks it without the GIL, on a copy of
+    the node's state (``resume()`` reads it, as the GIL-held C tick reads it at every
+    message). A message that is not the nominal tick (the same cases as there) is kept for
+    Python, disarms the receive thread and wakes the executor through a guard condition;
+    ``_hand_over`` then runs the node's usual callback on it. The executor pauses the
+    receive thread before it runs any callback of the node (the ticks taken there are
+    written to the node's attributes first, so every Python callback sees the node's real
+    state) and resumes it before it waits again. Set-points then wake the executor (filed
+    at once, as the receive thread needs them): a wake per task period instead of one per
+    step. ``LOWER_BODY_RECEIVE_THREAD_TICK=0`` turns it off.
+    """
+
+    def __init__(self, node, tick, subscription, on_attached):
+        self.node = node
+        self.tick = tick
+        self.subscription = subscription
+        self._on_attached = on_attached
+        self._guard = node.create_guard_condition(self._hand_over)
+
+    def attach(self) -> bool:
+        """Register the tick as the reader's callback (False where rmw cannot)."""
+        if self.tick.attached:
+            return True
+        if not self.tick.attach(self.subscription.handle.pointer, self._guard.handle.pointer):
+            return False
+        self._on_attached(True)
+        return True
+
+    def detach(self, deliver: bool = True) -> None:
+        """Unregister it (waits for a callback under way); the ticks it took are the node's,
+        and a message it kept for Python is handed over (``deliver``; not when the node is
+        being destroyed)."""
+        if self.tick.attached:
+            self.tick.detach()
+            self.tick.pause()
+            self._on_attached(False)
+        if deliver:
+            self._hand_over()
+        else:
+            self.tick.take_handoff()
+
+    def pause(self) -> None:
+        self.tick.pause()
+
+    def resume(self) -> None:
+        self.tick.resume()
+
+    def _hand_over(self) -> None:
+        raw = self.tick.take_handoff()
+        if raw is not None:
+            self.node._tick_callback(raw)

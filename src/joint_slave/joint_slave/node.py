@@ -41,7 +41,7 @@ from std_msgs.msg import Empty, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .config import declare_and_load
-from .fast_tick import make_fast_tick
+from .fast_tick import ReceiveThreadTick, make_fast_tick, receive_thread_available
 from .servo import JointServo, ServoMode
 from .setpoints import SetpointBuffer
 
@@ -97,8 +97,15 @@ class SlaveNode(LifecycleNode):
         self._setpoint_layout = SetpointWriter(self.joint)  # the master's layout, to read
         # The nominal tick in C, every other case in Python (fast_tick.py).
         self._tick_callback = make_fast_tick(self, self._on_joint_states_raw)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._tick_callback,
-                                 qos.LOOP_READER, raw=True)
+        joint_states = self.create_subscription(JointState, topics.JOINT_STATES,
+                                                self._tick_callback, qos.LOOP_READER, raw=True)
+        # Under LeanExecutor the C tick runs in Fast DDS's receive thread (fast_tick.py);
+        # every set-point must then wake the executor (_setpoints_always_wake).
+        self._setpoints_always_wake = False
+        self.receive_thread_ticks = (
+            (ReceiveThreadTick(self, self._tick_callback, joint_states,
+                               self._on_receive_thread_tick),)
+            if receive_thread_available(self._tick_callback) else ())
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint_raw,
             qos.setpoint_reader(self.settings.lease_s, self.lockstep), raw=True,
@@ -116,7 +123,8 @@ class SlaveNode(LifecycleNode):
             self.trigger_activate()
         scheduling.apply_from_parameter(self, realtime=not self.lockstep)
         g = self.settings.servo.gains
-        tick = 'C' if self._tick_callback != self._on_joint_states_raw else 'Python'
+        tick = ('C, in the receive thread' if self.receive_thread_ticks else
+                'C' if self._tick_callback != self._on_joint_states_raw else 'Python')
         self.get_logger().info(
             f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
             f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}, tick in {tick} '
@@ -309,7 +317,17 @@ class SlaveNode(LifecycleNode):
     def _wake_on_setpoints(self, wake: bool) -> None:
         if wake != self._woken_by_setpoints:
             self._woken_by_setpoints = wake
-            set_lazy(self, self._setpoint_sub, not wake)
+            set_lazy(self, self._setpoint_sub, not (wake or self._setpoints_always_wake))
+
+    def _on_receive_thread_tick(self, attached: bool) -> None:
+        """The executor attached the receive-thread tick (or detached it)."""
+        self._setpoints_always_wake = attached
+        set_lazy(self, self._setpoint_sub, not (self._woken_by_setpoints or attached))
+
+    def destroy_node(self):
+        for tick in self.receive_thread_ticks:  # before rmw frees the reader it runs in
+            tick.detach(deliver=False)
+        return super().destroy_node()
 
     def _on_watchdog(self) -> None:
         """No sensor data (the hardware is gone) -> report and latch the brake; lockstep: a

@@ -91,14 +91,53 @@ def _setpoint(rng: random.Random, t_ns: int, lower: float, upper: float) -> Setp
     return Setpoint(t_ns, q, v, a, ff, 5 * STEP_NS)
 
 
+class _Delivery:
+    """Messages to a slave's C tick: called by the executor (``executor``, one at a time),
+    or as Fast DDS's receive thread takes them (``receive_thread``): armed from the node's
+    state, a run of messages offered, then paused (the ticks written back to the node) and
+    a message kept for Python handed over, in the order LeanExecutor and ReceiveThreadTick
+    keep. Runs end at random, whenever the receive thread disarmed itself, and before
+    anything else changes the node."""
+
+    def __init__(self, node: SlaveNode, path: str, rng: random.Random):
+        self.tick, self.path, self.rng = node._tick_callback, path, rng
+        self.armed = False
+
+    def message(self, raw: bytes) -> bool:
+        """Deliver ``raw``; True if the node's state is its own again (compare it)."""
+        if self.path == 'executor':
+            self.tick(raw)
+            return True
+        if not self.armed:
+            self.tick.resume()
+            self.armed = True
+        self.tick.offer(raw)
+        if self.tick.armed and self.rng.random() < 0.6:
+            return False  # the receive thread goes on ticking
+        self.settle()
+        return True
+
+    def settle(self) -> None:
+        """What the executor does before Python runs a callback of the node."""
+        if self.path == 'executor' or not self.armed:
+            return
+        self.tick.pause()
+        self.armed = False
+        kept = self.tick.take_handoff()
+        if kept is not None:
+            self.tick(kept)
+
+
+@pytest.mark.parametrize('path', ['executor', 'receive_thread'])
 @pytest.mark.parametrize('mode,clock_mode', [('ppd', 'lockstep'), ('ctc', 'lockstep'),
                                               ('ppd', 'realtime'), ('ctc', 'realtime')])
 def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
-        context, mode, clock_mode):
+        context, mode, clock_mode, path):
     fast, reference = _twins(context, mode, clock_mode)
     try:
         lim = fast.servo.config.limits
         rng = random.Random(f'{mode}-{clock_mode}')
+        delivery = _Delivery(fast, path, random.Random(path))
         other_order = tuple(reversed(ALL_JOINTS))
         t = 0
         for k in range(3000):
@@ -106,6 +145,7 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
             if r < 0.25 or k == 0:  # the master's next set-point (sometimes late or missing)
                 sp = _setpoint(rng, t + rng.choice([0, 0, STEP_NS, -3 * STEP_NS]),
                                lim.lower_rad, lim.upper_rad)
+                delivery.settle()
                 for node in (fast, reference):
                     node._on_valid_setpoint(sp)
             step = rng.random()
@@ -120,16 +160,23 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
             q, v = _reading(rng, lim.lower_rad, lim.upper_rad)
             names = other_order if rng.random() < 0.02 else ALL_JOINTS
             raw = _states(max(t, 0), q, v, names, effort=rng.random() < 0.9)
-            fast._tick_callback(raw)
+            settled = delivery.message(raw)
             reference._on_joint_states_raw(raw)
-            # repr: every float to the bit (shortest round-trip form, -0.0 apart), NaN too
-            assert repr(_state_of(fast)) == repr(_state_of(reference)), f'message {k} differs'
-            if fast.servo.latched and rng.random() < 0.05:  # the master re-enables
+            if settled:  # repr: every float to the bit (shortest round-trip form), NaN too
+                assert repr(_state_of(fast)) == repr(_state_of(reference)), f'message {k} differs'
+            if reference.servo.latched and rng.random() < 0.05:  # the master re-enables
+                delivery.settle()
                 for node in (fast, reference):
                     node.servo.enable()
+        delivery.settle()
+        assert repr(_state_of(fast)) == repr(_state_of(reference))
         c = fast._tick_callback
         assert c.ticks > 1000, f'only {c.ticks} of {fast.ticks} ticks in C: the test is moot'
         assert c.fallbacks > 100
+        if path == 'receive_thread':
+            rx_ticks, resent, older, handed, errors = c.rx_counts
+            assert rx_ticks > 1000 and resent > 50 and older > 20 and handed > 100, c.rx_counts
+            assert errors == 0
     finally:
         fast.destroy_node()
         reference.destroy_node()

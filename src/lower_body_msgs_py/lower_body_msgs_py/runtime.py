@@ -137,11 +137,15 @@ class LeanExecutor(rclpy.executors.Executor):
         # Set when the hot wait's entities change (wake(), set_lazy()): _rclhot.serve then
         # returns to Python, which waits on the new ones.
         self._stop_serving = False
+        # Readers a node ticks in Fast DDS's receive thread (receive_thread_ticks): out of
+        # every wait and take here; paused while Python runs callbacks (_pause_receivers).
+        self._receivers: tuple = ()
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
+        detached = {r.subscription for r in self._attach_receivers()}
         for node in self.get_nodes():
-            subs += node.subscriptions
+            subs += [s for s in node.subscriptions if s not in detached]
             timers += node.timers
             services += node.services
             clients += node.clients
@@ -194,6 +198,50 @@ class LeanExecutor(rclpy.executors.Executor):
         self._cold_ws, self._full_ws = (
             self._wait_set(subs, timers, services, clients, guards, ws, handle)
             for ws in (requested, waitables))
+
+    def _attach_receivers(self) -> tuple:
+        """Attach the receive-thread ticks of the nodes spun here (``node.receive_thread_ticks``,
+        e.g. a slave's /joint_states tick, ``joint_slave.fast_tick.ReceiveThreadTick``);
+        detach those of nodes no longer here. The attached ones, whose readers this
+        executor then neither waits on nor takes from.
+
+        Protocol: ``subscription`` (the rclpy subscription it takes from), ``attach()``
+        (False: it cannot, the executor serves the reader as any other), ``detach()``,
+        ``pause()`` before the executor runs a callback of the node, ``resume()`` after."""
+        wanted = [r for node in self.get_nodes()
+                  for r in getattr(node, 'receive_thread_ticks', ())]
+        for r in self._receivers:
+            if r not in wanted:
+                r.detach()
+        self._receivers = tuple(r for r in wanted if r.attach())
+        return self._receivers
+
+    def _pause_receivers(self) -> None:
+        """Python is about to run callbacks: the receive threads stop ticking and the ticks
+        they took are written to their nodes (every callback sees the node's real state)."""
+        for r in self._receivers:
+            r.pause()
+
+    def _resume_receivers(self) -> None:
+        """Before the next wait: the receive threads tick again where their node is nominal."""
+        for r in self._receivers:
+            r.resume()
+
+    def _detach_receivers(self) -> None:
+        for r in self._receivers:
+            r.detach()
+        self._receivers = ()
+
+    def remove_node(self, node) -> None:
+        for r in getattr(node, 'receive_thread_ticks', ()):
+            r.detach()
+        self._receivers = tuple(r for r in self._receivers
+                                if r not in getattr(node, 'receive_thread_ticks', ()))
+        super().remove_node(node)
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        self._detach_receivers()
+        return super().shutdown(timeout_sec)
 
     def set_lazy(self, subscription, lazy: bool) -> None:
         """Keep ``subscription`` out of the blocking wait (``lazy``), or put it back.
@@ -277,7 +325,11 @@ class LeanExecutor(rclpy.executors.Executor):
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._tasks:  # coroutines and futures: the stock path
-            rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
+            self._pause_receivers()
+            try:
+                rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
+            finally:
+                self._resume_receivers()
             return
         self._stop_serving = False
         if self._lists is None or self._entities_changed:
@@ -286,13 +338,17 @@ class LeanExecutor(rclpy.executors.Executor):
         now = time.monotonic_ns()
         if now >= self._next_cold_ns:
             self._next_cold_ns = now + round(self.cold_period_s * 1e9)
-            if now >= self._next_slow_ns:
-                self._next_slow_ns = now + round(self.slow_period_s * 1e9)
-                self._wake(self._full_ws, True, 0, self._all_waitables)
-            elif self._cold_rcl is not None:
-                self._poll_cold_rcl()
-            else:
-                self._wake(self._cold_ws, True, 0)
+            self._pause_receivers()  # the polls do not block: paused for all of it
+            try:
+                if now >= self._next_slow_ns:
+                    self._next_slow_ns = now + round(self.slow_period_s * 1e9)
+                    self._wake(self._full_ws, True, 0, self._all_waitables)
+                elif self._cold_rcl is not None:
+                    self._poll_cold_rcl()
+                else:
+                    self._wake(self._cold_ws, True, 0)
+            finally:
+                self._resume_receivers()
             return
         timeout_ns = self._next_cold_ns - now
         if timeout_sec is not None and timeout_sec >= 0:
@@ -337,7 +393,7 @@ class LeanExecutor(rclpy.executors.Executor):
         Python has to act. :meth:`_end_if_entities_changed` matters more here: C holds raw
         pointers."""
         wait_idx = self._hot_wait_idx  # the indices returned are into these entities
-        if self._serving and self._serve_lazy_args is not None:
+        if self._serving and self._serve_lazy_args is not None and not self._receivers:
             try:
                 ready = _rclhot.serve(
                     self, self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
@@ -395,6 +451,16 @@ class LeanExecutor(rclpy.executors.Executor):
             if self._guard_index in guards:
                 self._lists = None  # a node added or removed an entity: collect again
                 self._next_cold_ns = 0  # and serve what it added at once
+        if not self._receivers:
+            self._run_ready_callbacks(subs, timers, guards)
+            return
+        self._pause_receivers()
+        try:
+            self._run_ready_callbacks(subs, timers, guards)
+        finally:
+            self._resume_receivers()
+
+    def _run_ready_callbacks(self, subs, timers, guards) -> None:
         try:
             for i in timers:
                 handle, callback = self._hot_timers[i]
