@@ -1,9 +1,11 @@
-"""A slave's set-points do not wake it, except while a lockstep tick waits for one.
+"""A slave ticking in the executor's thread: its set-points do not wake it, except while a
+lockstep tick waits for one.
 
 The master sends set-points periods ahead, so a slave files them when the next
 /joint_states wakes it (``runtime.set_lazy``). A lockstep tick whose set-point is due
 waits for it: then its arrival must wake the slave at once, not at the next cold poll or
-the sim's re-send.
+the sim's re-send. (With the tick in the receive thread, the default, /joint_states no
+longer wakes the executor, so every set-point does: test_receive_thread_tick.py.)
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import time
 
 import pytest
 import rclpy
+from joint_slave import fast_tick
 from joint_slave.node import SlaveNode
 from lower_body_msgs_py import runtime
 from lower_body_msgs_py.conversions import setpoint_msg
@@ -24,7 +27,9 @@ JOINT = 'right_hip_pitch'
 STEP_NS = 1_000_000
 
 
-def test_a_waiting_lockstep_tick_is_woken_by_its_set_point_and_later_ones_are_filed():
+def test_a_waiting_lockstep_tick_is_woken_by_its_set_point_and_later_ones_are_filed(
+        monkeypatch):
+    monkeypatch.setenv(fast_tick.RECEIVE_THREAD_ENV, '0')
     context = rclpy.Context()
     rclpy.init(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[

@@ -374,6 +374,7 @@ class SlaveNode(LifecycleNode):
             'ticks': self.ticks, 'rejected_inputs': self.rejected,
             'saturated_ticks': self.saturated_ticks, 'master_lost': self._master_lost,
             'sensor_lost': self.sensor_lost,
+            'receive_thread_ticks': sum(t.tick.rx_counts[0] for t in self.receive_thread_ticks),
             'error_rad': out.state.error_rad if out else 0.0,
             'current_a': out.state.current_a if out else 0.0,
         }
