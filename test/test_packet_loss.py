@@ -188,7 +188,8 @@ def _ratio(lossy: LossRun, base: LossRun) -> float:
 def test_lossless_baseline_completes(loss_runs, clock_mode):
     base = loss_runs(clock_mode, 0.0)
     assert base.run.master_finished, base.run.logs()[-3000:]
-    assert all(code == 0 for code in base.run.codes.values()), base.run.codes
+    failed = {name: code for name, code in base.run.codes.items() if code != 0}
+    assert not failed, base.run.failed_logs()
     assert base.tracking.steps >= 900 * DURATION_S
 
 

@@ -37,7 +37,8 @@ STEP_NS = 1_000_000
 def _slave(context, name: str, clock_mode: str) -> SlaveNode:
     return SlaveNode(name, context=context, parameter_overrides=[
         Parameter('joint', value=JOINT), Parameter('clock_mode', value=clock_mode),
-        Parameter('lockstep_wait_timeout_s', value=5.0), Parameter('liveliness_lease_s', value=1.0)])
+        Parameter('lockstep_wait_timeout_s', value=5.0),
+        Parameter('liveliness_lease_s', value=1.0)])
 
 
 @pytest.mark.parametrize('clock_mode', ['realtime', 'lockstep'])

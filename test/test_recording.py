@@ -117,10 +117,13 @@ def test_every_message_decodes_and_counts_match_the_run(run):
     stamps = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
               for m in decoded[topics.JOINT_STATES]}
     # Steps 0..N each published (re-sends share a stamp); the master ends the run in the
-    # middle of an executor pass, so step N, published last, may still be in flight then.
+    # middle of an executor pass, so step N, published last, may still be in flight then,
+    # and N - 1 too: in one process the slaves tick in the sim's own publish (their receive
+    # thread is the publisher's: intraprocess delivery), so the sim can take a step more in
+    # the pass that ends the run before the recorder's reader is served.
     recorded = len(stamps)
     assert stamps == {k * 1_000_000 for k in range(recorded)}
-    assert recorded in (sim.step, sim.step + 1)
+    assert recorded in (sim.step - 1, sim.step, sim.step + 1)
     timing = report.read_recording(path).timing  # the report's Timing, from the file alone
     assert timing.steps == recorded and timing.sim_s == pytest.approx((recorded - 1) * 1e-3)
     assert timing.sim_values['clock_mode'] == 'lockstep' and timing.wall_s > 0
