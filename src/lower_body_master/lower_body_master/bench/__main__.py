@@ -99,7 +99,7 @@ def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
 
 
 def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
-             mode: str = 'ppd', **common) -> dict[str, dict]:
+             mode: str = 'ppd', legs: str = 'right', **common) -> dict[str, dict]:
     """N = 5 (lockstep unless ``common`` says otherwise), one run per variant in turn
     (``run_stack`` keyword arguments), so that drifting machine load hits every variant
     alike; ``ratio`` is the last variant's median steps/s over the first's."""
@@ -108,7 +108,7 @@ def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
     for _ in range(repeat):
         for name, kwargs in variants.items():
             _log(f'{what} A/B: {name} ...')
-            runs[name].append(run_stack('right', mode, window_s=window_s, **common, **kwargs))
+            runs[name].append(run_stack(legs, mode, window_s=window_s, **common, **kwargs))
     out = {name: _stack_summary(r) for name, r in runs.items()}
     first, last = list(variants)[0], list(variants)[-1]
     out['ratio'] = (out[last]['steps_per_s']['median']
@@ -135,6 +135,15 @@ def bench_native_ab(repeat: int, window_s: float) -> dict[str, dict]:
     ``_fasttick.c``; the sim's nominal effort command, ``_effortgate.c``), N5-ppd
     lockstep."""
     return bench_ab('C paths', {'python': {'env': PYTHON_PATHS}, 'c': {}}, repeat, window_s)
+
+
+def bench_receive_thread_ab(repeat: int, window_s: float, legs: str) -> dict[str, dict]:
+    """The slaves' C tick called by the executor in their Python thread vs run in Fast
+    DDS's receive thread (``joint_slave.fast_tick.ReceiveThreadTick``), N5- or N10-ppd
+    lockstep."""
+    off = {'env': {'LOWER_BODY_RECEIVE_THREAD_TICK': '0'}}
+    return bench_ab(f'receive thread ({legs})', {'executor thread': off, 'receive thread': {}},
+                    repeat, window_s, legs=legs)
 
 
 #: The SCHED_FIFO priority of the scheduling A/B (ros2_control's default for its loop).
@@ -231,6 +240,8 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
                                 bench_scheduling_ab(repeat, window))
         res['executor_ab'] = bench_executor_ab(repeat, window)
         res['native_ab'] = bench_native_ab(repeat, window)
+        res['receive_thread_ab'] = {legs: bench_receive_thread_ab(repeat, window, legs)
+                                    for legs in (('right',) if quick else ('right', 'both'))}
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
                                for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['feed_ab'] = bench_feed_ab(repeat, window)
@@ -247,6 +258,24 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
 
 def _ms(s: dict) -> str:
     return f"{s['median']:.4g} [{s['min']:.4g}–{s['max']:.4g}]"
+
+
+def _cpu_ab_table(ab: dict, title: str, column: str, ratio: str) -> list[str]:
+    """An A/B's lines: steps/s, CPU per step of all nodes, latency, the ratio."""
+    out = ['', f'### {title}', '',
+           f'| {column} | steps/s | CPU per step [ms], all nodes | latency p50 [µs] |',
+           '|---|---|---|---|']
+    for name, v in ab.items():
+        if name == 'ratio':
+            continue
+        lat = v['latency_us']
+        cpu = sum(c['median'] for c in v.get('cpu_percent', {}).values())
+        sps = v['steps_per_s']['median']
+        out.append(f"| {name} | {_ms(v['steps_per_s'])} | "
+                   f"{cpu / sps * 10 if sps else float('nan'):.2f} | "
+                   f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – | – |')
+    out.append(f"\n{ratio} = {ab['ratio']:.2f}")
+    return out
 
 
 def tables(res: dict) -> str:
@@ -282,20 +311,16 @@ def tables(res: dict) -> str:
                        f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – |')
         out.append(f"\nlean / single = {ab['ratio']:.2f}")
         if 'native_ab' in res:
-            ab = res['native_ab']
-            out += ['', '### C paths A/B (N5-ppd lockstep, alternating runs: the executor\'s '
-                    'hot wait over rcl and the slaves\' nominal tick in C, or both in Python)',
-                    '', '| loop | steps/s | CPU per step [ms], all nodes | latency p50 [µs] |',
-                    '|---|---|---|---|']
-            for name in ('python', 'c'):
-                v = ab[name]
-                lat = v['latency_us']
-                cpu = sum(c['median'] for c in v.get('cpu_percent', {}).values())
-                sps = v['steps_per_s']['median']
-                out.append(f"| {name} | {_ms(v['steps_per_s'])} | "
-                           f"{cpu / sps * 10 if sps else float('nan'):.2f} | "
-                           f"{lat['p50']['median']:.0f} |" if lat else f'| {name} | – | – | – |')
-            out.append(f"\nC / Python = {ab['ratio']:.2f}")
+            out += _cpu_ab_table(
+                res['native_ab'], 'C paths A/B (N5-ppd lockstep, alternating runs: the '
+                'executor\'s hot wait over rcl, the slaves\' nominal tick and the sim\'s '
+                'nominal effort command in C, or all in Python)', 'loop', 'C / Python')
+        for legs, ab in res.get('receive_thread_ab', {}).items():
+            n = 10 if legs == 'both' else 5
+            out += _cpu_ab_table(
+                ab, f'Receive-thread tick A/B (N{n}-ppd lockstep, alternating runs: the '
+                'slaves\' C tick in their executor\'s thread, or in Fast DDS\'s receive '
+                'thread)', 'slave tick', 'receive / executor thread')
         out += ['', '### Set-point look-ahead A/B (N5 lockstep, alternating runs)', '',
                 '| mode | look-ahead | steps/s | latency p50 / p99 [µs] |', '|---|---|---|---|']
         for mode, ab in res.get('lookahead_ab', {}).items():
