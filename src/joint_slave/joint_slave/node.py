@@ -102,6 +102,12 @@ class SlaveNode(LifecycleNode):
         # Under LeanExecutor the C tick runs in Fast DDS's receive thread (fast_tick.py);
         # every set-point must then wake the executor (_setpoints_always_wake).
         self._setpoints_always_wake = False
+        # Its services and QoS events polled every 50 ms in lockstep (LeanExecutor's cold
+        # tier; 10 ms by default): nothing there is urgent while sim time waits for the
+        # slaves (the master's liveliness is the set-point wait's to judge, the watchdogs
+        # are timers), and with the tick in the receive thread these polls were a quarter
+        # of the executor's wake-ups.
+        self.cold_period_s = 0.05 if self.lockstep else None
         self.receive_thread_ticks = (
             (ReceiveThreadTick(self, self._tick_callback, joint_states,
                                self._on_receive_thread_tick),)

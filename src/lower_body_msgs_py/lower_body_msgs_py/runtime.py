@@ -120,7 +120,9 @@ class LeanExecutor(rclpy.executors.Executor):
     Python time when asked at every wake.
     """
 
-    #: Longest wait for a service, client or requested QoS event [s].
+    #: Longest wait for a service, client or requested QoS event [s]. A node may ask for a
+    #: longer one (its ``cold_period_s``); the executor uses it if every node it spins asks,
+    #: the shortest of theirs, unless this attribute was set on the executor itself.
     cold_period_s = 0.01
     #: Longest wait for rclpy's default QoS event handlers (warnings only) [s].
     slow_period_s = 1.0
@@ -153,6 +155,10 @@ class LeanExecutor(rclpy.executors.Executor):
             waitables += node.waitables
         requested = [w for w in waitables if not _is_default_event_handler(w)]
         self._lists = (subs, timers, services, clients, guards, requested)
+        asked = [getattr(node, 'cold_period_s', None) for node in self.get_nodes()]
+        self._cold_period_ns = round(1e9 * (
+            min(asked) if 'cold_period_s' not in self.__dict__ and asked and None not in asked
+            else self.cold_period_s))
         self._all_waitables = waitables
         self._by_ptr = {e.handle.pointer: e for e in subs + timers + services + clients + guards}
         handle = self._context.handle
@@ -337,7 +343,7 @@ class LeanExecutor(rclpy.executors.Executor):
             self._collect()
         now = time.monotonic_ns()
         if now >= self._next_cold_ns:
-            self._next_cold_ns = now + round(self.cold_period_s * 1e9)
+            self._next_cold_ns = now + self._cold_period_ns
             self._pause_receivers()  # the polls do not block: paused for all of it
             try:
                 if now >= self._next_slow_ns:

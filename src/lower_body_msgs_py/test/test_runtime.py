@@ -485,3 +485,33 @@ def test_the_spinning_thread_waits_with_a_timer_slack_of_1_ns():
     node.destroy_node()
     assert seen[:1] == [1]
     assert libc.prctl(30, 0, 0, 0, 0) == 50_000  # the other threads' are untouched
+
+
+@pytest.mark.parametrize('asks,own,expected_s', [
+    ((None,), None, 0.01),          # the default
+    ((0.05,), None, 0.05),          # the node's
+    ((0.05, 0.2), None, 0.05),      # the shortest of the nodes'
+    ((0.05, None), None, 0.01),     # a node that does not ask keeps the default
+    ((0.05,), 0.5, 0.5),            # set on the executor: its own
+])
+def test_the_cold_poll_period_is_the_nodes_if_every_node_asks(asks, own, expected_s):
+    from lower_body_msgs_py.runtime import LeanExecutor
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = LeanExecutor(context=context)
+    if own is not None:
+        executor.cold_period_s = own
+    nodes = []
+    try:
+        for i, ask in enumerate(asks):
+            node = Node(f'asks_{i}', context=context)
+            node.cold_period_s = ask
+            executor.add_node(node)
+            nodes.append(node)
+        executor.spin_once(timeout_sec=0.0)  # collects the entities
+        assert executor._cold_period_ns == round(expected_s * 1e9)
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
