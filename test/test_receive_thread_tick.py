@@ -2,11 +2,12 @@
 
 Under ``LeanExecutor`` the slave's /joint_states reader is ticked in the thread that
 receives its messages, not in the executor's: the executor neither waits on it nor takes
-from it, and pauses the receive thread whenever Python runs a callback of the node. Here a
-peer publishes /joint_states at ~1 kHz and set-points now and then while the executor
-spins in its own thread; every answer must be the one the Python tick computes for that
-message, most of them ticked in the receive thread, and the node's watchdogs (Python
-timers reading the state the receive thread leaves) must see a healthy joint.
+from it, and pauses the receive thread whenever Python runs a callback of the node. The
+set-points are filed there too. Here a peer publishes /joint_states at ~1 kHz and
+set-points now and then while the executor spins in its own thread; every answer must be
+the one the Python tick computes for that message, most of them ticked and most
+set-points filed in the receive thread, and the node's watchdogs (Python timers reading
+the state the receive thread leaves) must see a healthy joint.
 """
 from __future__ import annotations
 
@@ -80,13 +81,14 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
         n = 1500
         expected: list[bytes] = []
         for k in range(n):
-            if k % 20 == 0:  # the master's next set-point, for 20 steps: a Python wake
+            if k % 20 == 0:  # the master's next set-point, for 20 steps
                 sp = Setpoint(k * STEP_NS, 0.2 + 0.001 * k, 0.5, 0.0, 0.0, 20 * STEP_NS)
+                taken = sum(tick.rx_setpoint_counts[:3])
                 setpoints.publish(setpoint_msg(JOINT, sp))
                 reference._on_valid_setpoint(sp)
-                end = time.monotonic() + 2  # filed by the executor (real time does not wait)
-                while (sp not in slave._setpoints.items) and time.monotonic() < end:
-                    time.sleep(0.0002)
+                end = time.monotonic() + 2  # taken before the step (real time does not wait):
+                while sum(tick.rx_setpoint_counts[:3]) == taken and time.monotonic() < end:
+                    time.sleep(0.0002)  # filed, or kept for Python (the step then is too)
             raw = serialize_message(joint_states(k * STEP_NS, 0.2 * (k % 50) / 50))
             reference._on_joint_states_raw(raw)
             expected.append(reference._last_command)
@@ -98,6 +100,8 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
         rx_ticks, _resent, _older, handed, errors = tick.rx_counts
         assert rx_ticks > 0.9 * n, tick.rx_counts
         assert errors == 0
+        filed, duplicates, for_python, dropped = tick.rx_setpoint_counts
+        assert filed > 0.9 * n / 20 and duplicates == dropped == 0, tick.rx_setpoint_counts
         assert not slave.sensor_lost and not slave.servo.latched
     finally:
         stop.set()

@@ -4,8 +4,8 @@ lockstep tick waits for one.
 The master sends set-points periods ahead, so a slave files them when the next
 /joint_states wakes it (``runtime.set_lazy``). A lockstep tick whose set-point is due
 waits for it: then its arrival must wake the slave at once, not at the next cold poll or
-the sim's re-send. (With the tick in the receive thread, the default, /joint_states no
-longer wakes the executor, so every set-point does: test_receive_thread_tick.py.)
+the sim's re-send. (With the tick in the receive thread, the default, both readers are
+taken there and neither wakes the executor: test_receive_thread_tick.py.)
 """
 from __future__ import annotations
 

@@ -55,20 +55,37 @@ typedef struct {
     double position, velocity, acceleration, feedforward;
 } Sp;
 
+/* A message layout as cdr.py's _skeleton() describes it: its length and every byte but
+ * the stamps, values and padding. Two messages of one length and skeleton have one layout. */
 typedef struct {
-    int nominal;         /* no flag of the node sends this message to Python */
-    Py_ssize_t length;   /* the reader's known layout: length, skeleton, offsets */
+    Py_ssize_t length;   /* -1: none known */
     int n_segments;
     Py_ssize_t seg_start[MAX_SEGMENTS], seg_len[MAX_SEGMENTS];
     unsigned char skeleton[MAX_SKELETON];
+} Layout;
+
+typedef struct {
+    int nominal;         /* no flag of the node sends this message to Python */
+    Layout js;           /* the /joint_states reader's known layout, and its offsets */
     Py_ssize_t at[3];
     long long last_stamp;
     int lockstep, state_readers;
-    int n_sp;
-    Sp sp[MAX_SETPOINTS]; /* SetpointBuffer.items, oldest first */
+    int n_sp, keep;
+    Sp sp[MAX_SETPOINTS]; /* SetpointBuffer.items, oldest first; keep: SetpointBuffer.keep */
     double k[K_COUNT];
     const rcl_publisher_t *effort_pub, *state_pub; /* resume() only */
 } Snap;
+
+/* Set-points kept for Python, oldest first (keep last SP_QUEUE: Python takes them within
+ * a wake, and a set-point SP_QUEUE behind is long stale). Buffers malloc'ed: the receive
+ * thread fills them without the GIL. */
+#define SP_QUEUE 16
+
+typedef struct {
+    unsigned char *buf[SP_QUEUE];
+    size_t len[SP_QUEUE], cap[SP_QUEUE];
+    int head, count;
+} Queue;
 
 typedef struct {
     PyObject_HEAD
@@ -93,7 +110,7 @@ typedef struct {
     double last_q, last_v, last_e;
     Tick last;
     long long fallbacks; /* messages handed to Python */
-    /* --- the tick in Fast DDS's receive thread (attach(); fast_tick.py, "ReceiveTick") ---
+    /* --- the tick in Fast DDS's receive thread (attach(); fast_tick.py, ReceiveThreadTick) ---
      * lock guards everything below and, once attached, last*, has_last, cmd and state_buf:
      * the receive thread and the Python thread both tick here. The receive thread never
      * takes the GIL; the Python thread holds lock only around C code (no Python runs). */
@@ -113,6 +130,15 @@ typedef struct {
     int pending_wall;
     double wall;                              /* time.monotonic() of the newest reading */
     long long rx_ticks, rx_resends, rx_older, handoffs, rx_errors;
+    /* --- set-points filed in the receive thread (attach() with their reader) --- */
+    const rcl_subscription_t *sp_sub;
+    rcl_serialized_message_t sp_msg;
+    Layout sp_layout;                         /* the master's (SlaveNode._setpoint_layout), */
+    Py_ssize_t sp_stamp_at, sp_values_at[4], sp_duration_at; /* and its offsets */
+    PyObject *make_setpoint;                  /* Setpoint */
+    int sp_filed;                             /* armed_snap->sp changed since resume() */
+    Queue sp_queue;                           /* for Python (take_setpoints) */
+    long long rx_filed, rx_duplicates, sp_handoffs, sp_dropped;
 } FastTick;
 
 static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
@@ -120,7 +146,8 @@ static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
     *s_length, *s_segments, *s_known, *s_energised, *s_latched, *s_config, *s_stamp_ns,
     *s_position, *s_velocity, *s_acceleration, *s_feedforward, *s_valid_for, *s_pub_effort,
     *s_handle_attr, *s_pointer, *s_waiting, *s_hold, *s_ticks,
-    *s_saturated_ticks, *s_last_wall, *s_tick_in_c, *s_pub_state;
+    *s_saturated_ticks, *s_last_wall, *s_tick_in_c, *s_pub_state, *s_keep, *s_sp_layout,
+    *s_stamp_at, *s_values_at, *s_duration_at;
 
 /* ServoMode.TRACK (servo.py): the only mode a tick taken here is in. */
 #define MODE_TRACK 1
@@ -141,7 +168,9 @@ static int intern_all(void)
     I(s_handle_attr, "_Publisher__publisher"); I(s_pointer, "pointer");
     I(s_waiting, "_waiting_since"); I(s_hold, "_hold_position"); I(s_ticks, "ticks");
     I(s_saturated_ticks, "saturated_ticks"); I(s_last_wall, "_last_reading_wall");
-    I(s_tick_in_c, "_tick_in_c"); I(s_pub_state, "pub_state");
+    I(s_tick_in_c, "_tick_in_c"); I(s_pub_state, "pub_state"); I(s_keep, "keep");
+    I(s_sp_layout, "_setpoint_layout"); I(s_stamp_at, "_stamp_at");
+    I(s_values_at, "_values_at"); I(s_duration_at, "_duration_at");
 #undef I
     return 0;
 }
@@ -318,21 +347,21 @@ static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *node, PyObj
     return publisher;
 }
 
-/* The reader's known layout into s (its length, skeleton and offsets); 0 if it has none
- * this can keep (then no message is of it here). */
-static int read_layout(PyObject *reader, Snap *s)
+/* obj.<_length> and obj.<_segments> (cdr.py's _skeleton: (start, end, bytes) each) into
+ * l; 0 if obj has none this can keep (then no message is of it here). */
+static int read_segments(PyObject *obj, Layout *l)
 {
     int ok = 1;
-    s->length = -1;
-    long long length = get_ll(reader, s_length, &ok);
+    l->length = -1;
+    l->n_segments = 0;
+    long long length = get_ll(obj, s_length, &ok);
     if (!ok) { PyErr_Clear(); return 0; }
-    PyObject *segments = PyObject_GetAttr(reader, s_segments);
+    PyObject *segments = PyObject_GetAttr(obj, s_segments);
     if (segments == NULL) { PyErr_Clear(); return 0; }
     int fits = PyTuple_Check(segments) && PyTuple_GET_SIZE(segments) <= MAX_SEGMENTS;
     Py_ssize_t used = 0;
-    s->n_segments = 0;
     for (Py_ssize_t i = 0; fits && i < PyTuple_GET_SIZE(segments); ++i) {
-        PyObject *seg = PyTuple_GET_ITEM(segments, i); /* (start, end, bytes) */
+        PyObject *seg = PyTuple_GET_ITEM(segments, i);
         if (!PyTuple_Check(seg) || PyTuple_GET_SIZE(seg) != 3) { fits = 0; break; }
         Py_ssize_t start = PyLong_AsSsize_t(PyTuple_GET_ITEM(seg, 0));
         PyObject *b = PyTuple_GET_ITEM(seg, 2);
@@ -340,14 +369,37 @@ static int read_layout(PyObject *reader, Snap *s)
                 || used + PyBytes_GET_SIZE(b) > MAX_SKELETON) {
             PyErr_Clear(); fits = 0; break;
         }
-        memcpy(s->skeleton + used, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
-        s->seg_start[i] = start;
-        s->seg_len[i] = PyBytes_GET_SIZE(b);
+        memcpy(l->skeleton + used, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+        l->seg_start[i] = start;
+        l->seg_len[i] = PyBytes_GET_SIZE(b);
         used += PyBytes_GET_SIZE(b);
-        s->n_segments = (int)i + 1;
+        l->n_segments = (int)i + 1;
     }
     Py_DECREF(segments);
-    if (!fits) { return 0; }
+    if (!fits || length < 12) { l->n_segments = 0; return 0; } /* 12: CDR header, a stamp */
+    l->length = (Py_ssize_t)length;
+    return 1;
+}
+
+/* buf is a message of layout l (cdr._same_skeleton). */
+static int same_layout(const Layout *l, const unsigned char *buf, Py_ssize_t len)
+{
+    if (l->length < 0 || len != l->length) { return 0; }
+    const unsigned char *skeleton = l->skeleton;
+    for (int i = 0; i < l->n_segments; ++i) {
+        if (memcmp(buf + l->seg_start[i], skeleton, (size_t)l->seg_len[i]) != 0) { return 0; }
+        skeleton += l->seg_len[i];
+    }
+    return 1;
+}
+
+/* The /joint_states reader's known layout into s (its length, skeleton and the offsets of
+ * this joint's entry); 0 if it has none this can keep. */
+static int read_layout(PyObject *reader, Snap *s)
+{
+    if (!read_segments(reader, &s->js)) { return 0; }
+    Py_ssize_t length = s->js.length;
+    s->js.length = -1;
     PyObject *known = PyObject_GetAttr(reader, s_known);
     if (known == NULL) { PyErr_Clear(); return 0; }
     /* (stamp struct, f64 struct, names, counts, index, (at_p, at_v, at_e)) */
@@ -365,7 +417,7 @@ static int read_layout(PyObject *reader, Snap *s)
         if (s->at[i] + 8 > length) { Py_DECREF(known); return 0; }
     }
     Py_DECREF(known);
-    s->length = (Py_ssize_t)length;
+    s->js.length = length;
     return 1;
 }
 
@@ -402,13 +454,18 @@ static int read_snap(FastTick *self, PyObject *node, Snap *s)
     memcpy(s->k, self->k, sizeof s->k);
     if (!energised || latched) { return 0; }
     PyObject *buffer = PyObject_GetAttr(node, s_setpoints);
-    PyObject *items = buffer ? PyObject_GetAttr(buffer, s_items) : NULL;
-    Py_XDECREF(buffer);
+    if (buffer == NULL) { return -1; }
+    long long keep = get_ll(buffer, s_keep, &ok);
+    PyObject *items = ok ? PyObject_GetAttr(buffer, s_items) : NULL;
+    Py_DECREF(buffer);
     if (items == NULL) { return -1; }
-    if (!PyList_Check(items) || PyList_GET_SIZE(items) > MAX_SETPOINTS) {
+    /* one more than kept fits: filed, before the oldest goes (file_setpoint) */
+    if (!PyList_Check(items) || keep < 1 || keep >= MAX_SETPOINTS
+            || PyList_GET_SIZE(items) > keep) {
         Py_DECREF(items);
         return 0;
     }
+    s->keep = (int)keep;
     for (Py_ssize_t i = 0; i < PyList_GET_SIZE(items); ++i) {
         PyObject *sp = PyList_GET_ITEM(items, i);
         Sp *c = &s->sp[i];
@@ -442,14 +499,7 @@ enum { D_PYTHON, D_TICK, D_OLDER, D_RESENT };
 static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decision *d)
 {
     /* --- _on_joint_states_raw: this joint's entry at the reader's known offsets --- */
-    if (s->length < 0 || len != s->length || len < 12) { return D_PYTHON; }
-    const unsigned char *skeleton = s->skeleton;
-    for (int i = 0; i < s->n_segments; ++i) {
-        if (memcmp(buf + s->seg_start[i], skeleton, (size_t)s->seg_len[i]) != 0) {
-            return D_PYTHON;
-        }
-        skeleton += s->seg_len[i];
-    }
+    if (!same_layout(&s->js, buf, len)) { return D_PYTHON; }
     const Py_ssize_t *at = s->at;
     if (at[0] < 0 || at[1] < 0) { return D_PYTHON; } /* rejected there */
     int little = buf[1] == 1;
@@ -623,26 +673,123 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
  * depth is 1), disarms, and triggers rx_guard so the executor wakes. The executor calls
  * pause() before Python runs any callback of the node (the ticks taken here are then
  * written to the node's attributes) and resume() after (armed again if the node is
- * nominal and nothing waits for Python). This thread never takes the GIL; the Python
- * thread holds self->lock only around C code. */
+ * nominal and nothing waits for Python). With the set-point reader too, rx_on_setpoint
+ * files each set-point of the master's layout into armed_snap (file_setpoint: what
+ * SetpointBuffer.offer does), written to node._setpoints at pause(); any other, and every
+ * one while disarmed, is queued for Python (take_setpoints, in arrival order) and wakes
+ * the executor the same way. This thread never takes the GIL; the Python thread holds
+ * self->lock only around C code. */
 
-static void rx_hand_over(FastTick *self, const unsigned char *buf, size_t len)
+/* Disarm and wake the executor: a message waits for Python. */
+static void wake_python(FastTick *self)
 {
     self->armed = 0;
-    if (len > self->handoff_cap) {
-        unsigned char *bigger = realloc(self->handoff, len);
-        if (bigger == NULL) { self->rx_errors++; return; } /* lost, as an overwritten sample */
-        self->handoff = bigger;
-        self->handoff_cap = len;
-    }
-    memcpy(self->handoff, buf, len);
-    self->handoff_len = len;
-    self->has_handoff = 1;
-    self->handoffs++;
     if (self->rx_guard != NULL && rcl_trigger_guard_condition(
             (rcl_guard_condition_t *)self->rx_guard) != RCL_RET_OK) {
         rcl_reset_error();
         self->rx_errors++; /* the executor's next wake (at the latest its cold poll) takes it */
+    }
+}
+
+/* Copy len bytes into *buf (capacity *cap), growing it: 0 if out of memory. */
+static int copy_into(unsigned char **buf, size_t *cap, const unsigned char *src, size_t len)
+{
+    if (len > *cap) {
+        unsigned char *bigger = realloc(*buf, len);
+        if (bigger == NULL) { return 0; }
+        *buf = bigger;
+        *cap = len;
+    }
+    memcpy(*buf, src, len);
+    return 1;
+}
+
+static void rx_hand_over(FastTick *self, const unsigned char *buf, size_t len)
+{
+    if (!copy_into(&self->handoff, &self->handoff_cap, buf, len)) {
+        self->armed = 0;
+        self->rx_errors++; /* lost, as an overwritten sample */
+        return;
+    }
+    self->handoff_len = len;
+    self->has_handoff = 1;
+    self->handoffs++;
+    wake_python(self);
+}
+
+/* A set-point for Python: queued (the oldest dropped if full), and the executor woken. */
+static void sp_hand_over(FastTick *self, const unsigned char *buf, size_t len)
+{
+    Queue *q = &self->sp_queue;
+    if (q->count == SP_QUEUE) {
+        q->head = (q->head + 1) % SP_QUEUE;
+        q->count--;
+        self->sp_dropped++;
+    }
+    int i = (q->head + q->count) % SP_QUEUE;
+    if (copy_into(&q->buf[i], &q->cap[i], buf, len)) {
+        q->len[i] = len;
+        q->count++;
+        self->sp_handoffs++;
+    } else {
+        self->sp_dropped++;
+    }
+    wake_python(self);
+}
+
+/* SlaveNode._on_setpoint_raw for a set-point of the master's layout, filed into s as
+ * SetpointBuffer.offer(sp, s->last_stamp) files it (self->lock held): 1 if done (filed,
+ * or a re-sent stamp ignored), 0 for Python: another layout, a value Python rejects
+ * (conversions.setpoint_from_fields: non-finite, validity <= 0), a stale one (Python says
+ * so). Python's _on_valid_setpoint then clears _master_lost (not set when armed) and tries
+ * a tick: armed, every reading has been ticked (read_snap: no lockstep wait), so it would
+ * find none. */
+static int file_setpoint(FastTick *self, Snap *s, const unsigned char *buf, size_t len)
+{
+    if (!same_layout(&self->sp_layout, buf, (Py_ssize_t)len)) { return 0; }
+    /* little-endian: the skeleton holds the CDR header's encoding */
+    Sp sp;
+    int32_t sec, d_sec;
+    uint32_t nanosec, d_nanosec;
+    memcpy(&sec, buf + self->sp_stamp_at, 4);
+    memcpy(&nanosec, buf + self->sp_stamp_at + 4, 4);
+    memcpy(&d_sec, buf + self->sp_duration_at, 4);
+    memcpy(&d_nanosec, buf + self->sp_duration_at + 4, 4);
+    sp.stamp = (long long)sec * 1000000000LL + (long long)nanosec;
+    sp.valid_for = (long long)d_sec * 1000000000LL + (long long)d_nanosec;
+    double *values[4] = {&sp.position, &sp.velocity, &sp.acceleration, &sp.feedforward};
+    for (int i = 0; i < 4; ++i) {
+        memcpy(values[i], buf + self->sp_values_at[i], 8);
+        if (!isfinite(*values[i])) { return 0; }
+    }
+    if (sp.valid_for <= 0) { return 0; }
+    int n = s->n_sp;
+    if (n && sp.stamp < s->sp[n - 1].stamp && sp.stamp + sp.valid_for <= s->last_stamp) {
+        return 0; /* SetpointBuffer.is_stale */
+    }
+    for (int i = 0; i < n; ++i) {
+        if (s->sp[i].stamp == sp.stamp) { self->rx_duplicates++; return 1; }
+    }
+    int i = n;
+    while (i && s->sp[i - 1].stamp > sp.stamp) {
+        s->sp[i] = s->sp[i - 1];
+        --i;
+    }
+    s->sp[i] = sp;
+    if (++n > s->keep) { /* del items[:-keep] */
+        memmove(s->sp, s->sp + (n - s->keep), (size_t)s->keep * sizeof(Sp));
+        n = s->keep;
+    }
+    s->n_sp = n;
+    self->sp_filed = 1;
+    self->rx_filed++;
+    return 1;
+}
+
+static void rx_handle_setpoint(FastTick *self, const unsigned char *buf, size_t len)
+{
+    if (!(self->armed && file_setpoint(self, self->armed_snap, buf, len))) {
+        sp_hand_over(self, buf, len); /* disarmed too: Python files it, in order */
     }
 }
 
@@ -684,14 +831,16 @@ static void rx_handle(FastTick *self, const unsigned char *buf, size_t len)
     rx_hand_over(self, buf, len);
 }
 
-static void rx_on_message(const void *user_data, size_t number_of_events)
+/* Take what the reader has (at most 64 at a time: rmw calls again for the rest) and handle
+ * each, self->lock held. */
+static void rx_take(FastTick *self, const rcl_subscription_t *const *sub,
+                    rcl_serialized_message_t *msg,
+                    void (*handle)(FastTick *, const unsigned char *, size_t))
 {
-    FastTick *self = (FastTick *)user_data;
-    (void)number_of_events;
     pthread_mutex_lock(&self->lock);
-    for (int i = 0; i < 64 && self->attached; ++i) {
+    for (int i = 0; i < 64 && self->attached && *sub != NULL; ++i) {
         rmw_message_info_t info = rmw_get_zero_initialized_message_info();
-        rcl_ret_t ret = rcl_take_serialized_message(self->rx_sub, &self->rx_msg, &info, NULL);
+        rcl_ret_t ret = rcl_take_serialized_message(*sub, msg, &info, NULL);
         if (ret != RCL_RET_OK) {
             if (ret != RCL_RET_SUBSCRIPTION_TAKE_FAILED) {
                 rcl_reset_error();
@@ -699,44 +848,113 @@ static void rx_on_message(const void *user_data, size_t number_of_events)
             }
             break;
         }
-        rx_handle(self, self->rx_msg.buffer, self->rx_msg.buffer_length);
+        handle(self, msg->buffer, msg->buffer_length);
     }
     pthread_mutex_unlock(&self->lock);
 }
 
+static void rx_on_message(const void *user_data, size_t number_of_events)
+{
+    FastTick *self = (FastTick *)user_data;
+    (void)number_of_events;
+    rx_take(self, &self->rx_sub, &self->rx_msg, rx_handle);
+}
+
+static void rx_on_setpoint(const void *user_data, size_t number_of_events)
+{
+    FastTick *self = (FastTick *)user_data;
+    (void)number_of_events;
+    rx_take(self, &self->sp_sub, &self->sp_msg, rx_handle_setpoint);
+}
+
+/* The master's set-point layout (node._setpoint_layout, a SetpointWriter) into self; where
+ * it cannot be read every set-point goes to Python. */
+static void read_setpoint_layout(FastTick *self)
+{
+    Layout *l = &self->sp_layout;
+    PyObject *writer = PyObject_GetAttr(self->node, s_sp_layout);
+    int ok = writer != NULL && read_segments(writer, l);
+    PyObject *values_at = ok ? PyObject_GetAttr(writer, s_values_at) : NULL;
+    PyObject *seq = values_at ? PySequence_Fast(values_at, "_values_at") : NULL;
+    ok = seq != NULL && PySequence_Fast_GET_SIZE(seq) == 4;
+    Py_ssize_t at[6] = {-1, -1, -1, -1, -1, -1}; /* stamp, four values, duration */
+    for (int i = 0; ok && i < 4; ++i) {
+        at[1 + i] = PyLong_AsSsize_t(PySequence_Fast_GET_ITEM(seq, i));
+    }
+    if (ok) {
+        at[0] = get_ll(writer, s_stamp_at, &ok);
+        at[5] = get_ll(writer, s_duration_at, &ok);
+    }
+    for (int i = 0; ok && i < 6; ++i) { ok = at[i] >= 0 && at[i] + 8 <= l->length; }
+    if (PyErr_Occurred()) { PyErr_Clear(); ok = 0; }
+    Py_XDECREF(seq);
+    Py_XDECREF(values_at);
+    Py_XDECREF(writer);
+    if (!ok) { l->length = -1; return; }
+    self->sp_stamp_at = at[0];
+    memcpy(self->sp_values_at, at + 1, sizeof self->sp_values_at);
+    self->sp_duration_at = at[5];
+}
+
 static PyObject *FastTick_attach(FastTick *self, PyObject *args)
 {
-    PyObject *sub_ptr, *guard_ptr;
-    if (!PyArg_ParseTuple(args, "OO", &sub_ptr, &guard_ptr)) { return NULL; }
+    PyObject *sub_ptr, *guard_ptr, *sp_ptr = Py_None;
+    if (!PyArg_ParseTuple(args, "OO|O", &sub_ptr, &guard_ptr, &sp_ptr)) { return NULL; }
     if (self->attached) { Py_RETURN_TRUE; }
     const rcl_subscription_t *sub = PyLong_AsVoidPtr(sub_ptr);
     const rcl_guard_condition_t *guard = PyLong_AsVoidPtr(guard_ptr);
+    const rcl_subscription_t *sp_sub = sp_ptr == Py_None ? NULL : PyLong_AsVoidPtr(sp_ptr);
     if (PyErr_Occurred()) { return NULL; }
-    if (sub == NULL || guard == NULL || !rcl_subscription_is_valid(sub)) {
+    if (sub == NULL || guard == NULL || !rcl_subscription_is_valid(sub)
+            || (sp_ptr != Py_None && (sp_sub == NULL || !rcl_subscription_is_valid(sp_sub)))
+            || (sp_sub != NULL && self->make_setpoint == NULL)) {
         rcl_reset_error();
-        PyErr_SetString(PyExc_ValueError, "attach() needs a valid subscription and guard");
+        PyErr_SetString(PyExc_ValueError, "attach() needs valid subscriptions and guard (and "
+                        "the Setpoint type, given to FastTick(), with the set-point reader)");
         return NULL;
     }
     rcutils_allocator_t alloc = rcutils_get_default_allocator();
     rcl_serialized_message_t msg = rmw_get_zero_initialized_serialized_message();
-    if (rmw_serialized_message_init(&msg, 1024, &alloc) != RMW_RET_OK) {
+    rcl_serialized_message_t sp_msg = rmw_get_zero_initialized_serialized_message();
+    if (rmw_serialized_message_init(&msg, 1024, &alloc) != RMW_RET_OK
+            || rmw_serialized_message_init(&sp_msg, 256, &alloc) != RMW_RET_OK) {
         rcl_reset_error();
+        if (msg.buffer != NULL && rmw_serialized_message_fini(&msg) != RMW_RET_OK) {
+            rcl_reset_error();
+        }
         return PyErr_NoMemory();
     }
     pthread_mutex_lock(&self->lock);
     self->rx_msg = msg;
+    self->sp_msg = sp_msg;
     self->rx_sub = sub;
+    self->sp_sub = sp_sub;
     self->rx_guard = guard;
     self->armed = 0;
-    self->attached = 1; /* before the callback: rmw calls it at once for waiting messages */
+    self->attached = 1; /* before the callbacks: rmw calls them at once for waiting messages */
     pthread_mutex_unlock(&self->lock);
     Py_INCREF(self); /* rmw holds a pointer to self until detach() */
-    if (rcl_subscription_set_on_new_message_callback(sub, rx_on_message, self) != RCL_RET_OK) {
+    int ok = rcl_subscription_set_on_new_message_callback(sub, rx_on_message, self)
+             == RCL_RET_OK;
+    if (ok && sp_sub != NULL && rcl_subscription_set_on_new_message_callback(
+            sp_sub, rx_on_setpoint, self) != RCL_RET_OK) {
+        ok = 0;
+        rcl_reset_error();
+        rcl_ret_t ret;
+        Py_BEGIN_ALLOW_THREADS
+        ret = rcl_subscription_set_on_new_message_callback(sub, NULL, NULL);
+        Py_END_ALLOW_THREADS
+        if (ret != RCL_RET_OK) { rcl_reset_error(); }
+    }
+    if (!ok) {
         rcl_reset_error();
         pthread_mutex_lock(&self->lock);
         self->attached = 0;
+        self->rx_sub = self->sp_sub = NULL;
+        self->rx_guard = NULL;
         pthread_mutex_unlock(&self->lock);
         if (rmw_serialized_message_fini(&self->rx_msg) != RMW_RET_OK) { rcl_reset_error(); }
+        if (rmw_serialized_message_fini(&self->sp_msg) != RMW_RET_OK) { rcl_reset_error(); }
         Py_DECREF(self);
         Py_RETURN_FALSE; /* this rmw cannot: the executor takes the messages */
     }
@@ -746,21 +964,66 @@ static PyObject *FastTick_attach(FastTick *self, PyObject *args)
 static PyObject *FastTick_detach(FastTick *self, PyObject *unused)
 {
     if (!self->attached) { Py_RETURN_NONE; }
-    rcl_ret_t ret;
+    rcl_ret_t ret = RCL_RET_OK, sp_ret = RCL_RET_OK;
+    const rcl_subscription_t *sub = self->rx_sub, *sp_sub = self->sp_sub;
     /* rmw waits for a callback under way; that callback needs self->lock, never the GIL */
     Py_BEGIN_ALLOW_THREADS
-    ret = rcl_subscription_set_on_new_message_callback(self->rx_sub, NULL, NULL);
+    if (sp_sub != NULL) { sp_ret = rcl_subscription_set_on_new_message_callback(sp_sub, NULL,
+                                                                                 NULL); }
+    ret = rcl_subscription_set_on_new_message_callback(sub, NULL, NULL);
     Py_END_ALLOW_THREADS
-    if (ret != RCL_RET_OK) { rcl_reset_error(); }
+    if (ret != RCL_RET_OK || sp_ret != RCL_RET_OK) { rcl_reset_error(); }
     pthread_mutex_lock(&self->lock);
     self->attached = 0;
     self->armed = 0;
-    self->rx_sub = NULL;
+    self->rx_sub = self->sp_sub = NULL;
     self->rx_guard = NULL;
     pthread_mutex_unlock(&self->lock);
     if (rmw_serialized_message_fini(&self->rx_msg) != RMW_RET_OK) { rcl_reset_error(); }
+    if (rmw_serialized_message_fini(&self->sp_msg) != RMW_RET_OK) { rcl_reset_error(); }
     Py_DECREF(self);
     Py_RETURN_NONE;
+}
+
+/* The set-points filed in the receive thread as node._setpoints.items: the Setpoint
+ * objects the list held where a stamp is still kept (a stamp is filed once), new ones
+ * for the others. */
+static int write_setpoints(FastTick *self, const Sp *sps, int n)
+{
+    PyObject *buffer = PyObject_GetAttr(self->node, s_setpoints);
+    PyObject *old = buffer ? PyObject_GetAttr(buffer, s_items) : NULL;
+    PyObject *items = NULL;
+    if (old != NULL && !PyList_Check(old)) {
+        PyErr_SetString(PyExc_TypeError, "SetpointBuffer.items must be a list");
+    } else if (old != NULL) {
+        items = PyList_New(n);
+    }
+    int r = items == NULL ? -1 : 0;
+    for (int i = 0; r == 0 && i < n; ++i) {
+        PyObject *sp = NULL;
+        for (Py_ssize_t j = 0; sp == NULL && j < PyList_GET_SIZE(old); ++j) {
+            int ok = 1;
+            PyObject *kept = PyList_GET_ITEM(old, j);
+            if (get_ll(kept, s_stamp_ns, &ok) == sps[i].stamp && ok) {
+                Py_INCREF(kept);
+                sp = kept;
+            }
+            if (!ok) { r = -1; break; }
+        }
+        if (sp == NULL && r == 0) {
+            sp = PyObject_CallFunction(self->make_setpoint, "LddddL", sps[i].stamp,
+                                       sps[i].position, sps[i].velocity,
+                                       sps[i].acceleration, sps[i].feedforward,
+                                       sps[i].valid_for);
+        }
+        if (sp == NULL) { r = -1; break; }
+        PyList_SET_ITEM(items, i, sp);
+    }
+    if (r == 0) { r = PyObject_SetAttr(buffer, s_items, items); }
+    Py_XDECREF(items);
+    Py_XDECREF(old);
+    Py_XDECREF(buffer);
+    return r;
 }
 
 static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
@@ -774,6 +1037,10 @@ static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
                                                       self->effort_len) : NULL;
     self->pending_ticks = self->pending_sat = 0;
     self->pending_wall = 0;
+    int filed = self->sp_filed, n_sp = self->armed_snap->n_sp;
+    Sp sps[MAX_SETPOINTS];
+    memcpy(sps, self->armed_snap->sp, sizeof sps);
+    self->sp_filed = 0;
     pthread_mutex_unlock(&self->lock);
     /* --- the ticks taken in the receive thread, as FastTick_call leaves them --- */
     PyObject *node = self->node;
@@ -796,6 +1063,7 @@ static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
         r |= set_attr_steal(node, s_saturated_ticks, PyLong_FromLongLong(saturated + sat));
     }
     if (r) { return NULL; }
+    if (filed && write_setpoints(self, sps, n_sp) < 0) { return NULL; }
     return PyLong_FromLongLong(n);
 }
 
@@ -817,7 +1085,8 @@ static PyObject *FastTick_resume(FastTick *self, PyObject *unused)
     if (command == NULL) { return NULL; }
     int has_cmd = PyBytes_Check(command) && PyBytes_GET_SIZE(command) == self->effort_len;
     pthread_mutex_lock(&self->lock);
-    int arm = !self->has_handoff;
+    /* sp_filed: resumed again without a pause, the set-points filed are not the node's yet */
+    int arm = !self->has_handoff && self->sp_queue.count == 0 && !self->sp_filed;
     if (arm) {
         self->next_snap = self->armed_snap;
         self->armed_snap = s;
@@ -847,6 +1116,43 @@ static PyObject *FastTick_take_handoff(FastTick *self, PyObject *unused)
     return raw;
 }
 
+static void queue_free(Queue *q)
+{
+    for (int i = 0; i < SP_QUEUE; ++i) { free(q->buf[i]); }
+    memset(q, 0, sizeof *q);
+}
+
+static PyObject *FastTick_take_setpoints(FastTick *self, PyObject *unused)
+{
+    Queue q;
+    pthread_mutex_lock(&self->lock);
+    q = self->sp_queue; /* its buffers are this call's now */
+    memset(&self->sp_queue, 0, sizeof self->sp_queue);
+    pthread_mutex_unlock(&self->lock);
+    PyObject *list = PyList_New(q.count);
+    for (int k = 0; list != NULL && k < q.count; ++k) {
+        int i = (q.head + k) % SP_QUEUE;
+        PyObject *raw = PyBytes_FromStringAndSize((const char *)q.buf[i], (Py_ssize_t)q.len[i]);
+        if (raw == NULL) { Py_CLEAR(list); break; }
+        PyList_SET_ITEM(list, k, raw);
+    }
+    queue_free(&q);
+    return list;
+}
+
+static PyObject *FastTick_offer_setpoint(FastTick *self, PyObject *arg)
+{
+    if (!PyBytes_Check(arg)) {
+        PyErr_SetString(PyExc_TypeError, "offer_setpoint() takes bytes");
+        return NULL;
+    }
+    pthread_mutex_lock(&self->lock);
+    rx_handle_setpoint(self, (const unsigned char *)PyBytes_AS_STRING(arg),
+                       (size_t)PyBytes_GET_SIZE(arg));
+    pthread_mutex_unlock(&self->lock);
+    Py_RETURN_NONE;
+}
+
 static PyObject *FastTick_offer(FastTick *self, PyObject *arg)
 {
     if (!PyBytes_Check(arg)) {
@@ -863,11 +1169,17 @@ static PyObject *FastTick_offer(FastTick *self, PyObject *arg)
 static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
 {
     PyObject *node, *fallback, *constants_fn, *make_reading, *make_output, *error_type;
+    PyObject *make_setpoint = NULL;
     Py_buffer tmpl;
     Py_ssize_t stamp_at, value_at;
-    if (!PyArg_ParseTuple(args, "OOOOOOy*nn", &node, &fallback, &constants_fn,
+    if (!PyArg_ParseTuple(args, "OOOOOOy*nn|O", &node, &fallback, &constants_fn,
                           &make_reading, &make_output, &error_type, &tmpl, &stamp_at,
-                          &value_at)) {
+                          &value_at, &make_setpoint)) {
+        return -1;
+    }
+    if (self->attached) {
+        PyBuffer_Release(&tmpl);
+        PyErr_SetString(PyExc_RuntimeError, "FastTick.__init__ while attached");
         return -1;
     }
     if (stamp_at < 0 || stamp_at + 8 > tmpl.len || value_at < 0 || value_at + 8 > tmpl.len) {
@@ -895,6 +1207,9 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
     KEEP(make_reading, make_reading); KEEP(make_output, make_output);
     KEEP(error_type, error_type);
 #undef KEEP
+    Py_XINCREF(make_setpoint);
+    Py_XSETREF(self->make_setpoint, make_setpoint);
+    read_setpoint_layout(self);
     return 0;
 }
 
@@ -907,6 +1222,8 @@ static PyObject *FastTick_new(PyTypeObject *type, PyObject *args, PyObject *kwar
     self->armed_snap = PyMem_Calloc(1, sizeof(Snap));
     self->next_snap = PyMem_Calloc(1, sizeof(Snap));
     self->call_snap = PyMem_Calloc(1, sizeof(Snap));
+    self->sp_layout.length = -1;
+    self->sp_msg = rmw_get_zero_initialized_serialized_message();
     if (!self->armed_snap || !self->next_snap || !self->call_snap) {
         Py_DECREF(self);
         return PyErr_NoMemory();
@@ -922,10 +1239,11 @@ static void FastTick_dealloc(FastTick *self)
     PyMem_Free(self->call_snap);
     PyMem_Free(self->cmd);
     free(self->handoff);
+    queue_free(&self->sp_queue);
     pthread_mutex_destroy(&self->lock);
     Py_CLEAR(self->node); Py_CLEAR(self->fallback); Py_CLEAR(self->constants_fn);
     Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
-    Py_CLEAR(self->servo_key);
+    Py_CLEAR(self->servo_key); Py_CLEAR(self->make_setpoint);
     PyMem_Free(self->effort_template);
     PyMem_Free(self->state_template);
     PyMem_Free(self->state_buf);
@@ -936,7 +1254,7 @@ static int FastTick_traverse(FastTick *self, visitproc visit, void *arg)
 {
     Py_VISIT(self->node); Py_VISIT(self->fallback); Py_VISIT(self->constants_fn);
     Py_VISIT(self->make_reading); Py_VISIT(self->make_output); Py_VISIT(self->error_type);
-    Py_VISIT(self->servo_key);
+    Py_VISIT(self->servo_key); Py_VISIT(self->make_setpoint);
     return 0;
 }
 
@@ -944,7 +1262,7 @@ static int FastTick_clear(FastTick *self)
 {
     Py_CLEAR(self->node); Py_CLEAR(self->fallback); Py_CLEAR(self->constants_fn);
     Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
-    Py_CLEAR(self->servo_key);
+    Py_CLEAR(self->servo_key); Py_CLEAR(self->make_setpoint);
     return 0;
 }
 
@@ -1033,6 +1351,15 @@ static PyObject *FastTick_get_rx_counts(FastTick *self, void *closure)
     return Py_BuildValue("(LLLLL)", c[0], c[1], c[2], c[3], c[4]);
 }
 
+static PyObject *FastTick_get_rx_setpoint_counts(FastTick *self, void *closure)
+{
+    pthread_mutex_lock(&self->lock);
+    long long c[4] = {self->rx_filed, self->rx_duplicates, self->sp_handoffs,
+                      self->sp_dropped};
+    pthread_mutex_unlock(&self->lock);
+    return Py_BuildValue("(LLLL)", c[0], c[1], c[2], c[3]);
+}
+
 static PyObject *FastTick_get_armed(FastTick *self, void *closure)
 {
     return PyBool_FromLong(self->armed);
@@ -1053,8 +1380,8 @@ static PyMethodDef FastTick_methods[] = {
     {"output", (PyCFunction)FastTick_output, METH_NOARGS,
      "The ServoOutput of the last tick taken here (None before one)."},
     {"attach", (PyCFunction)FastTick_attach, METH_VARARGS,
-     "attach(subscription_pointer, guard_pointer): take /joint_states in Fast DDS's "
-     "receive thread (rmw's on-new-message callback); False where rmw cannot."},
+     "attach(subscription_pointer, guard_pointer[, setpoint_subscription_pointer]): take /joint_states (and the set-points) in Fast DDS's receive thread "
+     "(rmw's on-new-message callback); False where rmw cannot."},
     {"detach", (PyCFunction)FastTick_detach, METH_NOARGS,
      "Stop taking messages in the receive thread (waits for a callback under way)."},
     {"pause", (PyCFunction)FastTick_pause, METH_NOARGS,
@@ -1062,7 +1389,11 @@ static PyMethodDef FastTick_methods[] = {
     {"resume", (PyCFunction)FastTick_resume, METH_NOARGS,
      "Read the node's state and arm, if it is nominal and no message waits for Python."},
     {"take_handoff", (PyCFunction)FastTick_take_handoff, METH_NOARGS,
-     "The message kept for Python (bytes), or None."},
+     "The /joint_states message kept for Python (bytes), or None."},
+    {"take_setpoints", (PyCFunction)FastTick_take_setpoints, METH_NOARGS,
+     "The set-points kept for Python, oldest first (a list of bytes)."},
+    {"offer_setpoint", (PyCFunction)FastTick_offer_setpoint, METH_O,
+     "offer_setpoint(raw): what the receive thread does with a set-point (for the tests)."},
     {"offer", (PyCFunction)FastTick_offer, METH_O,
      "offer(raw): what the receive thread does with a message (for the tests)."},
     {NULL, NULL, 0, NULL},
@@ -1075,6 +1406,9 @@ static PyGetSetDef FastTick_getset[] = {
     {"rx_counts", (getter)FastTick_get_rx_counts, NULL,
      "receive thread: (ticks, re-sent answers, older steps ignored, handed to Python, "
      "errors)", NULL},
+    {"rx_setpoint_counts", (getter)FastTick_get_rx_setpoint_counts, NULL,
+     "receive thread: set-points (filed, re-sent stamps ignored, handed to Python, dropped)",
+     NULL},
     {"armed", (getter)FastTick_get_armed, NULL, "the receive thread ticks now", NULL},
     {"attached", (getter)FastTick_get_attached, NULL, "attach() registered it", NULL},
     {NULL, NULL, NULL, NULL, NULL},

@@ -29,7 +29,7 @@ from __future__ import annotations
 import inspect
 import os
 
-from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState
+from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState, Setpoint
 from rclpy._rclpy_pybind11 import RCLError
 
 from .servo import SANE_POSITION_RAD, SANE_VELOCITY_RAD_S, JointServo, ServoMode, ServoOutput
@@ -89,7 +89,7 @@ def make_fast_tick(node, fallback):
         return fallback
     template = writer.serialize(0, effort=(0.0,))
     tick = _FastTick(node, fallback, constants, JointReading, _track_output, RCLError,
-                     template, stamp_at, value_at)
+                     template, stamp_at, value_at, Setpoint)
     state = node._state_cdr  # the servo state, for its listeners (the recorder)
     tick.set_state_template(state._template, state._data_at)
     return tick
@@ -116,38 +116,45 @@ class ReceiveThreadTick:
     ``_hand_over`` then runs the node's usual callback on it. The executor pauses the
     receive thread before it runs any callback of the node (the ticks taken there are
     written to the node's attributes first, so every Python callback sees the node's real
-    state) and resumes it before it waits again. Set-points then wake the executor (filed
-    at once, as the receive thread needs them): a wake per task period instead of one per
-    step. ``LOWER_BODY_RECEIVE_THREAD_TICK=0`` turns it off.
+    state) and resumes it before it waits again.
+
+    The set-points are taken there too: one of the master's layout with values Python
+    accepts is filed into that copy as ``SetpointBuffer.offer`` files it (a re-sent stamp
+    ignored), and written to ``node._setpoints`` at the pause. Any other set-point (another
+    layout, a value Python rejects, a stale one), and every set-point while disarmed, is
+    queued for Python in arrival order and wakes the executor; ``_hand_over`` runs the
+    node's set-point callback on each, then its tick callback on a kept /joint_states (the
+    set-points first: the tick then has them). Before, each set-point woke the executor
+    only to be filed: a wake per task period and slave. ``LOWER_BODY_RECEIVE_THREAD_TICK=0``
+    turns it off.
     """
 
-    def __init__(self, node, tick, subscription, on_attached):
+    def __init__(self, node, tick, subscription, setpoint_subscription):
         self.node = node
         self.tick = tick
-        self.subscription = subscription
-        self._on_attached = on_attached
+        #: The readers taken from in the receive thread (the executor leaves them alone).
+        self.subscriptions = (subscription, setpoint_subscription)
         self._guard = node.create_guard_condition(self._hand_over)
 
     def attach(self) -> bool:
-        """Register the tick as the reader's callback (False where rmw cannot)."""
+        """Register the tick as the readers' callback (False where rmw cannot)."""
         if self.tick.attached:
             return True
-        if not self.tick.attach(self.subscription.handle.pointer, self._guard.handle.pointer):
-            return False
-        self._on_attached(True)
-        return True
+        states, setpoints = self.subscriptions
+        return self.tick.attach(states.handle.pointer, self._guard.handle.pointer,
+                                setpoints.handle.pointer)
 
     def detach(self, deliver: bool = True) -> None:
-        """Unregister it (waits for a callback under way); the ticks it took are the node's,
-        and a message it kept for Python is handed over (``deliver``; not when the node is
-        being destroyed)."""
+        """Unregister it (waits for a callback under way); the ticks and set-points it took
+        are the node's, and messages it kept for Python are handed over (``deliver``; not
+        when the node is being destroyed)."""
         if self.tick.attached:
             self.tick.detach()
             self.tick.pause()
-            self._on_attached(False)
         if deliver:
             self._hand_over()
         else:
+            self.tick.take_setpoints()
             self.tick.take_handoff()
 
     def pause(self) -> None:
@@ -157,6 +164,8 @@ class ReceiveThreadTick:
         self.tick.resume()
 
     def _hand_over(self) -> None:
+        for raw in self.tick.take_setpoints():
+            self.node._on_setpoint_raw(raw)
         raw = self.tick.take_handoff()
         if raw is not None:
             self.node._tick_callback(raw)

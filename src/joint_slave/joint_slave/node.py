@@ -99,19 +99,12 @@ class SlaveNode(LifecycleNode):
         self._tick_callback = make_fast_tick(self, self._on_joint_states_raw)
         joint_states = self.create_subscription(JointState, topics.JOINT_STATES,
                                                 self._tick_callback, qos.LOOP_READER, raw=True)
-        # Under LeanExecutor the C tick runs in Fast DDS's receive thread (fast_tick.py);
-        # every set-point must then wake the executor (_setpoints_always_wake).
-        self._setpoints_always_wake = False
         # Its services and QoS events polled every 50 ms in lockstep (LeanExecutor's cold
         # tier; 10 ms by default): nothing there is urgent while sim time waits for the
         # slaves (the master's liveliness is the set-point wait's to judge, the watchdogs
         # are timers), and with the tick in the receive thread these polls were a quarter
         # of the executor's wake-ups.
         self.cold_period_s = 0.05 if self.lockstep else None
-        self.receive_thread_ticks = (
-            (ReceiveThreadTick(self, self._tick_callback, joint_states,
-                               self._on_receive_thread_tick),)
-            if receive_thread_available(self._tick_callback) else ())
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.setpoint(self.joint), self._on_setpoint_raw,
             qos.setpoint_reader(self.settings.lease_s, self.lockstep), raw=True,
@@ -120,6 +113,11 @@ class SlaveNode(LifecycleNode):
         # wakes the slave, not by a wake-up of their own, except while a lockstep tick
         # waits for one (runtime.set_lazy).
         self._woken_by_setpoints = True
+        # Under LeanExecutor the C tick and the set-points' filing run in Fast DDS's receive
+        # thread (fast_tick.py): the executor then takes neither reader.
+        self.receive_thread_ticks = (
+            (ReceiveThreadTick(self, self._tick_callback, joint_states, self._setpoint_sub),)
+            if receive_thread_available(self._tick_callback) else ())
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=wall)
         self.create_timer(self.settings.lease_s / 4, self._assert_alive, clock=wall)
@@ -323,12 +321,7 @@ class SlaveNode(LifecycleNode):
     def _wake_on_setpoints(self, wake: bool) -> None:
         if wake != self._woken_by_setpoints:
             self._woken_by_setpoints = wake
-            set_lazy(self, self._setpoint_sub, not (wake or self._setpoints_always_wake))
-
-    def _on_receive_thread_tick(self, attached: bool) -> None:
-        """The executor attached the receive-thread tick (or detached it)."""
-        self._setpoints_always_wake = attached
-        set_lazy(self, self._setpoint_sub, not (self._woken_by_setpoints or attached))
+            set_lazy(self, self._setpoint_sub, not wake)
 
     def destroy_node(self):
         for tick in self.receive_thread_ticks:  # before rmw frees the reader it runs in

@@ -7,6 +7,9 @@ the tick and saturation counts. The inputs cover the nominal tick and every case
 tick hands to Python (re-sent and older steps, due and stale set-points, limits, over-speed,
 saturation, absurd and non-finite readings, another layout), in ppd and ctc, lockstep and
 real time; the C tick must have taken a good share of the ticks, or the test says nothing.
+In the receive thread the set-points are filed in C too: the raw set-points then cover
+what it files and every case it hands to Python (re-sent, stale, non-finite, zero
+validity, another joint's).
 """
 from __future__ import annotations
 
@@ -19,6 +22,8 @@ import rclpy
 import rclpy.executors
 from joint_slave import fast_tick
 from joint_slave.node import SlaveNode
+from lower_body_msgs_py.cdr import SetpointWriter
+from lower_body_msgs_py.conversions import setpoint_msg
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import Setpoint
 from rclpy.parameter import Parameter
@@ -65,7 +70,7 @@ def _state_of(node: SlaveNode):
     return (node._last_command, node._last_stamp, node.ticks, node.saturated_ticks,
             node._reading, None if out is None else (out.command, out.state, out.mode),
             node.servo.latched, node.servo._hold_position, node._waiting_since is None,
-            node.rejected)
+            node.rejected, tuple(node._setpoints.items))
 
 
 def _reading(rng: random.Random, lower: float, upper: float) -> tuple[float, float]:
@@ -100,7 +105,7 @@ class _Delivery:
     anything else changes the node."""
 
     def __init__(self, node: SlaveNode, path: str, rng: random.Random):
-        self.tick, self.path, self.rng = node._tick_callback, path, rng
+        self.node, self.tick, self.path, self.rng = node, node._tick_callback, path, rng
         self.armed = False
 
     def message(self, raw: bytes) -> bool:
@@ -117,15 +122,46 @@ class _Delivery:
         self.settle()
         return True
 
+    def setpoint(self, raw: bytes) -> bool:
+        """Deliver the set-point ``raw``, as :meth:`message`."""
+        if self.path == 'executor':
+            self.node._on_setpoint_raw(raw)
+            return True
+        if not self.armed:
+            self.tick.resume()
+            self.armed = True
+        self.tick.offer_setpoint(raw)
+        if self.tick.armed and self.rng.random() < 0.6:
+            return False
+        self.settle()
+        return True
+
     def settle(self) -> None:
         """What the executor does before Python runs a callback of the node."""
         if self.path == 'executor' or not self.armed:
             return
         self.tick.pause()
         self.armed = False
+        for raw in self.tick.take_setpoints():  # ReceiveThreadTick._hand_over's order
+            self.node._on_setpoint_raw(raw)
         kept = self.tick.take_handoff()
         if kept is not None:
             self.tick(kept)
+
+
+def _raw_setpoint(rng: random.Random, sp: Setpoint, sent: list[Setpoint]) -> bytes:
+    """``sp`` as the master sends it, or now and then a re-send, a stale or broken one, or
+    one of another joint's."""
+    r = rng.random()
+    if r < 0.1 and sent:
+        sp = rng.choice(sent[-10:])  # a re-send (stale, if its interval is over)
+    elif r < 0.13:
+        sp = Setpoint(sp.stamp_ns, math.nan, sp.velocity_rad_s)
+    elif r < 0.16:
+        sp = Setpoint(sp.stamp_ns, sp.position_rad, valid_for_ns=rng.choice([0, -STEP_NS]))
+    elif r < 0.18:
+        return serialize_message(setpoint_msg('left_knee_pitch', sp))
+    return SetpointWriter(JOINT).serialize(sp)
 
 
 @pytest.mark.parametrize('path', ['executor', 'receive_thread'])
@@ -139,15 +175,25 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
         rng = random.Random(f'{mode}-{clock_mode}')
         delivery = _Delivery(fast, path, random.Random(path))
         other_order = tuple(reversed(ALL_JOINTS))
-        t = 0
+        t, sent = 0, []
         for k in range(3000):
             r = rng.random()
             if r < 0.25 or k == 0:  # the master's next set-point (sometimes late or missing)
                 sp = _setpoint(rng, t + rng.choice([0, 0, STEP_NS, -3 * STEP_NS]),
                                lim.lower_rad, lim.upper_rad)
-                delivery.settle()
-                for node in (fast, reference):
-                    node._on_valid_setpoint(sp)
+                if rng.random() < 0.5:  # off the wire (filed in C in the receive thread)
+                    raw = _raw_setpoint(rng, sp, sent)
+                    if delivery.setpoint(raw):
+                        reference._on_setpoint_raw(raw)
+                        assert repr(_state_of(fast)) == repr(_state_of(reference)), \
+                            f'set-point before message {k} differs'
+                    else:
+                        reference._on_setpoint_raw(raw)
+                else:
+                    delivery.settle()
+                    for node in (fast, reference):
+                        node._on_valid_setpoint(sp)
+                sent.append(sp)
             step = rng.random()
             if step < 0.05:
                 pass  # the sim re-sends this step
@@ -177,6 +223,9 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
             rx_ticks, resent, older, handed, errors = c.rx_counts
             assert rx_ticks > 1000 and resent > 50 and older > 20 and handed > 100, c.rx_counts
             assert errors == 0
+            filed, duplicates, for_python, dropped = c.rx_setpoint_counts
+            assert filed > 100 and duplicates > 5 and for_python > 20, c.rx_setpoint_counts
+            assert dropped == 0
     finally:
         fast.destroy_node()
         reference.destroy_node()

@@ -145,7 +145,7 @@ class LeanExecutor(rclpy.executors.Executor):
 
     def _collect(self) -> None:
         subs, timers, services, clients, guards, waitables = [], [], [], [], [], []
-        detached = {r.subscription for r in self._attach_receivers()}
+        detached = {s for r in self._attach_receivers() for s in r.subscriptions}
         for node in self.get_nodes():
             subs += [s for s in node.subscriptions if s not in detached]
             timers += node.timers
@@ -211,7 +211,7 @@ class LeanExecutor(rclpy.executors.Executor):
         detach those of nodes no longer here. The attached ones, whose readers this
         executor then neither waits on nor takes from.
 
-        Protocol: ``subscription`` (the rclpy subscription it takes from), ``attach()``
+        Protocol: ``subscriptions`` (the rclpy subscriptions it takes from), ``attach()``
         (False: it cannot, the executor serves the reader as any other), ``detach()``,
         ``pause()`` before the executor runs a callback of the node, ``resume()`` after."""
         wanted = [r for node in self.get_nodes()
