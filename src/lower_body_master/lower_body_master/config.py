@@ -90,7 +90,8 @@ def declare_and_load(node: Node) -> MasterSettings:
         '(its task_state_period_steps; the launcher sets both).', required=True)
     autostart = params.flag(node, 'autostart', True, 'Start the task at the first joint state.')
     exit_when_done = params.flag(node, 'exit_when_done', False,
-                                 'Shut down once the task is done and settled.')
+                                 'Shut down once the task is done and settled, or once a lost '
+                                 'slave stopped it and the slaves are braked (exit code 1).')
     settle = params.number(node, 'settle_s', 0.2, 'Hold time after the task ends [s].',
                            minimum=0.0)
     duration = params.number(node, 'duration_s', 5.0, 'Duration of the paper experiment [s].',

@@ -195,6 +195,8 @@ class MasterNode(Node):
         return self._last_tick_ns if self._next_plan_ns is None else self._next_plan_ns
 
     def _check_done(self, t: int) -> None:
+        if self._stopped_by_fault(t):
+            return
         if self.planner.task_name in ('idle', 'hold') or not self.planner.task_done(t):
             return
         if self._done_since_ns is None:
@@ -205,6 +207,25 @@ class MasterNode(Node):
                 (t - self._done_since_ns) * 1e-9 >= self.settings.settle_s:
             self.get_logger().info('master: done, shutting down')
             self.context.try_shutdown()
+
+    def _stopped_by_fault(self, t: int) -> bool:
+        """A run that shuts down when done (``exit_when_done``) also ends when a lost slave
+        stopped its motion: once the slaves are braked and ``settle_s`` has passed, with exit
+        code 1. Such a run is unattended, nobody calls enable, and its task, held, would
+        never end (seen: a real-time launcher run on an overloaded machine, waiting for
+        good). Without ``exit_when_done`` the stack holds the brakes until enable."""
+        if not (self.settings.exit_when_done and self._braked and self._lost_at_ns is not None):
+            return False
+        if (t - self._lost_at_ns) * 1e-9 < self.settings.brake_after_s + self.settings.settle_s:
+            return True
+        if self.exit_code == 0:
+            self.exit_code = 1
+            lost = ', '.join(sorted(self.lost)) or 'none now'
+            self.get_logger().error(
+                f'master: the task was stopped by a lost slave (still lost: {lost}) and the '
+                'slaves are braked; ending the run (exit_when_done), exit code 1')
+            self.context.try_shutdown()
+        return True
 
     def _start_task(self, t: int) -> None:
         task = make_task(self.settings.task, self.settings, self._q)
