@@ -209,7 +209,12 @@ def test_lossy_run_completes_or_stops_safely(loss_runs, clock_mode, loss):
     if slow:
         print(f'\n[{clock_mode} {loss:.0%}] ended by SIGTERM/SIGKILL after the SIGINT grace: '
               f'{slow}')
-    failed = {name: code for name, code in run.codes.items() if code != 0 and name not in slow}
+    # The master ends a run a lost slave stopped with exit code 1, once braked and settled
+    # (MasterNode._stopped_by_fault): the safe stop, said so in its log.
+    stopped = 'the task was stopped by a lost slave' in run.logs()
+    failed = {name: code for name, code in run.codes.items()
+              if code != 0 and name not in slow and not (name == 'master' and code == 1
+                                                           and stopped)}
     assert not failed, f'exit codes {failed}\n{run.failed_logs()}'
 
     assert 'Traceback' not in run.logs()
