@@ -287,6 +287,46 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
         reference.destroy_node()
 
 
+def test_set_points_kept_for_python_are_the_newest_sixteen_in_arrival_order(context):
+    """Disarmed (Python runs a callback of the node), the receive thread queues every
+    set-point for Python; more than the queue holds drops the oldest, counted."""
+    fast, reference = _twins(context, 'ppd', 'lockstep')
+    try:
+        tick, writer = fast._tick_callback, SetpointWriter(JOINT)
+        sent = [writer.serialize(Setpoint(k * STEP_NS, 0.01 * k)) for k in range(20)]
+        for raw in sent:
+            tick.offer_setpoint(raw)
+        assert tick.take_setpoints() == sent[-16:]
+        assert tick.rx_setpoint_counts == (0, 0, 20, 4)
+        assert tick.take_setpoints() == []
+    finally:
+        fast.destroy_node()
+        reference.destroy_node()
+
+
+def test_a_resume_without_a_pause_keeps_the_set_points_filed_since(context):
+    """The executor pauses before it resumes; if it did not, the snapshot would be read
+    again from the node, which lacks the set-points filed in C: resume() then leaves the
+    armed state alone, and the pause writes them back."""
+    fast, reference = _twins(context, 'ppd', 'realtime')
+    try:
+        tick, writer = fast._tick_callback, SetpointWriter(JOINT)
+        first = Setpoint(0, 0.1, 0.0, 0.0, 0.0, 5 * STEP_NS)
+        fast._on_valid_setpoint(first)
+        fast._tick_callback(_states(0, 0.1, 0.0))  # the first tick: Python's
+        assert tick.resume() and tick.armed
+        second = Setpoint(5 * STEP_NS, 0.2, 0.0, 0.0, 0.0, 5 * STEP_NS)
+        tick.offer_setpoint(writer.serialize(second))
+        assert tick.rx_setpoint_counts[0] == 1 and fast._setpoints.items == [first]
+        assert not tick.resume() and tick.armed
+        tick.pause()
+        assert fast._setpoints.items == [first, second]
+        assert fast._setpoints.items[0] is first  # the objects kept where a stamp stays
+    finally:
+        fast.destroy_node()
+        reference.destroy_node()
+
+
 def test_a_destroyed_effort_publisher_is_an_error_not_a_crash(context):
     fast, reference = _twins(context, 'ppd', 'realtime')
     reference.destroy_node()
