@@ -28,7 +28,7 @@ from lower_body_msgs_py.cdr import (
 )
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.runtime import hot_path, raw_publish, run_node, set_lazy
+from lower_body_msgs_py.runtime import executor_kind, hot_path, raw_publish, run_node, set_lazy
 from lower_body_msgs_py.supervision import writer_left
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from rclpy._rclpy_pybind11 import RCLError
@@ -127,12 +127,14 @@ class SlaveNode(LifecycleNode):
             self.trigger_activate()
         scheduling.apply_from_parameter(self, realtime=not self.lockstep)
         g = self.settings.servo.gains
-        tick = ('C, in the receive thread' if self.receive_thread_ticks else
+        lean = executor_kind() == 'lean'  # the receive thread and the rcl wait are its
+        tick = ('C, in the receive thread' if self.receive_thread_ticks and lean else
                 'C' if self._tick_callback != self._on_joint_states_raw else 'Python')
+        spun = f'executor wait: {hot_path()}' if lean else "rclpy's SingleThreadedExecutor"
         self.get_logger().info(
             f'{self.joint}: {self.settings.mode} servo, ω_n={g.natural_frequency_rad_s:.1f} '
             f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}, tick in {tick} '
-            f'(executor wait: {hot_path()})')
+            f'({spun})')
 
     # --- the last tick's reading and output (the C tick keeps its own until asked) --------
 

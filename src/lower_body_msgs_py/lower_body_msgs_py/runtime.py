@@ -749,9 +749,15 @@ def make_executor(context=None):
     1 s, and spin() does not return on shutdown), and every node relies on wall-clock timers
     for its watchdogs. ``LOWER_BODY_EXECUTOR=single`` selects the stock executor.
     """
-    if os.environ.get(EXECUTOR_ENV, 'lean') == 'single':
+    if executor_kind() == 'single':
         return rclpy.executors.SingleThreadedExecutor(context=context)
     return LeanExecutor(context=context)
+
+
+def executor_kind() -> str:
+    """Which executor :func:`make_executor` makes: ``lean`` (:class:`LeanExecutor`) or
+    ``single`` (rclpy's SingleThreadedExecutor, ``LOWER_BODY_EXECUTOR=single``)."""
+    return 'single' if os.environ.get(EXECUTOR_ENV, 'lean') == 'single' else 'lean'
 
 
 def spin_until_shutdown(*nodes: Node, teardown_deadline_s: float | None = None) -> int:
