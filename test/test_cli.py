@@ -201,3 +201,41 @@ def test_yaml_format_matches_ros2_echo():
         "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\nname:\n- a\n- b\n"
         "position:\n- 1.0\n- 2.5e-05\nvelocity: []\neffort: []\n")
     assert "name: '<sequence type: list, length: 2>'" in message_to_yaml(msg, no_arr=True)
+
+
+def test_service_list_with_types_names_the_master_services(stack):
+    lines = cli('service', 'list', '-t').splitlines()
+    for name in (topics.MASTER_START, topics.MASTER_STOP, topics.MASTER_HOLD,
+                 topics.MASTER_ENABLE):
+        assert f'{name} [std_srvs/srv/Trigger]' in lines
+    assert lines == sorted(lines)
+    assert not any(line.split('/')[1].startswith('_') for line in lines)
+
+
+def test_service_call_enable_prints_the_request_and_the_masters_answer(stack):
+    text = cli('service', 'call', topics.MASTER_ENABLE, 'std_srvs/srv/Trigger')
+    assert 'requester: making request: std_srvs.srv.Trigger_Request()' in text
+    response = text.split('response:\n', 1)[1]
+    assert response.startswith('std_srvs.srv.Trigger_Response(success=True, '
+                               "message='slaves enabled, holding the measured posture')")
+
+
+@pytest.mark.parametrize('argv,error', [
+    (('std_srvs/srv/Nope',), 'is not installed here'),
+    (('std_srvs/Trigger',), 'is invalid'),
+    (('std_srvs/srv/Trigger', '{data: true}'), "has no field 'data'"),
+    (('std_srvs/srv/Trigger', '{unclosed'), 'are not YAML'),
+    (('std_srvs/srv/SetBool', '[1, 2]'), 'must be a YAML mapping'),
+    (('std_srvs/srv/SetBool', '{data: maybe}'), "field 'data'"),
+])
+def test_service_call_with_bad_input_says_why_and_exits_1(stack, capsys, argv, error):
+    assert main(['service', 'call', topics.MASTER_ENABLE, *argv], out=io.StringIO()) == 1
+    assert error in capsys.readouterr().err
+
+
+def test_service_call_to_nobody_gives_up_after_its_timeout(stack, capsys):
+    t0 = time.monotonic()
+    assert main(['service', 'call', '/nobody/here', 'std_srvs/srv/Trigger', '--timeout',
+                 '0.5'], out=io.StringIO()) == 1
+    assert time.monotonic() - t0 < 5
+    assert "service '/nobody/here' not available after 0.5 s" in capsys.readouterr().err

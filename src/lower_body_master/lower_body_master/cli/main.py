@@ -1,10 +1,12 @@
-"""``lower_body_ros2``: ``ros2 topic|node|bag ...`` for a machine without the ROS 2 CLI.
+"""``lower_body_ros2``: ``ros2 topic|node|service|bag ...`` for a machine without the ROS 2 CLI.
 
     lower_body_ros2 topic list -t
     lower_body_ros2 topic echo /joint_states --once
     lower_body_ros2 topic hz /clock --window 1000
     lower_body_ros2 topic info /joint_states -v
     lower_body_ros2 node list
+    lower_body_ros2 service list -t
+    lower_body_ros2 service call /lower_body/master/enable std_srvs/srv/Trigger
     lower_body_ros2 bag info runs/RUN/ppd/recording.mcap
     lower_body_ros2 bag report RUN/ppd/recording.mcap RUN/ctc/recording.mcap --out RUN
 """
@@ -68,6 +70,23 @@ def build_parser() -> argparse.ArgumentParser:
                         help='only print the number of nodes')
     n_list.add_argument('--spin-time', type=float, default=None)
 
+    service = cmds.add_parser('service', help='services of the graph').add_subparsers(
+        dest='verb', required=True)
+    s_list = service.add_parser('list', help='output a list of available services')
+    s_list.add_argument('-t', '--show-types', action='store_true',
+                        help='additionally show the service type')
+    s_list.add_argument('--include-hidden-services', action='store_true')
+    s_call = service.add_parser('call', help='call a service')
+    s_call.add_argument('service_name')
+    s_call.add_argument('service_type', help="e.g. 'std_srvs/srv/Trigger'")
+    s_call.add_argument('values', nargs='?', default=None,
+                        help="the request's fields as YAML, e.g. '{data: true}'")
+    s_call.add_argument('--timeout', type=float, default=10.0,
+                        help='longest wait for the service and its answer [s] (default 10)')
+    for sub in (s_list, s_call):
+        sub.add_argument('--spin-time', type=float, default=None,
+                         help='longest wait for discovery to settle [s] (default 5)')
+
     bag = cmds.add_parser('bag', help='MCAP recordings').add_subparsers(
         dest='verb', required=True)
     b_info = bag.add_parser('info', help='print information about a recording')
@@ -82,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
     import rclpy
 
+    from . import service as s
     from . import topic as t
     from .graph import cli_node
 
@@ -95,6 +115,12 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
         if a.command == 'node':
             names = t.node_list(node, spin or 5.0, a.all)
             print(len(names) if a.count_nodes else '\n'.join(names), file=out)
+        elif a.command == 'service' and a.verb == 'list':
+            print('\n'.join(s.service_list(node, a.show_types, spin or 5.0,
+                                           a.include_hidden_services)), file=out)
+        elif a.command == 'service':
+            return s.call(node, executor, a.service_name, a.service_type, a.values,
+                          a.timeout, out)
         elif a.verb == 'list':
             print('\n'.join(t.topic_list(node, a.show_types, spin or 5.0,
                                          a.include_hidden_topics)), file=out)
