@@ -3,6 +3,8 @@
 Subscribes ``/joint_states`` (its joint's reading) and its set-point topic; publishes its
 effort command, its servo state (while anyone subscribes) and ``/diagnostics``. In lockstep
 it answers every sim step exactly once, after the set-point that step needs has arrived.
+The nominal tick runs in C (``fast_tick.py``): under LeanExecutor in Fast DDS's receive
+thread, where the set-points are filed too; every other case runs the Python code here.
 
 It is a lifecycle node: the joint is energised only once configured and activated
 (``autostart`` does both at start-up, like a lifecycle manager would); deactivation latches
