@@ -109,30 +109,24 @@ class _Delivery:
         self.armed = False
 
     def message(self, raw: bytes) -> bool:
-        """Deliver ``raw``; True if the node's state is its own again (compare it)."""
-        if self.path == 'executor':
-            self.tick(raw)
-            return True
-        if not self.armed:
-            self.tick.resume()
-            self.armed = True
-        self.tick.offer(raw)
-        if self.tick.armed and self.rng.random() < 0.6:
-            return False  # the receive thread goes on ticking
-        self.settle()
-        return True
+        """Deliver the /joint_states ``raw``; True if the node's state is its own again
+        (compare it)."""
+        return self._deliver(raw, self.tick, self.tick.offer)
 
     def setpoint(self, raw: bytes) -> bool:
         """Deliver the set-point ``raw``, as :meth:`message`."""
+        return self._deliver(raw, self.node._on_setpoint_raw, self.tick.offer_setpoint)
+
+    def _deliver(self, raw: bytes, callback, offer) -> bool:
         if self.path == 'executor':
-            self.node._on_setpoint_raw(raw)
+            callback(raw)
             return True
         if not self.armed:
             self.tick.resume()
             self.armed = True
-        self.tick.offer_setpoint(raw)
+        offer(raw)
         if self.tick.armed and self.rng.random() < 0.6:
-            return False
+            return False  # the receive thread goes on
         self.settle()
         return True
 

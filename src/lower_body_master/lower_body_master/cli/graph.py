@@ -60,6 +60,21 @@ def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float =
             last, since, changed = value, time.monotonic(), True
 
 
+def names_with_types(node: Node, names_and_types: Callable[[], Any], show_types: bool,
+                     spin_time_s: float, include_hidden: bool) -> list[str]:
+    """``ros2 topic list`` / ``ros2 service list`` lines: the graph's names (and with
+    ``show_types`` their types) once discovery settled, sorted, hidden ones only with
+    ``include_hidden``. ``names_and_types``: e.g. ``node.get_topic_names_and_types``."""
+    found = settle(node, lambda: sorted((n, tuple(t)) for n, t in names_and_types()),
+                   max_s=spin_time_s)
+    lines = []
+    for name, types in found:
+        if not include_hidden and any(part.startswith('_') for part in name.split('/')):
+            continue
+        lines.append(f'{name} [{", ".join(types)}]' if show_types else name)
+    return lines
+
+
 def topic_types(node: Node, topic: str) -> list[str]:
     """Types the graph knows for ``topic`` (empty if nobody has it)."""
     return next((types for name, types in node.get_topic_names_and_types() if name == topic), [])

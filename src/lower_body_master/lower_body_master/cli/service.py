@@ -14,22 +14,15 @@ from typing import Any, TextIO
 import yaml
 from rclpy.node import Node
 
-from .graph import GraphError, settle
+from .graph import GraphError, names_with_types
 from .yaml_format import is_message
 
 
 def service_list(node: Node, show_types: bool = False, spin_time_s: float = 5.0,
                  include_hidden: bool = False) -> list[str]:
     """``ros2 service list [-t]`` lines, sorted by name."""
-    found = settle(node, lambda: sorted((n, tuple(t)) for n, t in
-                                        node.get_service_names_and_types()),
-                   max_s=spin_time_s)
-    lines = []
-    for name, types in found:
-        if not include_hidden and any(part.startswith('_') for part in name.split('/')):
-            continue
-        lines.append(f'{name} [{", ".join(types)}]' if show_types else name)
-    return lines
+    return names_with_types(node, node.get_service_names_and_types, show_types, spin_time_s,
+                            include_hidden)
 
 
 def service_class(datatype: str) -> type:

@@ -7,7 +7,14 @@ from typing import TextIO
 
 from rclpy.node import Node
 
-from .graph import choose_qos, message_class, settle, topic_types, wait_for_topic
+from .graph import (
+    choose_qos,
+    message_class,
+    names_with_types,
+    settle,
+    topic_types,
+    wait_for_topic,
+)
 from .rate import RateWindow
 from .yaml_format import field_value, message_to_yaml
 
@@ -15,15 +22,8 @@ from .yaml_format import field_value, message_to_yaml
 def topic_list(node: Node, show_types: bool = False, spin_time_s: float = 5.0,
                include_hidden: bool = False) -> list[str]:
     """``ros2 topic list [-t]`` lines, sorted by name."""
-    found = settle(node, lambda: sorted((n, tuple(t)) for n, t in
-                                        node.get_topic_names_and_types()),
-                   max_s=spin_time_s)
-    lines = []
-    for name, types in found:
-        if not include_hidden and any(part.startswith('_') for part in name.split('/')):
-            continue
-        lines.append(f'{name} [{", ".join(types)}]' if show_types else name)
-    return lines
+    return names_with_types(node, node.get_topic_names_and_types, show_types, spin_time_s,
+                            include_hidden)
 
 
 def node_list(node: Node, spin_time_s: float = 5.0, include_hidden: bool = False) -> list[str]:
