@@ -604,6 +604,32 @@ static double monotonic_s(void)
     return (double)now.tv_sec + now.tv_nsec * 1e-9;
 }
 
+/* What n ticks taken here, the last at last_t with command, leave on the node: what the
+ * Python tick leaves behind (the GIL held; 0, or -1 with an exception). _reading and
+ * _last_output are kept here, built by reading() / output() when the node asks
+ * (SlaveNode._take_c_tick). */
+static int write_ticks(PyObject *node, long long n, long long saturated, long long last_t,
+                       PyObject *command)
+{
+    int r = 0, ok = 1;
+    r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
+    r |= PyObject_SetAttr(node, s_waiting, Py_None);
+    PyObject *servo = PyObject_GetAttr(node, s_servo);
+    r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
+    Py_XDECREF(servo);
+    r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(last_t));
+    r |= PyObject_SetAttr(node, s_last_command, command);
+    long long ticks = get_ll(node, s_ticks, &ok);
+    long long sat = get_ll(node, s_saturated_ticks, &ok);
+    if (r || !ok) { return -1; }
+    if (set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + n)) < 0
+            || set_attr_steal(node, s_saturated_ticks,
+                              PyLong_FromLongLong(sat + saturated)) < 0) {
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
 {
     PyObject *raw;
@@ -639,27 +665,10 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
     }
     if (command == NULL) { return NULL; }
 
-    /* --- what the Python tick leaves behind --- */
-    int r = 0, ok = 1;
-    r |= set_attr_steal(node, s_last_wall, PyFloat_FromDouble(monotonic_s()));
-    /* _reading and _last_output: kept here, built by reading() / output() when the node
-     * asks (SlaveNode._take_c_tick) */
-    r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
-    r |= PyObject_SetAttr(node, s_waiting, Py_None);
-    PyObject *servo = PyObject_GetAttr(node, s_servo);
-    r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
-    Py_XDECREF(servo);
-    r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(d.t));
-    r |= PyObject_SetAttr(node, s_last_command, command);
+    int r = set_attr_steal(node, s_last_wall, PyFloat_FromDouble(monotonic_s()));
+    if (r == 0) { r = write_ticks(node, 1, d.out.saturated, d.t, command); }
     Py_DECREF(command);
-    long long ticks = get_ll(node, s_ticks, &ok);
-    long long sat = get_ll(node, s_saturated_ticks, &ok);
-    if (r || !ok) { return NULL; }
-    if (set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + 1)) < 0
-            || set_attr_steal(node, s_saturated_ticks,
-                              PyLong_FromLongLong(sat + d.out.saturated)) < 0) {
-        return NULL;
-    }
+    if (r < 0) { return NULL; }
     Py_RETURN_NONE;
 }
 
@@ -1039,28 +1048,17 @@ static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
     self->pending_wall = 0;
     int filed = self->sp_filed, n_sp = self->armed_snap->n_sp;
     Sp sps[MAX_SETPOINTS];
-    memcpy(sps, self->armed_snap->sp, sizeof sps);
+    if (filed) { memcpy(sps, self->armed_snap->sp, (size_t)n_sp * sizeof(Sp)); }
     self->sp_filed = 0;
     pthread_mutex_unlock(&self->lock);
     /* --- the ticks taken in the receive thread, as FastTick_call leaves them --- */
     PyObject *node = self->node;
-    int r = 0, ok = 1;
+    int r = 0;
     if (wall_changed) { r |= set_attr_steal(node, s_last_wall, PyFloat_FromDouble(wall)); }
     if (n) {
         if (command == NULL) { return NULL; }
-        r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
-        r |= PyObject_SetAttr(node, s_waiting, Py_None);
-        PyObject *servo = PyObject_GetAttr(node, s_servo);
-        r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
-        Py_XDECREF(servo);
-        r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(last_t));
-        r |= PyObject_SetAttr(node, s_last_command, command);
+        r |= write_ticks(node, n, sat, last_t, command);
         Py_DECREF(command);
-        long long ticks = get_ll(node, s_ticks, &ok);
-        long long saturated = get_ll(node, s_saturated_ticks, &ok);
-        if (r || !ok) { return NULL; }
-        r |= set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + n));
-        r |= set_attr_steal(node, s_saturated_ticks, PyLong_FromLongLong(saturated + sat));
     }
     if (r) { return NULL; }
     if (filed && write_setpoints(self, sps, n_sp) < 0) { return NULL; }
@@ -1140,30 +1138,28 @@ static PyObject *FastTick_take_setpoints(FastTick *self, PyObject *unused)
     return list;
 }
 
-static PyObject *FastTick_offer_setpoint(FastTick *self, PyObject *arg)
+/* What the receive thread does with the message arg, handled by handle (for the tests). */
+static PyObject *offer_to(FastTick *self, PyObject *arg,
+                          void (*handle)(FastTick *, const unsigned char *, size_t))
 {
     if (!PyBytes_Check(arg)) {
-        PyErr_SetString(PyExc_TypeError, "offer_setpoint() takes bytes");
+        PyErr_SetString(PyExc_TypeError, "offer() and offer_setpoint() take bytes");
         return NULL;
     }
     pthread_mutex_lock(&self->lock);
-    rx_handle_setpoint(self, (const unsigned char *)PyBytes_AS_STRING(arg),
-                       (size_t)PyBytes_GET_SIZE(arg));
+    handle(self, (const unsigned char *)PyBytes_AS_STRING(arg), (size_t)PyBytes_GET_SIZE(arg));
     pthread_mutex_unlock(&self->lock);
     Py_RETURN_NONE;
 }
 
+static PyObject *FastTick_offer_setpoint(FastTick *self, PyObject *arg)
+{
+    return offer_to(self, arg, rx_handle_setpoint);
+}
+
 static PyObject *FastTick_offer(FastTick *self, PyObject *arg)
 {
-    if (!PyBytes_Check(arg)) {
-        PyErr_SetString(PyExc_TypeError, "offer() takes bytes");
-        return NULL;
-    }
-    pthread_mutex_lock(&self->lock);
-    rx_handle(self, (const unsigned char *)PyBytes_AS_STRING(arg),
-              (size_t)PyBytes_GET_SIZE(arg));
-    pthread_mutex_unlock(&self->lock);
-    Py_RETURN_NONE;
+    return offer_to(self, arg, rx_handle);
 }
 
 static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
@@ -1380,8 +1376,9 @@ static PyMethodDef FastTick_methods[] = {
     {"output", (PyCFunction)FastTick_output, METH_NOARGS,
      "The ServoOutput of the last tick taken here (None before one)."},
     {"attach", (PyCFunction)FastTick_attach, METH_VARARGS,
-     "attach(subscription_pointer, guard_pointer[, setpoint_subscription_pointer]): take /joint_states (and the set-points) in Fast DDS's receive thread "
-     "(rmw's on-new-message callback); False where rmw cannot."},
+     "attach(subscription_pointer, guard_pointer[, setpoint_subscription_pointer]): take "
+     "/joint_states (and the set-points) in Fast DDS's receive thread (rmw's "
+     "on-new-message callback); False where rmw cannot."},
     {"detach", (PyCFunction)FastTick_detach, METH_NOARGS,
      "Stop taking messages in the receive thread (waits for a callback under way)."},
     {"pause", (PyCFunction)FastTick_pause, METH_NOARGS,

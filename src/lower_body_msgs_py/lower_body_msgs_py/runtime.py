@@ -239,10 +239,10 @@ class LeanExecutor(rclpy.executors.Executor):
         self._receivers = ()
 
     def remove_node(self, node) -> None:
-        for r in getattr(node, 'receive_thread_ticks', ()):
+        ticks = getattr(node, 'receive_thread_ticks', ())
+        for r in ticks:
             r.detach()
-        self._receivers = tuple(r for r in self._receivers
-                                if r not in getattr(node, 'receive_thread_ticks', ()))
+        self._receivers = tuple(r for r in self._receivers if r not in ticks)
         super().remove_node(node)
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
@@ -457,9 +457,6 @@ class LeanExecutor(rclpy.executors.Executor):
             if self._guard_index in guards:
                 self._lists = None  # a node added or removed an entity: collect again
                 self._next_cold_ns = 0  # and serve what it added at once
-        if not self._receivers:
-            self._run_ready_callbacks(subs, timers, guards)
-            return
         self._pause_receivers()
         try:
             self._run_ready_callbacks(subs, timers, guards)
