@@ -140,19 +140,41 @@ def joint_states_with_wall_time(path: str):
     return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
 
 
-def setpoint_stamps(path: str, joint: str, received_before: float) -> np.ndarray:
-    """Sim-time stamps [s] of a joint's set-points the recorder received before the wall
-    time ``received_before``."""
+def setpoint_arrivals(path: str, joint: str) -> list[tuple[float, float]]:
+    """(wall receive time [s], sim-time stamp [s]) of a joint's set-points the recorder
+    received, in the order it received them."""
     from trajectory_msgs.msg import JointTrajectory
 
     out = []
     with open(path, 'rb') as f:
         for _s, _c, message in make_reader(f).iter_messages(topics=[topics.setpoint(joint)]):
-            if message.log_time * 1e-9 >= received_before:
-                continue
             msg = deserialize_message(message.data, JointTrajectory)
-            out.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-    return np.unique(out)
+            out.append((message.log_time * 1e-9,
+                        msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9))
+    return sorted(out)
+
+
+def last_setpoint_before_freeze(path: str, joint: str, t_cont: float,
+                                hold_timeout_s: float = 0.1) -> float:
+    """The stamp [s] of the last set-point a frozen master got out before the freeze.
+
+    The recorder's copies received before SIGCONT (``t_cont``), then its reliable reader's
+    repairs of copies it lost, which arrive just after SIGCONT and first, in order (seen
+    under load: the last seven lost, a slave then held 134 ms after the last copy received
+    before SIGCONT, exactly 100 ms after the last repaired one). A master that resumes
+    then sends a few stale set-points it computes from states queued during the freeze
+    (seen: stamps 0.17-0.2 s past the slaves' last one): the repairs end at the first
+    stamp a hold timeout or more past the one before it (a stream with such a gap would
+    have made the slave hold there anyway)."""
+    arrivals = setpoint_arrivals(path, joint)
+    last = max(stamp for wall, stamp in arrivals if wall < t_cont)
+    for _wall, stamp in (a for a in arrivals if a[0] >= t_cont):
+        if stamp <= last:
+            continue
+        if stamp - last >= hold_timeout_s:
+            break
+        last = stamp
+    return last
 
 
 def servo_modes(path: str, joint: str):
@@ -278,10 +300,8 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
     for joint in ('right_hip_pitch', 'right_knee_pitch'):
         # Everything on the hardware's (sim) clock, which the slave's watchdog runs on: the
         # last set-point the master got out before the freeze expired 5 ms (one task period)
-        # after its stamp. Set-points recorded after SIGCONT do not count, whatever their
-        # stamps: a master that resumes may first send a few stale ones it had computed
-        # (seen: stamps 0.17 s past the slaves' last one, arriving 3 s late).
-        last = setpoint_stamps(path, joint, received_before=t_cont)[-1]
+        # after its stamp.
+        last = last_setpoint_before_freeze(path, joint, t_cont)
         expired = last + 0.005
         modes = servo_modes(path, joint)
         during = modes[(modes[:, 2] > last) & (modes[:, 2] < last + 0.4)]  # > brake timeout
@@ -302,8 +322,7 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
               f'enable: {modes[-1, 1]:.0f}')
         # hold_timeout_s and brake_timeout_s after the expiry of the last set-point the slave
         # got (the recorder may have seen one or two more the frozen master had in flight,
-        # or one fewer: its copy of the last one lost and repaired by the reliable writer
-        # only after SIGCONT, so left out above; seen once: held 104 ms after);
+        # or fewer: the slave's copies of the last ones lost; seen once: held 104 ms after);
         # the two timeouts measured from the same expiry differ by exactly 0.2 s. The servo
         # sees time only at its ticks (the readings it gets: best effort, so one may be
         # skipped under load): each mode change lies after the tick before the first state
