@@ -105,6 +105,9 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
     from . import topic as t
     from .graph import cli_node
 
+    if a.command == 'service' and a.verb == 'call':
+        request = s.request_for(a.service_type, a.values)  # bad input: no DDS participant
+
     context = rclpy.Context()
     rclpy.init(args=['lower_body_ros2'], context=context)
     node = cli_node(context)
@@ -119,8 +122,7 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
             print('\n'.join(s.service_list(node, a.show_types, spin or 5.0,
                                            a.include_hidden_services)), file=out)
         elif a.command == 'service':
-            return s.call(node, executor, a.service_name, a.service_type, a.values,
-                          a.timeout, out)
+            return s.call(node, executor, a.service_name, *request, a.timeout, out)
         elif a.verb == 'list':
             print('\n'.join(t.topic_list(node, a.show_types, spin or 5.0,
                                          a.include_hidden_topics)), file=out)

@@ -71,9 +71,9 @@ def _typed(current: Any, value: Any) -> Any:
     return value
 
 
-def call(node: Node, executor, name: str, datatype: str, values: str | None,
-         timeout_s: float, out: TextIO) -> int:
-    """``ros2 service call NAME TYPE [VALUES]``: 0 once the response is printed."""
+def request_for(datatype: str, values: str | None) -> tuple[type, Any]:
+    """The service class of ``datatype`` and its request filled from the YAML ``values``:
+    checked before any DDS entity exists (bad input needs no graph)."""
     srv = service_class(datatype)
     try:
         parsed = yaml.safe_load(values) if values else None
@@ -81,6 +81,13 @@ def call(node: Node, executor, name: str, datatype: str, values: str | None,
         raise GraphError(f'the request values are not YAML: {err}') from None
     request = srv.Request()
     fill(request, parsed)
+    return srv, request
+
+
+def call(node: Node, executor, name: str, srv: type, request: Any, timeout_s: float,
+         out: TextIO) -> int:
+    """``ros2 service call NAME TYPE [VALUES]`` with the request of :func:`request_for`: 0
+    once the response is printed."""
     client = node.create_client(srv, name)
     try:
         end = time.monotonic() + timeout_s
