@@ -334,6 +334,10 @@ class LeanExecutor(rclpy.executors.Executor):
             self._pause_receivers()
             try:
                 rclpy.executors.SingleThreadedExecutor._spin_once_impl(self, timeout_sec)
+            except RCLError:
+                if self._context.ok():
+                    raise
+                raise ExternalShutdownException() from None  # shut down mid-wait, as below
             finally:
                 self._resume_receivers()
             return
