@@ -287,18 +287,138 @@ def test_a_process_started_by_a_stack_node_inherits_the_choice_unless_it_sets_it
             os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']) == ('fastdds_profiles.xml', 'SUBNET')
 
 
-def test_both_profiles_carry_the_same_timing():
+def _profiles(name):
+    import xml.etree.ElementTree as ET
     from pathlib import Path
 
     import lower_body_msgs_py
 
-    here = Path(lower_body_msgs_py.__file__).parent
+    root = ET.parse(Path(lower_body_msgs_py.__file__).parent / name).getroot()
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    return root, ns
 
-    def timing(name):
-        text = (here / name).read_text()
-        return text[text.index('<data_writer'):text.index('</profiles>')]
 
-    assert timing('fastdds_profiles.xml') == timing('fastdds_profiles_localhost.xml')
+def _times(element, ns):
+    """A profile's <times>, as {setting: (sec, nanosec)}."""
+    return {t.tag.split('}')[1]: tuple(int(v.text) for v in t)
+            for t in element.find('p:times', ns)}
+
+
+def test_both_profiles_carry_the_same_timing():
+    """The default writer and reader timing is the same in both files, and every named
+    reader profile (which replaces the default one for its topic) repeats it."""
+    def defaults(name):
+        root, ns = _profiles(name)
+        return {kind: _times(e, ns) for kind in ('data_writer', 'data_reader')
+                for e in root.findall(f'p:{kind}', ns) if e.get('is_default_profile') == 'true'}
+
+    both = defaults('fastdds_profiles.xml')
+    assert set(both) == {'data_writer', 'data_reader'}
+    assert defaults('fastdds_profiles_localhost.xml') == both
+    root, ns = _profiles('fastdds_profiles_localhost.xml')
+    named = [e for e in root.findall('p:data_reader', ns) if e.get('is_default_profile') != 'true']
+    assert {e.get('profile_name') for e in named} == {'/joint_states', '/bench_synth/joint_states'}
+    for e in named:
+        assert _times(e, ns) == both['data_reader'], e.get('profile_name')
+
+
+MULTICAST_PROBE = """
+import json, sys, time
+from lower_body_msgs_py.runtime import use_stack_dds_profile
+use_stack_dds_profile()
+import rclpy
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+role, samples = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('mc_probe_' + role)
+if role == 'writer':  # once both readers are there: the samples, 20 ms apart
+    pub = node.create_publisher(JointState, '/joint_states', 10)
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.monotonic() + 1.0  # the writer learns both readers' locators
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for k in range(samples):
+        pub.publish(JointState(name=['probe_%04d' % k], position=[float(k)]))
+        time.sleep(0.02)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print(json.dumps({'matched': pub.get_subscription_count()}))
+else:  # a reader: every sample it gets, until 1.5 s without one after the first
+    got, last = set(), time.monotonic() + 60
+    node.create_subscription(JointState, '/joint_states',
+                             lambda m: got.add(m.name[0]), qos_profile_sensor_data)
+    while time.monotonic() < last + (1.5 if got else 0):
+        n = len(got)
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if len(got) > n:
+            last = time.monotonic()
+    print(json.dumps({'got': len(got)}))
+"""
+
+
+def test_on_one_host_a_joint_states_sample_is_one_multicast_datagram_for_all_readers():
+    """A writer and two /joint_states readers in three processes (within one process Fast
+    DDS delivers without the network): each sample reaches both readers, and a listener
+    of our own on the stack's group sees it exactly once (one datagram, not one per
+    reader), arriving on the loopback interface."""
+    import json
+    import os
+    import socket
+    import struct
+    import subprocess
+    import sys
+
+    root, ns = _profiles('fastdds_profiles_localhost.xml')
+    [reader] = [e for e in root.findall('p:data_reader', ns)
+                if e.get('profile_name') == '/joint_states']
+    group = reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:address', ns).text
+    assert reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:port', ns).text == '0'
+    port = 7401 + 250 * int(os.environ['ROS_DOMAIN_ID'])  # Fast DDS's user multicast port
+    ip_pktinfo = 8  # <linux/in.h>; not in Python's socket module
+    tap = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tap.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    tap.setsockopt(socket.IPPROTO_IP, ip_pktinfo, 1)
+    tap.bind((group, port))
+    tap.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                   socket.inet_aton(group) + socket.inet_aton('127.0.0.1'))
+    tap.setblocking(False)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                        'FASTDDS_BUILTIN_TRANSPORTS', 'LOWER_BODY_STACK_DDS_CHOICE')}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    samples = 20
+    procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, str(samples)],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for role in ('reader', 'reader', 'writer')]
+    try:
+        outs = [p.communicate(timeout=120) for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    for p, (_out, err) in zip(procs, outs):
+        assert p.returncode == 0, err[-2000:]
+    seen, interfaces = {}, set()
+    while True:
+        try:
+            data, anc, _, _ = tap.recvmsg(65536, 64)
+        except BlockingIOError:
+            break
+        for level, kind, value in anc:
+            if (level, kind) == (socket.IPPROTO_IP, ip_pktinfo):
+                interfaces.add(socket.if_indextoname(struct.unpack('i', value[:4])[0]))
+        for k in range(samples):
+            if b'probe_%04d' % k in data:
+                seen[k] = seen.get(k, 0) + 1
+    tap.close()
+    results = [json.loads(out.splitlines()[-1]) for out, _ in outs]
+    assert results == [{'got': samples}, {'got': samples}, {'matched': 2}]
+    assert seen == {k: 1 for k in range(samples)}
+    assert interfaces == {'lo'}
 
 
 SHM_PROBE = """
