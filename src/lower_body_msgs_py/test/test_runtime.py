@@ -322,6 +322,18 @@ def test_both_profiles_carry_the_same_timing():
         assert _times(e, ns) == both['data_reader'], e.get('profile_name')
 
 
+def test_every_multicast_reader_profile_shares_one_group_and_the_domains_port():
+    """Fast DDS opens one receive socket per port, bound to the first multicast group it
+    joins there; a second group on that port is joined but never received. With /clock on
+    a group of its own at the same port, the slaves (whose /clock reader came first) never
+    got a /joint_states sample: a launcher run stood at step 0 re-sending it. So one group,
+    at port 0 (the domain's user multicast port)."""
+    root, ns = _profiles('fastdds_profiles_localhost.xml')
+    locators = {(u.find('p:address', ns).text, u.find('p:port', ns).text)
+                for u in root.iterfind('.//p:multicastLocatorList/p:locator/p:udpv4', ns)}
+    assert locators == {('239.255.42.1', '0')}
+
+
 MULTICAST_PROBE = """
 import json, sys, time
 from lower_body_msgs_py.runtime import use_stack_dds_profile
@@ -330,11 +342,21 @@ import rclpy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-role, samples = sys.argv[1], int(sys.argv[2])
+from rosgraph_msgs.msg import Clock
+
+role, topic, samples = sys.argv[1], sys.argv[2], int(sys.argv[3])
+MARK_S = 1_000_000  # a /clock sample k says MARK_S + k seconds
+def sample(k):
+    if topic == '/clock':
+        c = Clock(); c.clock.sec = MARK_S + k; return c
+    return JointState(name=['probe_%04d' % k], position=[float(k)])
+def marker(m):
+    return m.clock.sec - MARK_S if topic == '/clock' else int(m.name[0][6:])
 rclpy.init()
 node = rclpy.create_node('mc_probe_' + role)
+kind = Clock if topic == '/clock' else JointState
 if role == 'writer':  # once both readers are there: the samples, 20 ms apart
-    pub = node.create_publisher(JointState, '/joint_states', 10)
+    pub = node.create_publisher(kind, topic, 10)
     deadline = time.monotonic() + 30
     while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -342,7 +364,7 @@ if role == 'writer':  # once both readers are there: the samples, 20 ms apart
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     for k in range(samples):
-        pub.publish(JointState(name=['probe_%04d' % k], position=[float(k)]))
+        pub.publish(sample(k))
         time.sleep(0.02)
     end = time.monotonic() + 1.0
     while time.monotonic() < end:
@@ -350,8 +372,8 @@ if role == 'writer':  # once both readers are there: the samples, 20 ms apart
     print(json.dumps({'matched': pub.get_subscription_count()}))
 else:  # a reader: every sample it gets, until 1.5 s without one after the first
     got, last = set(), time.monotonic() + 60
-    node.create_subscription(JointState, '/joint_states',
-                             lambda m: got.add(m.name[0]), qos_profile_sensor_data)
+    node.create_subscription(kind, topic, lambda m: got.add(marker(m)),
+                             qos_profile_sensor_data)
     while time.monotonic() < last + (1.5 if got else 0):
         n = len(got)
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -361,10 +383,11 @@ else:  # a reader: every sample it gets, until 1.5 s without one after the first
 """
 
 
-def test_on_one_host_a_joint_states_sample_is_one_multicast_datagram_for_all_readers():
-    """A writer and two /joint_states readers in three processes (within one process Fast
+@pytest.mark.parametrize('topic', ['/joint_states'])
+def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic):
+    """A writer and two readers of the topic in three processes (within one process Fast
     DDS delivers without the network): each sample reaches both readers, and a listener
-    of our own on the stack's group sees it exactly once (one datagram, not one per
+    of our own on the topic's group sees it exactly once (one datagram, not one per
     reader), arriving on the loopback interface."""
     import json
     import os
@@ -375,7 +398,7 @@ def test_on_one_host_a_joint_states_sample_is_one_multicast_datagram_for_all_rea
 
     root, ns = _profiles('fastdds_profiles_localhost.xml')
     [reader] = [e for e in root.findall('p:data_reader', ns)
-                if e.get('profile_name') == '/joint_states']
+                if e.get('profile_name') == topic]
     group = reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:address', ns).text
     assert reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:port', ns).text == '0'
     port = 7401 + 250 * int(os.environ['ROS_DOMAIN_ID'])  # Fast DDS's user multicast port
@@ -392,7 +415,7 @@ def test_on_one_host_a_joint_states_sample_is_one_multicast_datagram_for_all_rea
                         'FASTDDS_BUILTIN_TRANSPORTS', 'LOWER_BODY_STACK_DDS_CHOICE')}
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     samples = 20
-    procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, str(samples)],
+    procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, topic, str(samples)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True) for role in ('reader', 'reader', 'writer')]
     try:
@@ -412,7 +435,9 @@ def test_on_one_host_a_joint_states_sample_is_one_multicast_datagram_for_all_rea
             if (level, kind) == (socket.IPPROTO_IP, ip_pktinfo):
                 interfaces.add(socket.if_indextoname(struct.unpack('i', value[:4])[0]))
         for k in range(samples):
-            if b'probe_%04d' % k in data:
+            mark = (struct.pack('<i', 1_000_000 + k) if topic == '/clock'
+                    else b'probe_%04d' % k)
+            if mark in data:
                 seen[k] = seen.get(k, 0) + 1
     tap.close()
     results = [json.loads(out.splitlines()[-1]) for out, _ in outs]
