@@ -121,6 +121,10 @@ class ResendBackoff:
         self._due_s = now_s + min(self.max_s, max(self.first_s,
                                                   self.GAP_FACTOR * self.slow_gap_s))
 
+    def since_progress_s(self, now_s: float) -> float:
+        """Wall time since the last progress (or the reset)."""
+        return now_s - self._last_s
+
     def due(self, now_s: float) -> bool:
         """True (once) when a re-send is due; the one after comes twice as late."""
         if now_s < self._due_s:

@@ -132,6 +132,7 @@ class SimNode(Node):
         self._stepping_since: float | None = None  # wall time of the first real-time step
         self.never_commanded: list[str] = []  # reported once, see never_commanded_after_s
         self._never_commanded_reported = False
+        self.stalled_on: list[str] = []  # lockstep: the joints of a reported stall, if any
 
         actuators = load_actuators()
         self.dt_ns = round(dt * 1e9)
@@ -310,8 +311,35 @@ class SimNode(Node):
             self._started = True
             self.resend.reset(now)  # the wait for the subscribers is no gap of the loop
             self.get_logger().info('sim: every subscriber is here, starting')
-        if self.clock_mode == 'lockstep' and self.resend.due(time.monotonic()):
-            self._publish_state()
+        if self.clock_mode == 'lockstep':
+            now = time.monotonic()
+            self._report_stall(now)
+            if self.resend.due(now):
+                self._publish_state()
+
+    #: Lockstep: a step unanswered this long [s, wall] by slaves that are not lost is
+    #: reported (once per stall). Lost slaves are dropped from the barrier, so this is a
+    #: slave up on the graph that never answers: one that gets no /joint_states (before
+    #: its first reading it is not alive either, so it is never lost).
+    stall_reported_after_s = 2.0
+
+    def _report_stall(self, now: float) -> None:
+        stalled_s = self.resend.since_progress_s(now)
+        if stalled_s < self.stall_reported_after_s:
+            if self.stalled_on:
+                self.get_logger().info(f'sim: lockstep going again after {self.stalled_on} '
+                                       'answered')
+                self.stalled_on = []
+            return
+        missing = list(self.barrier.missing)
+        if self.stalled_on or not missing:
+            return
+        self.stalled_on = missing
+        self.get_logger().error(
+            f'sim: lockstep step {self.step} unanswered for {stalled_s:.1f} s by the slaves '
+            f'of {missing} (re-sent {self.resend.resent} times in all): a slave that '
+            'receives no /joint_states never answers. On one host /joint_states is '
+            'multicast on the loopback interface (README, "On one host").')
 
     def _missing_subscribers(self) -> list[str]:
         """The nodes of ``wait_for_nodes`` with no joint-states reader on the graph yet."""

@@ -51,6 +51,52 @@ def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
         context.try_shutdown()
 
 
+def test_lockstep_names_the_slaves_that_leave_a_step_unanswered_until_they_answer():
+    """A slave up on the graph that gets no /joint_states never answers and, before its
+    first reading, is never alive, so never lost either: the sim would re-send the step for
+    good. It names the joints it waits for (once per stall) and forgets them once the step
+    is answered."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        sim = SimNode(context=context, parameter_overrides=[Parameter('joints', value=DRIVEN)])
+        sim.stall_reported_after_s = 0.4
+        slave = rclpy.create_node('fake_slaves', context=context)
+        nodes += [sim, slave]
+        pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
+                for j in DRIVEN}
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        for node in (sim, slave):
+            executor.add_node(node)
+
+        def spin(seconds, until=lambda: False):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not until():
+                executor.spin_once(timeout_sec=0.005)
+
+        def answer(joints):
+            for j in joints:
+                msg = JointState(name=[j], effort=[0.0])
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.stamp_ns, 10**9)
+                pubs[j].publish(msg)
+
+        spin(0.25)
+        assert sim.step == 0 and sim.stalled_on == []  # not yet: re-sends repair losses
+        answer(DRIVEN[:1])  # an answer is progress: the wait starts again from here
+        spin(3.0, until=lambda: sim.stalled_on)
+        assert sim.step == 0 and sim.stalled_on == DRIVEN[1:]
+        answer(DRIVEN[1:])
+        spin(2.0, until=lambda: sim.step > 0)
+        spin(0.05)
+        assert sim.step == 1 and sim.stalled_on == []
+        executor.shutdown()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
 def test_lockstep_start_waits_for_the_named_subscribers_not_for_a_count():
     """A reader left by another node (a killed slave's, until its lease ends) makes up the
     count but not the name of the slave still missing: step 0 waits for that one."""
