@@ -239,3 +239,45 @@ def test_service_call_to_nobody_gives_up_after_its_timeout(stack, capsys):
                  '0.5'], out=io.StringIO()) == 1
     assert time.monotonic() - t0 < 5
     assert "service '/nobody/here' not available after 0.5 s" in capsys.readouterr().err
+
+
+class _Deadline:
+    """Stands in for runtime.teardown_deadline: records each arming and what the command
+    had printed by then."""
+
+    def __init__(self, capsys):
+        self.capsys, self.armed = capsys, []
+
+    def __call__(self, seconds, exit_code, who):
+        import contextlib
+
+        printed = self.capsys.readouterr()
+
+        @contextlib.contextmanager
+        def guard():
+            self.armed.append((seconds, exit_code, who, printed))
+            yield
+        return guard()
+
+
+@pytest.mark.parametrize('argv, code, shown', [
+    (['topic', 'list'], 0, topics.JOINT_STATES),
+    (['service', 'call', '/nobody/here', 'std_srvs/srv/Trigger', '--timeout', '0.3'], 1,
+     "service '/nobody/here' not available"),
+])
+def test_the_console_command_bounds_only_its_dds_teardown_and_keeps_its_exit_code(
+        stack, capsys, monkeypatch, argv, code, shown):
+    """Fast DDS 2.14 can stay stuck deleting a participant: the console entry point arms the
+    nodes' teardown deadline, with the command's own exit code, once its output is out."""
+    import sys
+
+    from lower_body_master.cli import main as cli_main
+    from lower_body_msgs_py import runtime
+
+    deadline = _Deadline(capsys)
+    monkeypatch.setattr(runtime, 'teardown_deadline', deadline)
+    monkeypatch.setattr(sys, 'argv', ['lower_body_ros2', *argv])
+    assert cli_main.console_main() == code
+    [(seconds, exit_code, who, printed)] = deadline.armed
+    assert (seconds, exit_code, who) == (cli_main.TEARDOWN_DEADLINE_S, code, 'lower_body_ros2')
+    assert shown in printed.out + printed.err  # printed before the teardown began

@@ -28,7 +28,7 @@ setup(
         'lower_body_demo = lower_body_master.bringup.demo:main',
         'lower_body_record = lower_body_master.bringup.recorder:main',
         'lower_body_report = lower_body_master.bringup.report:main',
-        'lower_body_ros2 = lower_body_master.cli.main:main',
+        'lower_body_ros2 = lower_body_master.cli.main:console_main',
         'lower_body_foxglove = lower_body_master.bringup.live_view:main',
     ]},
 )

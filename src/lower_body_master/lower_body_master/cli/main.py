@@ -98,7 +98,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
+def _graph_command(a: argparse.Namespace, out: TextIO, teardown=None) -> int:
+    """Run a graph command on a DDS participant of its own. ``teardown(code)``, if given,
+    is a context manager around the participant's teardown (the console entry point's
+    deadline), entered once the command's output is flushed."""
+    import contextlib
+
     import rclpy
 
     from . import service as s
@@ -114,6 +119,7 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spin = a.spin_time
+    code = 0
     try:
         if a.command == 'node':
             names = t.node_list(node, spin or 5.0, a.all)
@@ -122,7 +128,7 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
             print('\n'.join(s.service_list(node, a.show_types, spin or 5.0,
                                            a.include_hidden_services)), file=out)
         elif a.command == 'service':
-            return s.call(node, executor, a.service_name, *request, a.timeout, out)
+            code = s.call(node, executor, a.service_name, *request, a.timeout, out)
         elif a.verb == 'list':
             print('\n'.join(t.topic_list(node, a.show_types, spin or 5.0,
                                          a.include_hidden_topics)), file=out)
@@ -139,15 +145,37 @@ def _graph_command(a: argparse.Namespace, out: TextIO) -> int:
                  spin_time_s=spin or 5.0, out=out)
     except KeyboardInterrupt:
         pass
+    except (LowerBodyError, OSError, ValueError) as err:  # said before the teardown
+        print(err, file=sys.stderr)
+        code = 1
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
-    return 0
+        out.flush()
+        sys.stderr.flush()
+        with (teardown or (lambda _code: contextlib.nullcontext()))(code):
+            executor.shutdown()
+            node.destroy_node()
+            context.try_shutdown()
+    return code
 
 
-def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
-    """Console entry point ``lower_body_ros2``."""
+#: The console command's bound on its DDS participant's teardown [s] (see console_main).
+TEARDOWN_DEADLINE_S = 3.0
+
+
+def console_main() -> int:
+    """Console entry point ``lower_body_ros2``: :func:`main`, with the DDS participant's
+    teardown bounded by ``runtime.teardown_deadline`` as the nodes' is (Fast DDS 2.14 can
+    stay stuck deleting a participant; seen once in a test after the command's output).
+    The command's output and exit code stand; only the teardown is cut short."""
+    from lower_body_msgs_py.runtime import teardown_deadline
+
+    return main(teardown=lambda code: teardown_deadline(TEARDOWN_DEADLINE_S, code,
+                                                        'lower_body_ros2'))
+
+
+def main(argv: list[str] | None = None, out: TextIO | None = None, teardown=None) -> int:
+    """The ``lower_body_ros2`` command (in process: the tests call it); ``teardown`` as
+    for :func:`_graph_command`."""
     a = build_parser().parse_args(argv)
     out = out or sys.stdout
     try:
@@ -158,11 +186,11 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
                 return 0
             from ..bringup.report import main as report_main
             return report_main([*a.bag_paths, '--out', a.out])
-        return _graph_command(a, out)
+        return _graph_command(a, out, teardown)
     except (LowerBodyError, OSError, ValueError) as err:
         print(err, file=sys.stderr)
         return 1
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(console_main())
