@@ -43,7 +43,9 @@ def use_stack_dds_profile() -> None:
     On one host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, and no
     ``FASTDDS_BUILTIN_TRANSPORTS``) the node runs with ``SYSTEM_DEFAULT`` and
     ``fastdds_profiles_localhost.xml``: UDPv4 on 127.0.0.1 only, unicast discovery to
-    127.0.0.1, no multicast, so the traffic stays on the host as LOCALHOST keeps it. Under
+    127.0.0.1, no discovery multicast (``/joint_states`` goes multicast on the loopback
+    interface: one datagram per step for every slave; ``LOWER_BODY_MULTICAST=0`` keeps it
+    unicast), so the traffic stays on the host as LOCALHOST keeps it. Under
     LOCALHOST rmw_fastrtps puts shared memory in itself, and there a reader process killed
     or stopped while it held its port's mutex (in shared memory, taken around every push
     and pop) leaves it locked: every writer sending to it then blocks in
@@ -63,7 +65,9 @@ def use_stack_dds_profile() -> None:
         range_ = ours.split('|', 1)[1]  # set by this function for LOCALHOST: still that
     here = Path(__file__).resolve().parent
     if range_ == 'LOCALHOST' and not env.get('FASTDDS_BUILTIN_TRANSPORTS'):
-        profile = str(here / 'fastdds_profiles_localhost.xml')
+        multicast = env.get(MULTICAST_ENV, '1') != '0'
+        profile = str(here / ('fastdds_profiles_localhost.xml' if multicast
+                              else 'fastdds_profiles_localhost_unicast.xml'))
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
     else:
         profile = str(here / 'fastdds_profiles.xml')
@@ -72,6 +76,10 @@ def use_stack_dds_profile() -> None:
     env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
     env[_STACK_DDS_CHOICE] = f'{profile}|{range_}'
 
+
+#: Environment variable: ``0`` keeps /joint_states unicast on one host (the profile without
+#: its multicast readers), for a host that drops multicast on the loopback interface.
+MULTICAST_ENV = 'LOWER_BODY_MULTICAST'
 
 #: Set by :func:`use_stack_dds_profile` (``profile|discovery range``), so that a process it
 #: started, or a later call, tells the stack's choice from the user's.

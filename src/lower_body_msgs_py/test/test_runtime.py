@@ -244,7 +244,7 @@ def _dds_choice(monkeypatch, **env):
 
     for key in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
                 'FASTDDS_BUILTIN_TRANSPORTS', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                runtime._STACK_DDS_CHOICE):
+                runtime._STACK_DDS_CHOICE, runtime.MULTICAST_ENV):
         monkeypatch.delenv(key, raising=False)
     for key, value in env.items():
         monkeypatch.setenv(key, value)
@@ -259,6 +259,9 @@ def test_the_stack_profile_on_one_host_is_udp_and_elsewhere_leaves_the_transport
     in); SUBNET, chosen transports or the user's own profile file: as they are."""
     assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST') == (
         'fastdds_profiles_localhost.xml', 'SYSTEM_DEFAULT')
+    assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                       LOWER_BODY_MULTICAST='0') == (
+        'fastdds_profiles_localhost_unicast.xml', 'SYSTEM_DEFAULT')
     assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (
         'fastdds_profiles.xml', 'SUBNET')
     assert _dds_choice(monkeypatch, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -322,6 +325,22 @@ def test_both_profiles_carry_the_same_timing():
         assert _times(e, ns) == both['data_reader'], e.get('profile_name')
 
 
+def test_the_unicast_profile_is_the_localhost_one_without_its_multicast_readers():
+    import xml.etree.ElementTree as ET
+
+    def profiles(name):
+        root, ns = _profiles(name)
+        for e in root.iter():  # the layout is no part of the profile
+            e.text = e.text.strip() if e.text and e.text.strip() else None
+            e.tail = None
+        return [ET.tostring(e) for e in root
+                if e.find('p:multicastLocatorList', ns) is None], len(root)
+
+    multicast, n_multicast = profiles('fastdds_profiles_localhost.xml')
+    unicast, n_unicast = profiles('fastdds_profiles_localhost_unicast.xml')
+    assert unicast == multicast and n_unicast == len(unicast) < n_multicast
+
+
 def test_every_multicast_reader_profile_shares_one_group_and_the_domains_port():
     """Fast DDS opens one receive socket per port, bound to the first multicast group it
     joins there; a second group on that port is joined but never received. With /clock on
@@ -383,12 +402,13 @@ else:  # a reader: every sample it gets, until 1.5 s without one after the first
 """
 
 
-@pytest.mark.parametrize('topic', ['/joint_states'])
-def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic):
+@pytest.mark.parametrize('topic, multicast', [('/joint_states', '1'), ('/joint_states', '0')])
+def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic, multicast):
     """A writer and two readers of the topic in three processes (within one process Fast
     DDS delivers without the network): each sample reaches both readers, and a listener
     of our own on the topic's group sees it exactly once (one datagram, not one per
-    reader), arriving on the loopback interface."""
+    reader), arriving on the loopback interface. With ``LOWER_BODY_MULTICAST=0`` the
+    readers still get every sample and the group gets none."""
     import json
     import os
     import socket
@@ -414,6 +434,7 @@ def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic):
            if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
                         'FASTDDS_BUILTIN_TRANSPORTS', 'LOWER_BODY_STACK_DDS_CHOICE')}
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['LOWER_BODY_MULTICAST'] = multicast
     samples = 20
     procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, topic, str(samples)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -442,8 +463,10 @@ def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic):
     tap.close()
     results = [json.loads(out.splitlines()[-1]) for out, _ in outs]
     assert results == [{'got': samples}, {'got': samples}, {'matched': 2}]
-    assert seen == {k: 1 for k in range(samples)}
-    assert interfaces == {'lo'}
+    if multicast == '1':
+        assert seen == {k: 1 for k in range(samples)} and interfaces == {'lo'}
+    else:
+        assert seen == {} and interfaces == set()
 
 
 SHM_PROBE = """

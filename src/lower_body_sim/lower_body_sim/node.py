@@ -339,7 +339,8 @@ class SimNode(Node):
             f'sim: lockstep step {self.step} unanswered for {stalled_s:.1f} s by the slaves '
             f'of {missing} (re-sent {self.resend.resent} times in all): a slave that '
             'receives no /joint_states never answers. On one host /joint_states is '
-            'multicast on the loopback interface (README, "On one host").')
+            'multicast on the loopback interface: LOWER_BODY_MULTICAST=0 keeps it unicast '
+            '(README).')
 
     def _missing_subscribers(self) -> list[str]:
         """The nodes of ``wait_for_nodes`` with no joint-states reader on the graph yet."""
