@@ -25,6 +25,8 @@ from std_msgs.msg import Float64MultiArray
 pytestmark = pytest.mark.dds
 
 RIGHT = leg_joints('right')
+#: Steps of an in-process run that may still be in flight to the recorder at its end.
+IN_FLIGHT = 3
 
 
 class _Tap:
@@ -116,14 +118,15 @@ def test_every_message_decodes_and_counts_match_the_run(run):
     sim = nodes['lower_body_sim']
     stamps = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
               for m in decoded[topics.JOINT_STATES]}
-    # Steps 0..N each published (re-sends share a stamp); the master ends the run in the
-    # middle of an executor pass, so step N, published last, may still be in flight then,
-    # and N - 1 too: in one process the slaves tick in the sim's own publish (their receive
-    # thread is the publisher's: intraprocess delivery), so the sim can take a step more in
-    # the pass that ends the run before the recorder's reader is served.
+    # Steps 0..N each published (re-sends share a stamp). The master ends the run in the
+    # middle of an executor pass, and in one process the slaves tick in the sim's own
+    # publish (their receive thread is the publisher's: intraprocess delivery), so the sim
+    # can take a few steps in the pass that ends the run before the recorder's reader is
+    # served: the last IN_FLIGHT steps may be missing, never one before them. Two were, in
+    # a CI run and with two CPU hogs next to the test (this round's code and the last's).
     recorded = len(stamps)
     assert stamps == {k * 1_000_000 for k in range(recorded)}
-    assert recorded in (sim.step - 1, sim.step, sim.step + 1)
+    assert sim.step - IN_FLIGHT <= recorded <= sim.step + 1
     timing = report.read_recording(path).timing  # the report's Timing, from the file alone
     assert timing.steps == recorded and timing.sim_s == pytest.approx((recorded - 1) * 1e-3)
     assert timing.sim_values['clock_mode'] == 'lockstep' and timing.wall_s > 0
@@ -131,12 +134,12 @@ def test_every_message_decodes_and_counts_match_the_run(run):
     clock_ns = {m.clock.sec * 10**9 + m.clock.nanosec for m in decoded[topics.CLOCK]}
     last_clock = max(clock_ns)  # /clock every 10 steps, the last possibly in flight
     assert clock_ns == set(range(0, last_clock + 1, 10_000_000))
-    assert (sim.step - 10) * 1_000_000 <= last_clock <= sim.step * 1_000_000
+    assert (sim.step - 10 - IN_FLIGHT) * 1_000_000 <= last_clock <= sim.step * 1_000_000
     for j in spec.joints:
         ticks = nodes[f'{j}_slave'].ticks
         states = {m.data[0] for m in decoded[topics.state(j)]}
-        assert len(states) in (ticks, ticks - 1)  # the last may be in flight, as above
-        assert len(decoded[topics.effort_command(j)]) >= ticks - 1
+        assert ticks - IN_FLIGHT <= len(states) <= ticks  # the last in flight, as above
+        assert len(decoded[topics.effort_command(j)]) >= ticks - IN_FLIGHT
         assert all(list(m.joint_names) == [j] for m in decoded[topics.setpoint(j)])
     assert any(s.status for s in decoded[topics.DIAGNOSTICS])
 
