@@ -15,6 +15,27 @@ pytestmark = pytest.mark.dds
 DRIVEN = ['right_hip_pitch', 'right_knee_pitch']
 
 
+def _sim_and_fake_slaves(context, nodes: list, overrides, commanding):
+    """A sim, a node publishing the effort commands of ``commanding``, one executor."""
+    sim = SimNode(context=context, parameter_overrides=overrides)
+    slave = rclpy.create_node('fake_slaves', context=context)
+    nodes += [sim, slave]
+    pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
+            for j in commanding}
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    for node in (sim, slave):
+        executor.add_node(node)
+    return sim, pubs, executor
+
+
+def _command(sim, pubs, joints) -> None:
+    """An effort command of 0 for each of ``joints``, stamped with the sim's current step."""
+    for j in joints:
+        msg = JointState(name=[j], effort=[0.0])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.stamp_ns, 10**9)
+        pubs[j].publish(msg)
+
+
 @pytest.mark.parametrize('commanding', [[], ['right_hip_pitch'], DRIVEN])
 def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
     """Half a second after its first step the sim names the driven joints without a single
@@ -24,21 +45,12 @@ def test_real_time_reports_the_joints_whose_slave_never_commanded(commanding):
     rclpy.init(context=context)
     nodes = []
     try:
-        sim = SimNode(context=context, parameter_overrides=[
-            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')])
-        slave = rclpy.create_node('fake_slaves', context=context)
-        nodes += [sim, slave]
-        pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
-                for j in commanding}
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        for node in (sim, slave):
-            executor.add_node(node)
+        sim, pubs, executor = _sim_and_fake_slaves(context, nodes, [
+            Parameter('joints', value=DRIVEN), Parameter('clock_mode', value='realtime')],
+            commanding)
         end = time.monotonic() + 2.0
         while time.monotonic() < end and not sim._never_commanded_reported:
-            for j, pub in pubs.items():
-                msg = JointState(name=[j], effort=[0.0])
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.stamp_ns, 10**9)
-                pub.publish(msg)
+            _command(sim, pubs, commanding)
             executor.spin_once(timeout_sec=0.001)
         assert sim._never_commanded_reported
         silent = [j for j in DRIVEN if j not in commanding]
@@ -60,33 +72,21 @@ def test_lockstep_names_the_slaves_that_leave_a_step_unanswered_until_they_answe
     rclpy.init(context=context)
     nodes = []
     try:
-        sim = SimNode(context=context, parameter_overrides=[Parameter('joints', value=DRIVEN)])
+        sim, pubs, executor = _sim_and_fake_slaves(
+            context, nodes, [Parameter('joints', value=DRIVEN)], DRIVEN)
         sim.stall_reported_after_s = 0.4
-        slave = rclpy.create_node('fake_slaves', context=context)
-        nodes += [sim, slave]
-        pubs = {j: slave.create_publisher(JointState, topics.effort_command(j), qos.CONTROL)
-                for j in DRIVEN}
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        for node in (sim, slave):
-            executor.add_node(node)
 
         def spin(seconds, until=lambda: False):
             end = time.monotonic() + seconds
             while time.monotonic() < end and not until():
                 executor.spin_once(timeout_sec=0.005)
 
-        def answer(joints):
-            for j in joints:
-                msg = JointState(name=[j], effort=[0.0])
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.stamp_ns, 10**9)
-                pubs[j].publish(msg)
-
         spin(0.25)
         assert sim.step == 0 and sim.stalled_on == []  # not yet: re-sends repair losses
-        answer(DRIVEN[:1])  # an answer is progress: the wait starts again from here
+        _command(sim, pubs, DRIVEN[:1])  # an answer is progress: the wait starts again from here
         spin(3.0, until=lambda: sim.stalled_on)
         assert sim.step == 0 and sim.stalled_on == DRIVEN[1:]
-        answer(DRIVEN[1:])
+        _command(sim, pubs, DRIVEN[1:])
         spin(2.0, until=lambda: sim.step > 0)
         spin(0.05)
         assert sim.step == 1 and sim.stalled_on == []
