@@ -281,3 +281,20 @@ def test_the_console_command_bounds_only_its_dds_teardown_and_keeps_its_exit_cod
     [(seconds, exit_code, who, printed)] = deadline.armed
     assert (seconds, exit_code, who) == (cli_main.TEARDOWN_DEADLINE_S, code, 'lower_body_ros2')
     assert shown in printed.out + printed.err  # printed before the teardown began
+
+
+def test_discovery_settles_after_a_quiet_window_unless_a_spin_time_asks_for_the_full_wait():
+    """The view changes at 0.1 s and again at 0.9 s (a second burst on a loaded host). By
+    default the command returns once it stayed unchanged for the window, and misses the
+    second burst; an explicit --spin-time (stable_s = max_s) waits it in full and has it."""
+    from lower_body_master.cli.graph import settle
+
+    def view(t0):
+        return lambda: sum(time.monotonic() - t0 >= t for t in (0.1, 0.9))
+
+    t0 = time.monotonic()
+    assert settle(None, view(t0), max_s=3.0, stable_s=0.5) == 1
+    assert 0.55 <= time.monotonic() - t0 < 0.9
+    t0 = time.monotonic()
+    assert settle(None, view(t0), max_s=1.2, stable_s=1.2) == 2
+    assert time.monotonic() - t0 >= 1.2

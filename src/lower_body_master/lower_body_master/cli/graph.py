@@ -35,7 +35,11 @@ def _spin_once(node: Node, executor, timeout: float) -> None:
         time.sleep(timeout)
 
 
-def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float = 1.5,
+#: Discovery counts as settled once the view stayed unchanged this long [s] (no --spin-time).
+STABLE_S = 1.5
+
+
+def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float = STABLE_S,
            quiet_s: float | None = None) -> Any:
     """Wait until discovery of the graph has settled and return ``probe()``'s last value.
 
@@ -44,7 +48,9 @@ def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float =
     daemon). On a loaded machine the bursts come more than a second apart (seen: `topic
     info` counting 4 of 7 subscribers with 0.8 s). So: return once the view has changed and
     then stayed unchanged for ``stable_s``; or if it never changed within ``quiet_s``
-    (default ``max_s``: nothing else there); at most after ``max_s``.
+    (default ``max_s``: nothing else there); at most after ``max_s``. With
+    ``stable_s >= max_s`` (an explicit ``--spin-time``) it waits ``max_s`` in full: on a
+    loaded host the bursts can come further apart than any fixed window.
     """
     quiet_s = max_s if quiet_s is None else quiet_s
     start = time.monotonic()
@@ -61,12 +67,13 @@ def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float =
 
 
 def names_with_types(node: Node, names_and_types: Callable[[], Any], show_types: bool,
-                     spin_time_s: float, include_hidden: bool) -> list[str]:
+                     spin_time_s: float, include_hidden: bool,
+                     stable_s: float = STABLE_S) -> list[str]:
     """``ros2 topic list`` / ``ros2 service list`` lines: the graph's names (and with
     ``show_types`` their types) once discovery settled, sorted, hidden ones only with
     ``include_hidden``. ``names_and_types``: e.g. ``node.get_topic_names_and_types``."""
     found = settle(node, lambda: sorted((n, tuple(t)) for n, t in names_and_types()),
-                   max_s=spin_time_s)
+                   max_s=spin_time_s, stable_s=stable_s)
     lines = []
     for name, types in found:
         if not include_hidden and any(part.startswith('_') for part in name.split('/')):

@@ -60,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help='stop after this many seconds (not in ros2: for scripts)')
     for sub in (t_list, t_info, t_echo, t_hz):
         sub.add_argument('--spin-time', type=float, default=None,
-                         help='longest wait for discovery to settle [s] (default 5)')
+                         help='wait this long for discovery [s] (default: until the view '
+                         'stays unchanged 1.5 s, at most 5 s)')
 
     node = cmds.add_parser('node', help='nodes of the graph').add_subparsers(
         dest='verb', required=True)
@@ -68,7 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     n_list.add_argument('-a', '--all', action='store_true', help='include hidden nodes')
     n_list.add_argument('-c', '--count-nodes', action='store_true',
                         help='only print the number of nodes')
-    n_list.add_argument('--spin-time', type=float, default=None)
+    n_list.add_argument('--spin-time', type=float, default=None,
+                        help='wait this long for discovery [s] (default: until the view '
+                        'stays unchanged 1.5 s, at most 5 s)')
 
     service = cmds.add_parser('service', help='services of the graph').add_subparsers(
         dest='verb', required=True)
@@ -85,7 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='longest wait for the service and its answer [s] (default 10)')
     for sub in (s_list, s_call):
         sub.add_argument('--spin-time', type=float, default=None,
-                         help='longest wait for discovery to settle [s] (default 5)')
+                         help='wait this long for discovery [s] (default: until the view '
+                         'stays unchanged 1.5 s, at most 5 s)')
 
     bag = cmds.add_parser('bag', help='MCAP recordings').add_subparsers(
         dest='verb', required=True)
@@ -108,7 +112,7 @@ def _graph_command(a: argparse.Namespace, out: TextIO, teardown=None) -> int:
 
     from . import service as s
     from . import topic as t
-    from .graph import cli_node
+    from .graph import STABLE_S, cli_node
 
     if a.command == 'service' and a.verb == 'call':
         request = s.request_for(a.service_type, a.values)  # bad input: no DDS participant
@@ -119,21 +123,22 @@ def _graph_command(a: argparse.Namespace, out: TextIO, teardown=None) -> int:
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spin = a.spin_time
+    stable = spin if spin else STABLE_S  # an explicit --spin-time is waited in full
     code = 0
     try:
         if a.command == 'node':
-            names = t.node_list(node, spin or 5.0, a.all)
+            names = t.node_list(node, spin or 5.0, a.all, stable)
             print(len(names) if a.count_nodes else '\n'.join(names), file=out)
         elif a.command == 'service' and a.verb == 'list':
             print('\n'.join(s.service_list(node, a.show_types, spin or 5.0,
-                                           a.include_hidden_services)), file=out)
+                                           a.include_hidden_services, stable)), file=out)
         elif a.command == 'service':
             code = s.call(node, executor, a.service_name, *request, a.timeout, out)
         elif a.verb == 'list':
             print('\n'.join(t.topic_list(node, a.show_types, spin or 5.0,
-                                         a.include_hidden_topics)), file=out)
+                                         a.include_hidden_topics, stable)), file=out)
         elif a.verb == 'info':
-            print(t.topic_info(node, a.topic_name, a.verbose, spin or 5.0), file=out)
+            print(t.topic_info(node, a.topic_name, a.verbose, spin or 5.0, stable), file=out)
         elif a.verb == 'echo':
             t.echo(node, executor, a.topic_name, once=a.once, reliability=a.qos_reliability,
                    durability=a.qos_durability, depth=a.qos_depth, field=a.field,
