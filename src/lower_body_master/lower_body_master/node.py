@@ -388,8 +388,10 @@ class MasterNode(Node):
                 continue
             client.call_async(ChangeState.Request(transition=Transition(label=label)))
         self._braked = not active
-        self.get_logger().warning('master: slaves ' +
-                                  ('activated' if active else 'deactivated: damped brakes'))
+        if active:  # a slave already active refuses (rcl_lifecycle warns once for it): harmless
+            self.get_logger().info('master: slaves activated')
+        else:
+            self.get_logger().warning('master: slaves deactivated: damped brakes')
 
     def _srv_enable(self, _req, res):
         res.success, res.message = False, self._why_not_enable(time.monotonic())
