@@ -77,6 +77,28 @@ def use_stack_dds_profile() -> None:
     env[_STACK_DDS_CHOICE] = f'{profile}|{range_}'
 
 
+def stack_dds_summary() -> str:
+    """One line on what :func:`use_stack_dds_profile` chose (after it ran), for a start-up
+    log: which transports, and whether /joint_states is multicast."""
+    import os.path
+
+    env = os.environ
+    profile = env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE')
+    ours = env.get(_STACK_DDS_CHOICE, '')
+    if not profile:
+        return 'DDS: rmw_fastrtps defaults (no profile file)'
+    if not ours.startswith(profile + '|'):
+        return f'DDS: your profile file {profile}'
+    name = os.path.basename(profile)
+    if name == 'fastdds_profiles_localhost.xml':
+        return (f'DDS: one host, UDP on 127.0.0.1, /joint_states multicast on lo '
+                f'({MULTICAST_ENV}=0 keeps it unicast)')
+    if name == 'fastdds_profiles_localhost_unicast.xml':
+        return f'DDS: one host, UDP on 127.0.0.1, all unicast ({MULTICAST_ENV}=0)'
+    return (f'DDS: rmw_fastrtps transports (ROS_AUTOMATIC_DISCOVERY_RANGE='
+            f'{ours.split("|", 1)[1] or "unset"}), the stack\'s timing profile')
+
+
 #: Environment variable: ``0`` keeps /joint_states unicast on one host (the profile without
 #: its multicast readers), for a host that drops multicast on the loopback interface.
 MULTICAST_ENV = 'LOWER_BODY_MULTICAST'

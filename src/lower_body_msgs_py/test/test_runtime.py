@@ -270,6 +270,21 @@ def test_the_stack_profile_on_one_host_is_udp_and_elsewhere_leaves_the_transport
                        FASTRTPS_DEFAULT_PROFILES_FILE='/mine.xml') == ('mine.xml', 'LOCALHOST')
 
 
+@pytest.mark.parametrize('env, summary', [
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, '/joint_states multicast on lo'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'LOWER_BODY_MULTICAST': '0'},
+     'all unicast'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'DISCOVERY_RANGE=SUBNET'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+     'your profile file /mine.xml'),
+])
+def test_the_start_up_line_says_what_the_stack_chose(monkeypatch, env, summary):
+    from lower_body_msgs_py import runtime
+
+    _dds_choice(monkeypatch, **env)
+    assert summary in runtime.stack_dds_summary()
+
+
 def test_a_process_started_by_a_stack_node_inherits_the_choice_unless_it_sets_its_own(
         monkeypatch):
     """A child inherits SYSTEM_DEFAULT and the localhost profile: still the stack's choice
