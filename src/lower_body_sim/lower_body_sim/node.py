@@ -284,9 +284,12 @@ class SimNode(Node):
                 - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
 
     def _advance(self, efforts: np.ndarray) -> None:
-        self._brake_at[~self.braked] = np.nan  # a brake released forgets where it engaged
-        for i in np.flatnonzero(self.braked):
-            efforts[i] = self._brake_torque(i)
+        if self.braked.any():
+            self._brake_at[~self.braked] = np.nan  # a brake released forgets where it engaged
+            for i in np.flatnonzero(self.braked):
+                efforts[i] = self._brake_torque(i)
+        else:  # the loop's case: nothing braked, every brake forgets where it engaged
+            self._brake_at.fill(np.nan)
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1

@@ -119,6 +119,7 @@ class PybulletLowerBody:
         self.joint_names: tuple[str, ...] = ALL_JOINTS
         records = [actuators[j] for j in ALL_JOINTS]
         self.peak_torque_nm = np.array([a.peak_torque_nm for a in records])
+        self._neg_peak_nm = -self.peak_torque_nm  # for step(): clamping without np.clip
         self.reflected_inertia_kg_m2 = np.array([a.reflected_inertia_kg_m2 for a in records])
         self.damping_nm_s_rad = np.array([a.reflected_damping_nm_s_rad for a in records])
         self._client = -1
@@ -292,7 +293,8 @@ class PybulletLowerBody:
         ignored. Raises :class:`InvalidInputError` on a wrong shape or a non-finite value.
         """
         tau = self._vector(torque_link_nm, 'torque_link_nm')
-        limited = np.clip(tau, -self.peak_torque_nm, self.peak_torque_nm)
+        # np.clip's dispatch costs ~3x this here; the same values for finite input (_vector)
+        limited = np.minimum(np.maximum(tau, self._neg_peak_nm), self.peak_torque_nm)
         clamped = (limited != tau) & self._driven
         if self._passive_idx.size:
             limited[self._passive_idx] = 0.0
