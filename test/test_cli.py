@@ -287,7 +287,7 @@ def test_discovery_settles_after_a_quiet_window_unless_a_spin_time_asks_for_the_
     """The view changes at 0.1 s and again at 0.9 s (a second burst on a loaded host). By
     default the command returns once it stayed unchanged for the window, and misses the
     second burst; an explicit --spin-time (stable_s = max_s) waits it in full and has it."""
-    from lower_body_master.cli.graph import settle
+    from lower_body_master.cli.graph import discovery_wait, settle
 
     def view(t0):
         return lambda: sum(time.monotonic() - t0 >= t for t in (0.1, 0.9))
@@ -296,5 +296,5 @@ def test_discovery_settles_after_a_quiet_window_unless_a_spin_time_asks_for_the_
     assert settle(None, view(t0), max_s=3.0, stable_s=0.5) == 1
     assert 0.55 <= time.monotonic() - t0 < 0.9
     t0 = time.monotonic()
-    assert settle(None, view(t0), max_s=1.2, stable_s=1.2) == 2
+    assert settle(None, view(t0), **discovery_wait(1.2)) == 2  # --spin-time 1.2
     assert time.monotonic() - t0 >= 1.2

@@ -66,11 +66,10 @@ def use_stack_dds_profile() -> None:
     here = Path(__file__).resolve().parent
     if range_ == 'LOCALHOST' and not env.get('FASTDDS_BUILTIN_TRANSPORTS'):
         multicast = env.get(MULTICAST_ENV, '1') != '0'
-        profile = str(here / ('fastdds_profiles_localhost.xml' if multicast
-                              else 'fastdds_profiles_localhost_unicast.xml'))
+        profile = str(here / (LOCALHOST_PROFILE if multicast else LOCALHOST_UNICAST_PROFILE))
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
     else:
-        profile = str(here / 'fastdds_profiles.xml')
+        profile = str(here / TIMING_PROFILE)
         if ours and env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'SYSTEM_DEFAULT':
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = range_
     env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
@@ -90,14 +89,20 @@ def stack_dds_summary() -> str:
     if not ours.startswith(profile + '|'):
         return f'DDS: your profile file {profile}'
     name = os.path.basename(profile)
-    if name == 'fastdds_profiles_localhost.xml':
+    if name == LOCALHOST_PROFILE:
         return (f'DDS: one host, UDP on 127.0.0.1, /joint_states multicast on lo '
                 f'({MULTICAST_ENV}=0 keeps it unicast)')
-    if name == 'fastdds_profiles_localhost_unicast.xml':
+    if name == LOCALHOST_UNICAST_PROFILE:
         return f'DDS: one host, UDP on 127.0.0.1, all unicast ({MULTICAST_ENV}=0)'
     return (f'DDS: rmw_fastrtps transports (ROS_AUTOMATIC_DISCOVERY_RANGE='
             f'{ours.split("|", 1)[1] or "unset"}), the stack\'s timing profile')
 
+
+#: The stack's profile files (package data, beside this module): its timing; on one host
+#: UDP on 127.0.0.1 with /joint_states multicast; the same all unicast.
+TIMING_PROFILE = 'fastdds_profiles.xml'
+LOCALHOST_PROFILE = 'fastdds_profiles_localhost.xml'
+LOCALHOST_UNICAST_PROFILE = 'fastdds_profiles_localhost_unicast.xml'
 
 #: Environment variable: ``0`` keeps /joint_states unicast on one host (the profile without
 #: its multicast readers), for a host that drops multicast on the loopback interface.

@@ -376,21 +376,11 @@ import rclpy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from rosgraph_msgs.msg import Clock
-
-role, topic, samples = sys.argv[1], sys.argv[2], int(sys.argv[3])
-MARK_S = 1_000_000  # a /clock sample k says MARK_S + k seconds
-def sample(k):
-    if topic == '/clock':
-        c = Clock(); c.clock.sec = MARK_S + k; return c
-    return JointState(name=['probe_%04d' % k], position=[float(k)])
-def marker(m):
-    return m.clock.sec - MARK_S if topic == '/clock' else int(m.name[0][6:])
+role, samples = sys.argv[1], int(sys.argv[2])
 rclpy.init()
 node = rclpy.create_node('mc_probe_' + role)
-kind = Clock if topic == '/clock' else JointState
 if role == 'writer':  # once both readers are there: the samples, 20 ms apart
-    pub = node.create_publisher(kind, topic, 10)
+    pub = node.create_publisher(JointState, '/joint_states', 10)
     deadline = time.monotonic() + 30
     while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -398,7 +388,7 @@ if role == 'writer':  # once both readers are there: the samples, 20 ms apart
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     for k in range(samples):
-        pub.publish(sample(k))
+        pub.publish(JointState(name=['probe_%04d' % k], position=[float(k)]))
         time.sleep(0.02)
     end = time.monotonic() + 1.0
     while time.monotonic() < end:
@@ -406,7 +396,7 @@ if role == 'writer':  # once both readers are there: the samples, 20 ms apart
     print(json.dumps({'matched': pub.get_subscription_count()}))
 else:  # a reader: every sample it gets, until 1.5 s without one after the first
     got, last = set(), time.monotonic() + 60
-    node.create_subscription(kind, topic, lambda m: got.add(marker(m)),
+    node.create_subscription(JointState, '/joint_states', lambda m: got.add(m.name[0]),
                              qos_profile_sensor_data)
     while time.monotonic() < last + (1.5 if got else 0):
         n = len(got)
@@ -417,13 +407,13 @@ else:  # a reader: every sample it gets, until 1.5 s without one after the first
 """
 
 
-@pytest.mark.parametrize('topic, multicast', [('/joint_states', '1'), ('/joint_states', '0')])
-def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic, multicast):
-    """A writer and two readers of the topic in three processes (within one process Fast
+@pytest.mark.parametrize('multicast', ['1', '0'])
+def test_on_one_host_a_joint_states_sample_is_one_datagram_for_all_readers(multicast):
+    """A writer and two /joint_states readers in three processes (within one process Fast
     DDS delivers without the network): each sample reaches both readers, and a listener
-    of our own on the topic's group sees it exactly once (one datagram, not one per
-    reader), arriving on the loopback interface. With ``LOWER_BODY_MULTICAST=0`` the
-    readers still get every sample and the group gets none."""
+    of our own on the group sees it exactly once (one datagram, not one per reader),
+    arriving on the loopback interface. With ``LOWER_BODY_MULTICAST=0`` the readers still
+    get every sample and the group gets none."""
     import json
     import os
     import socket
@@ -433,7 +423,7 @@ def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic, m
 
     root, ns = _profiles('fastdds_profiles_localhost.xml')
     [reader] = [e for e in root.findall('p:data_reader', ns)
-                if e.get('profile_name') == topic]
+                if e.get('profile_name') == '/joint_states']
     group = reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:address', ns).text
     assert reader.find('p:multicastLocatorList/p:locator/p:udpv4/p:port', ns).text == '0'
     port = 7401 + 250 * int(os.environ['ROS_DOMAIN_ID'])  # Fast DDS's user multicast port
@@ -451,7 +441,7 @@ def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic, m
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['LOWER_BODY_MULTICAST'] = multicast
     samples = 20
-    procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, topic, str(samples)],
+    procs = [subprocess.Popen([sys.executable, '-c', MULTICAST_PROBE, role, str(samples)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True) for role in ('reader', 'reader', 'writer')]
     try:
@@ -471,9 +461,7 @@ def test_on_one_host_a_sample_is_one_multicast_datagram_for_all_readers(topic, m
             if (level, kind) == (socket.IPPROTO_IP, ip_pktinfo):
                 interfaces.add(socket.if_indextoname(struct.unpack('i', value[:4])[0]))
         for k in range(samples):
-            mark = (struct.pack('<i', 1_000_000 + k) if topic == '/clock'
-                    else b'probe_%04d' % k)
-            if mark in data:
+            if b'probe_%04d' % k in data:
                 seen[k] = seen.get(k, 0) + 1
     tap.close()
     results = [json.loads(out.splitlines()[-1]) for out, _ in outs]

@@ -37,6 +37,17 @@ def _spin_once(node: Node, executor, timeout: float) -> None:
 
 #: Discovery counts as settled once the view stayed unchanged this long [s] (no --spin-time).
 STABLE_S = 1.5
+#: ... and at most after this long [s].
+DEFAULT_SPIN_S = 5.0
+
+
+def discovery_wait(spin_time_s: float | None) -> dict[str, float]:
+    """:func:`settle`'s bounds for a command's ``--spin-time``: none given, until the view
+    stays unchanged :data:`STABLE_S`, at most :data:`DEFAULT_SPIN_S`; given, that long in
+    full (on a loaded host the bursts can come further apart than any fixed window)."""
+    if spin_time_s is None:
+        return {'max_s': DEFAULT_SPIN_S, 'stable_s': STABLE_S}
+    return {'max_s': spin_time_s, 'stable_s': spin_time_s}
 
 
 def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float = STABLE_S,
@@ -48,9 +59,8 @@ def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float =
     daemon). On a loaded machine the bursts come more than a second apart (seen: `topic
     info` counting 4 of 7 subscribers with 0.8 s). So: return once the view has changed and
     then stayed unchanged for ``stable_s``; or if it never changed within ``quiet_s``
-    (default ``max_s``: nothing else there); at most after ``max_s``. With
-    ``stable_s >= max_s`` (an explicit ``--spin-time``) it waits ``max_s`` in full: on a
-    loaded host the bursts can come further apart than any fixed window.
+    (default ``max_s``: nothing else there); at most after ``max_s`` (with ``stable_s >=
+    max_s``: ``max_s`` in full, see :func:`discovery_wait`).
     """
     quiet_s = max_s if quiet_s is None else quiet_s
     start = time.monotonic()
@@ -67,13 +77,12 @@ def settle(node: Node, probe: Callable[[], Any], max_s: float, stable_s: float =
 
 
 def names_with_types(node: Node, names_and_types: Callable[[], Any], show_types: bool,
-                     spin_time_s: float, include_hidden: bool,
-                     stable_s: float = STABLE_S) -> list[str]:
+                     spin_time_s: float | None, include_hidden: bool) -> list[str]:
     """``ros2 topic list`` / ``ros2 service list`` lines: the graph's names (and with
     ``show_types`` their types) once discovery settled, sorted, hidden ones only with
     ``include_hidden``. ``names_and_types``: e.g. ``node.get_topic_names_and_types``."""
     found = settle(node, lambda: sorted((n, tuple(t)) for n, t in names_and_types()),
-                   max_s=spin_time_s, stable_s=stable_s)
+                   **discovery_wait(spin_time_s))
     lines = []
     for name, types in found:
         if not include_hidden and any(part.startswith('_') for part in name.split('/')):

@@ -112,7 +112,7 @@ def _graph_command(a: argparse.Namespace, out: TextIO, teardown=None) -> int:
 
     from . import service as s
     from . import topic as t
-    from .graph import STABLE_S, cli_node
+    from .graph import DEFAULT_SPIN_S, cli_node
 
     if a.command == 'service' and a.verb == 'call':
         request = s.request_for(a.service_type, a.values)  # bad input: no DDS participant
@@ -122,32 +122,31 @@ def _graph_command(a: argparse.Namespace, out: TextIO, teardown=None) -> int:
     node = cli_node(context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    spin = a.spin_time
-    stable = spin if spin else STABLE_S  # an explicit --spin-time is waited in full
+    spin = a.spin_time  # None: until discovery settles (graph.discovery_wait)
     code = 0
     try:
         if a.command == 'node':
-            names = t.node_list(node, spin or 5.0, a.all, stable)
+            names = t.node_list(node, spin, a.all)
             print(len(names) if a.count_nodes else '\n'.join(names), file=out)
         elif a.command == 'service' and a.verb == 'list':
-            print('\n'.join(s.service_list(node, a.show_types, spin or 5.0,
-                                           a.include_hidden_services, stable)), file=out)
+            print('\n'.join(s.service_list(node, a.show_types, spin,
+                                           a.include_hidden_services)), file=out)
         elif a.command == 'service':
             code = s.call(node, executor, a.service_name, *request, a.timeout, out)
         elif a.verb == 'list':
-            print('\n'.join(t.topic_list(node, a.show_types, spin or 5.0,
-                                         a.include_hidden_topics, stable)), file=out)
+            print('\n'.join(t.topic_list(node, a.show_types, spin,
+                                         a.include_hidden_topics)), file=out)
         elif a.verb == 'info':
-            print(t.topic_info(node, a.topic_name, a.verbose, spin or 5.0, stable), file=out)
+            print(t.topic_info(node, a.topic_name, a.verbose, spin), file=out)
         elif a.verb == 'echo':
             t.echo(node, executor, a.topic_name, once=a.once, reliability=a.qos_reliability,
                    durability=a.qos_durability, depth=a.qos_depth, field=a.field,
                    no_arr=a.no_arr, no_str=a.no_str,
                    truncate_length=None if a.full_length else a.truncate_length,
-                   timeout_s=a.timeout, spin_time_s=spin or 5.0, out=out)
+                   timeout_s=a.timeout, spin_time_s=spin or DEFAULT_SPIN_S, out=out)
         elif a.verb == 'hz':
             t.hz(node, executor, a.topic_name, window=a.window, duration_s=a.duration,
-                 spin_time_s=spin or 5.0, out=out)
+                 spin_time_s=spin or DEFAULT_SPIN_S, out=out)
     except KeyboardInterrupt:
         pass
     except (LowerBodyError, OSError, ValueError) as err:  # said before the teardown

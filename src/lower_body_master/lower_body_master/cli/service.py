@@ -14,15 +14,15 @@ from typing import Any, TextIO
 import yaml
 from rclpy.node import Node
 
-from .graph import STABLE_S, GraphError, names_with_types
+from .graph import GraphError, names_with_types
 from .yaml_format import is_message
 
 
-def service_list(node: Node, show_types: bool = False, spin_time_s: float = 5.0,
-                 include_hidden: bool = False, stable_s: float = STABLE_S) -> list[str]:
+def service_list(node: Node, show_types: bool = False, spin_time_s: float | None = None,
+                 include_hidden: bool = False) -> list[str]:
     """``ros2 service list [-t]`` lines, sorted by name."""
     return names_with_types(node, node.get_service_names_and_types, show_types, spin_time_s,
-                            include_hidden, stable_s)
+                            include_hidden)
 
 
 def service_class(datatype: str) -> type:

@@ -8,8 +8,8 @@ from typing import TextIO
 from rclpy.node import Node
 
 from .graph import (
-    STABLE_S,
     choose_qos,
+    discovery_wait,
     message_class,
     names_with_types,
     settle,
@@ -20,20 +20,20 @@ from .rate import RateWindow
 from .yaml_format import field_value, message_to_yaml
 
 
-def topic_list(node: Node, show_types: bool = False, spin_time_s: float = 5.0,
-               include_hidden: bool = False, stable_s: float = STABLE_S) -> list[str]:
+def topic_list(node: Node, show_types: bool = False, spin_time_s: float | None = None,
+               include_hidden: bool = False) -> list[str]:
     """``ros2 topic list [-t]`` lines, sorted by name."""
     return names_with_types(node, node.get_topic_names_and_types, show_types, spin_time_s,
-                            include_hidden, stable_s)
+                            include_hidden)
 
 
-def node_list(node: Node, spin_time_s: float = 5.0, include_hidden: bool = False,
-              stable_s: float = STABLE_S) -> list[str]:
+def node_list(node: Node, spin_time_s: float | None = None,
+              include_hidden: bool = False) -> list[str]:
     """``ros2 node list`` lines: fully qualified names, sorted; hidden nodes only with -a."""
     # Node names travel on their own discovery topic after the participants; on a loaded
     # machine they come in bursts more than 0.8 s apart (CI), so wait longer for quiet.
     found = settle(node, lambda: sorted(node.get_node_names_and_namespaces()),
-                   max_s=spin_time_s, stable_s=stable_s)
+                   **discovery_wait(spin_time_s))
     names = []
     for name, ns in found:
         if name.startswith('_') and not include_hidden:
@@ -42,13 +42,12 @@ def node_list(node: Node, spin_time_s: float = 5.0, include_hidden: bool = False
     return sorted(set(names))
 
 
-def topic_info(node: Node, topic: str, verbose: bool = False, spin_time_s: float = 5.0,
-               stable_s: float = STABLE_S) -> str:
+def topic_info(node: Node, topic: str, verbose: bool = False,
+               spin_time_s: float | None = None) -> str:
     """``ros2 topic info TOPIC [-v]``: type, publisher and subscription counts (and with
     ``-v`` every endpoint with its QoS)."""
     settle(node, lambda: (topic_types(node, topic), node.count_publishers(topic),
-                          node.count_subscribers(topic)), max_s=spin_time_s,
-           stable_s=stable_s)
+                          node.count_subscribers(topic)), **discovery_wait(spin_time_s))
     types = wait_for_topic(node, topic, 0.0)
     pubs = node.get_publishers_info_by_topic(topic)
     subs = node.get_subscriptions_info_by_topic(topic)
