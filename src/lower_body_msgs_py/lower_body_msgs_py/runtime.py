@@ -940,8 +940,6 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     """
     import sys
 
-    from .errors import LowerBodyError
-
     use_stack_dds_profile()
     stop_between_callbacks_on_sigint()
     try:
@@ -949,13 +947,45 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
     except RCLError as err:
         print(f'{prog}: bad ROS arguments or parameter file: {err}', file=sys.stderr)
         return 2
-    try:
-        node = factory()
-    except LowerBodyError as err:
-        print(f'{prog}: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
+    node, code = _construct(prog, factory)
+    if node is None:
+        _discard_half_built(prog, code)
+        return code
     return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S)
+
+
+def _construct(prog: str, factory):
+    """``(node, None)``, or ``(None, exit code)`` once the failure is printed.
+
+    A constructor that raises has usually created its node, and with it the DDS
+    participant, before it validated its parameters; that half-built node is left to
+    :func:`_discard_half_built`. Returning (not handling it in here) drops the exception's
+    traceback, the last reference to it outside a reference cycle.
+    """
+    import sys
+
+    from .errors import LowerBodyError
+
+    try:
+        return factory(), None
+    except LowerBodyError as err:
+        print(f'{prog}: {err}', file=sys.stderr, flush=True)
+        return None, 2
+    except KeyboardInterrupt:
+        return None, 0
+
+
+def _discard_half_built(prog: str, code: int) -> None:
+    """Destroy what a failed constructor left, within the teardown deadline.
+
+    Left to the interpreter's exit, the half-built node's participant was deleted outside
+    any deadline, and once in a fresh-clone CI run (a slave given a negative rotor
+    inertia) Fast DDS's teardown hang (:func:`teardown_deadline`) kept the process alive
+    past the test's 120 s after it had printed its error. The node sits in a reference
+    cycle (its event callbacks are its bound methods), so it takes a collection.
+    """
+    import gc
+
+    with teardown_deadline(TEARDOWN_DEADLINE_S, code, prog):
+        gc.collect()
+        rclpy.try_shutdown()

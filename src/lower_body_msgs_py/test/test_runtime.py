@@ -87,6 +87,57 @@ def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
     assert 'Traceback' not in done.stderr and 'KeyboardInterrupt' not in done.stderr
 
 
+HALF_BUILT_NODE = '''
+import sys, weakref
+from lower_body_msgs_py.errors import ConfigError
+from lower_body_msgs_py.runtime import run_node
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
+from std_msgs.msg import Empty
+
+built = []
+
+
+class BadParameters(Node):
+    """A node that, like every stack node, validates its parameters after creating itself
+    and a publisher whose event callback is one of its methods (a reference cycle)."""
+
+    def __init__(self):
+        super().__init__('half_built')
+        self.create_publisher(Empty, 'x', 1, event_callbacks=PublisherEventCallbacks(
+            matched=self._matched))
+        built.append(weakref.ref(self))
+        raise ConfigError('parameters of node /half_built', 'gain', 'a number > 0', -1.0)
+
+    def _matched(self, _info):
+        pass
+
+
+code = run_node('half_built', BadParameters)
+print('collected' if built[0]() is None else 'still alive', flush=True)
+sys.exit(code)
+'''
+
+
+def test_a_node_that_fails_its_parameters_is_destroyed_before_main_returns(tmp_path):
+    """Its DDS participant must go inside the teardown deadline, not at interpreter exit,
+    where Fast DDS's teardown hang once kept a failed slave alive past 120 s (CI)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    script = tmp_path / 'half_built.py'
+    script.write_text(HALF_BUILT_NODE)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60, env=env)
+    assert done.returncode == 2, done.stderr
+    assert "half_built: parameters of node /half_built: key 'gain': expected a number > 0" \
+        in done.stderr
+    assert done.stdout.strip() == 'collected'
+    assert 'Traceback' not in done.stderr
+
+
 def test_callbacks_left_in_a_wake_after_one_shut_the_context_down_do_not_crash_the_spin():
     """The master shuts down from a callback; the /joint_states already taken in the same
     wake made it publish on the dead context (RCLError out of spin, seen in test_stack).
