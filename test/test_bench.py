@@ -70,3 +70,17 @@ def test_concurrent_comparison_refuses_a_folder_that_is_no_checkout(tmp_path, ca
     with pytest.raises(SystemExit) as exit_:
         main([str(tmp_path)])
     assert exit_.value.code == 2 and 'is not a checkout' in capsys.readouterr().err
+
+
+def test_the_cpu_ceiling_is_the_cores_over_the_cpu_spent_per_step():
+    """Sim 50 %, master 10 %, five slaves 10 % each, at 1000 steps/s: 1.1 core-ms per step,
+    so two cores kept busy could make 2 / 1.1 ms = 1818 steps/s and no more."""
+    from lower_body_master.bench.__main__ import cpu_ceiling_steps_per_s, cpu_us_per_step
+
+    cpu = {'sim': 50.0, 'master': 10.0, **{f'slave{i}': 10.0 for i in range(5)}}
+    us = cpu_us_per_step(cpu, 1000.0)
+    assert us == pytest.approx(1100.0)
+    assert cpu_ceiling_steps_per_s(us, 2) == pytest.approx(2e6 / 1100.0)
+    assert cpu_us_per_step(cpu, 2000.0) == pytest.approx(550.0)  # same CPU, twice the steps
+    assert math.isnan(cpu_us_per_step(cpu, 0.0))   # a stack that made no step: no figure
+    assert math.isnan(cpu_ceiling_steps_per_s(math.nan, 2))

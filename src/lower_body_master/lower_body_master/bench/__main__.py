@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import statistics
 import sys
 import time
@@ -72,6 +73,8 @@ def _stack_summary(runs) -> dict[str, object]:
            for k in ('p50', 'p99', 'max') if any(r.latency_us for r in runs)}
     nodes = runs[0].cpu_percent.keys()
     return {'steps_per_s': summary([r.steps_per_s for r in runs]),
+            'cpu_us_per_step': summary([cpu_us_per_step(r.cpu_percent, r.steps_per_s)
+                                        for r in runs]),
             'real_time_factor': summary([r.steps_per_s * r.dt_s for r in runs]),
             'deadline_miss_rate': summary([r.deadline_miss_rate for r in runs]),
             'latency_us': lat,
@@ -81,6 +84,18 @@ def _stack_summary(runs) -> dict[str, object]:
             'wakes_per_step': {n: summary([r.wakes_per_step[n] for r in runs])
                                for n in nodes if all(n in r.wakes_per_step for r in runs)},
             'errors': sorted({e for r in runs for e in r.errors})}
+
+
+def cpu_us_per_step(cpu_percent: dict[str, float], steps_per_s: float) -> float:
+    """CPU time of all the nodes together per lockstep step [µs]: the sum of their CPU (%
+    of one core) over the steps made."""
+    return sum(cpu_percent.values()) / 100.0 / steps_per_s * 1e6 if steps_per_s else math.nan
+
+
+def cpu_ceiling_steps_per_s(us_per_step: float, cores: int) -> float:
+    """The steps/s the machine's cores could give at that CPU cost per step if the loop kept
+    every core busy (no waiting, no other work): what a faster barrier alone can reach."""
+    return cores * 1e6 / us_per_step if us_per_step > 0 else math.nan
 
 
 def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
@@ -292,16 +307,24 @@ def tables(res: dict) -> str:
         out += ['### Lockstep throughput (distributed: sim + master + N slaves, separate '
                 'processes via the launcher, no recorder)', '',
                 '| config | steps/s | RTF @1 kHz | monolithic steps/s | distributed/monolithic '
-                '| latency p50/p99/max [µs] |', '|---|---|---|---|---|---|']
+                '| latency p50/p99/max [µs] | CPU per step [µs], all nodes | '
+                f"CPU ceiling on {c['nproc']} cores [steps/s] |", '|---' * 8 + '|']
         for k, v in res['lockstep'].items():
             mono = res['monolithic'].get(k)
             lat = v['latency_us']
+            cpu = v.get('cpu_us_per_step')
+            ceiling = (f"{cpu_ceiling_steps_per_s(cpu['median'], c['nproc']):.0f}"
+                       if cpu else '–')
             out.append(f"| {k} | {_ms(v['steps_per_s'])} | "
                        f"{v['real_time_factor']['median']:.3f} | "
                        f"{_ms(mono['steps_per_s']) if mono else '–'} | "
                        f"{res['ratios'].get(k, float('nan')):.3f} | "
                        f"{lat['p50']['median']:.0f} / {lat['p99']['median']:.0f} / "
-                       f"{lat['max']['median']:.0f} |")
+                       f"{lat['max']['median']:.0f} | {_ms(cpu) if cpu else '–'} | {ceiling} |")
+        out += ['', 'CPU ceiling = cores / CPU per step: the throughput if the loop kept every '
+                'core busy at its measured cost per step. Where steps/s is close to it the '
+                'loop is CPU-bound, and only a cheaper step (less work per message, fewer '
+                'messages) raises it; where far below, the barrier\'s waiting is the limit.']
         ab = res['executor_ab']
         out += ['', '### Executor A/B (N5-ppd lockstep, alternating runs)', '',
                 '| executor | steps/s | latency p50 [µs] |', '|---|---|---|']
