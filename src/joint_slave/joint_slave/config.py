@@ -55,9 +55,10 @@ def declare_and_load(node: Node) -> SlaveSettings:
                          'master as lost [s]. Sim time does not advance while the slave waits, '
                          'so waiting is safe; a shorter value trades determinism under heavy '
                          'load for faster fault detection.', strictly_positive=True)
-    lease = params.number(node, 'liveliness_lease_s', qos.LEASE_S,
+    lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
                           'Liveliness lease of this slave\'s topics and of the master\'s '
-                          'set-points [s].', strictly_positive=True)
+                          f'set-points [s] (default {qos.LEASE_S:g} in real time, '
+                          f'{qos.LOCKSTEP_LEASE_S:g} in lockstep).', strictly_positive=True)
     autostart = params.flag(node, 'autostart', True,
                             'Configure and activate (energise) at start-up.')
     sensor_timeout = params.number(node, 'sensor_timeout_s', 0.5,

@@ -100,9 +100,10 @@ def declare_and_load(node: Node) -> MasterSettings:
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
     gait, turn_time = _declare_gait(node, joints)
-    lease = params.number(node, 'liveliness_lease_s', qos.LEASE_S,
-                          'Liveliness lease of the set-points and of the slaves\' states [s].',
-                          strictly_positive=True)
+    lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
+                          'Liveliness lease of the set-points and of the slaves\' states [s] '
+                          f'(default {qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
+                          'lockstep).', strictly_positive=True)
     brake_after = params.number(node, 'brake_after_s', 0.5,
                                 'A lost slave: hold every joint this long [s, sim time], then '
                                 'deactivate (brake) all slaves.', minimum=0.0)

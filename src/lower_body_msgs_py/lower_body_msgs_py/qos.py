@@ -125,5 +125,21 @@ def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
                       liveliness_lease_duration=profile.liveliness_lease_duration)
 
 
-#: Default liveliness lease of the supervised topics [s].
+#: Default liveliness lease of the supervised topics in real time [s]: a killed, frozen or
+#: hung node is reported one lease after its last assertion, while the robot moves.
 LEASE_S = 0.05
+#: Default lease in lockstep [s]. Sim time stands still while a slave is silent (the barrier
+#: waits), and the sim and the master declare a silent slave lost only ``lockstep_grace_s``
+#: (2 s of wall time) after its lease lapsed, at the same sim step whatever the lease: a
+#: longer one only adds to that wall time. It needs a fifth of the heartbeats, and each
+#: assertion cost ~340 µs of CPU over the stack (the writer's send to the sim and the
+#: master, their receipt: 149 µs in the asserting thread alone), ~10 % of the CPU per
+#: lockstep step at 0.05 s (issue 6, bench/HISTORY.md twelfth round).
+LOCKSTEP_LEASE_S = 0.25
+
+
+def default_lease_s(clock_mode: str) -> float:
+    """The ``liveliness_lease_s`` default of a node in ``clock_mode`` (every node of a
+    stack must use the same lease: a writer offering a longer one than its reader requests
+    does not match)."""
+    return LOCKSTEP_LEASE_S if clock_mode == 'lockstep' else LEASE_S

@@ -108,9 +108,10 @@ class SimNode(Node):
             self, 'brake_stiffness_nm_rad', 1000.0,
             'Holding stiffness of the sim watchdog brake about where it engaged [N·m/rad] '
             '(a spring-applied holding brake; 0 = damping only).', minimum=0.0)
-        lease = params.number(self, 'liveliness_lease_s', qos.LEASE_S,
-                              'Liveliness lease of the slaves\' effort commands [s].',
-                              strictly_positive=True)
+        lease = params.number(self, 'liveliness_lease_s', qos.default_lease_s(self.clock_mode),
+                              'Liveliness lease of the slaves\' heartbeats [s] (default '
+                              f'{qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
+                              'lockstep).', strictly_positive=True)
         grace = params.number(self, 'lockstep_grace_s', 2.0,
                               'Lockstep: a slave silent this long [s, wall] is lost (sim time '
                               'stands still meanwhile, so waiting is safe).', minimum=0.0)
