@@ -30,7 +30,8 @@ def sim_and_master_of(slave, executor) -> SlavePeer:
     peer = SlavePeer(node,
                      node.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL),
                      node.create_publisher(JointTrajectory, topics.setpoint(slave.joint),
-                                           qos.supervised(slave.settings.lease_s)))
+                                           qos.setpoint_writer(slave.settings.lease_s,
+                                                               slave.lockstep)))
     node.create_subscription(JointState, topics.effort_command(slave.joint),
                              peer.answers.append, qos.CONTROL)
     for n in (slave, node):

@@ -58,11 +58,12 @@ class Graph:
     def add_slave(self):
         """A stand-in slave: subscribed to its set-points, asserting its liveliness."""
         node = rclpy.create_node(f'{JOINT}_slave', context=self.context)
-        supervised = qos.supervised(self.master.settings.lease_s)
+        lease = self.master.settings.lease_s
         self.received = []
-        node.create_subscription(JointTrajectory, topics.setpoint(JOINT),
-                                 self.received.append, supervised)
-        heartbeat = node.create_publisher(Empty, topics.heartbeat(JOINT), supervised)
+        node.create_subscription(JointTrajectory, topics.setpoint(JOINT), self.received.append,
+                                 qos.setpoint_reader(
+                                     lease, self.master.settings.clock_mode == 'lockstep'))
+        heartbeat = node.create_publisher(Empty, topics.heartbeat(JOINT), qos.supervised(lease))
         self.executor.add_node(node)
         return heartbeat
 

@@ -64,8 +64,9 @@ class MasterNode(Node):
         self.rejected = 0
         self.ticks = 0
 
-        supervised = qos.supervised(s.lease_s)
-        self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), supervised)
+        lockstep = s.clock_mode == 'lockstep'
+        setpoints = qos.setpoint_writer(s.lease_s, lockstep)
+        self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), setpoints)
                      for j in s.joints]
         self.alive = KeepAlive(self.pubs)
         self._setpoint_writers = [SetpointWriter(j) for j in s.joints]  # serialized here
@@ -104,7 +105,8 @@ class MasterNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
-        self.create_timer(s.lease_s / 3, self._assert_alive, clock=wall)
+        if not lockstep:  # lockstep set-points carry no liveliness (qos.setpoint_writer)
+            self.create_timer(s.lease_s / 3, self._assert_alive, clock=wall)
         self.create_timer(0.05, self._poll_watch, clock=wall)
         scheduling.apply_from_parameter(self, realtime=s.clock_mode == 'realtime')
         self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '

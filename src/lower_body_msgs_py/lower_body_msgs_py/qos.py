@@ -101,8 +101,26 @@ def master_state_reader(lockstep: bool) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def setpoint_writer(lease_s: float, lockstep: bool) -> QoSProfile:
+    """How the master publishes the set-points: :func:`supervised` in real time;
+    :data:`CONTROL` with AUTOMATIC liveliness in lockstep.
+
+    In lockstep a slave judges a lost master by the set-point it waits for
+    (``lockstep_wait_timeout_s``; sim time stands still meanwhile) and ignores the master's
+    liveliness, which would make runs on a loaded machine differ. A write on a
+    MANUAL_BY_TOPIC writer cost ~30 µs of CPU more than on a plain one (93-108 against
+    65-77 µs, issue 6), five writes per task period, for an assertion nobody used.
+    """
+    if not lockstep:
+        return supervised(lease_s)
+    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth,
+                      reliability=CONTROL.reliability, durability=CONTROL.durability,
+                      liveliness=LivelinessPolicy.AUTOMATIC)
+
+
 def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
-    """How a slave reads its set-points: :func:`supervised`, best effort in lockstep.
+    """How a slave reads its set-points: :func:`supervised` in real time; in lockstep best
+    effort, with no liveliness requested (:func:`setpoint_writer`).
 
     Lockstep repairs a loss itself: the sim re-sends the step and the master answers it with
     its cached set-points. A reliable reader delivers in order, so it held that re-send back
@@ -116,13 +134,11 @@ def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
     behaviour real time was validated with is kept). The writer stays reliable for the
     recorder and ROS tools.
     """
-    profile = supervised(lease_s)
     if not lockstep:
-        return profile
-    return QoSProfile(history=profile.history, depth=profile.depth,
-                      reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=profile.durability, liveliness=profile.liveliness,
-                      liveliness_lease_duration=profile.liveliness_lease_duration)
+        return supervised(lease_s)
+    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT, durability=CONTROL.durability,
+                      liveliness=LivelinessPolicy.AUTOMATIC)
 
 
 #: Default liveliness lease of the supervised topics in real time [s]: a killed, frozen or
