@@ -75,3 +75,36 @@ def test_state_goes_out_only_while_a_reader_listens():
         peer.node.destroy_node()
         context.try_shutdown()
 
+
+
+def test_in_lockstep_the_diagnostics_carry_the_sensor_time_without_clock():
+    """The slave does not read /clock (the launcher leaves use_sim_time off): its time is
+    the stamp of the last /joint_states it servoed, what /clock would have said then."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    slave = SlaveNode(context=context, parameter_overrides=[Parameter('joint', value=JOINT)])
+    assert slave.lockstep and not slave.get_parameter('use_sim_time').value
+    peer = sim_and_master_of(slave, executor)
+    try:
+        t = 1234 * STEP_NS
+        end = time.monotonic() + 10
+        while slave.ticks == 0 and time.monotonic() < end:
+            peer.setpoints.publish(setpoint_msg(JOINT, Setpoint(t, 0.0, 0.0, 0.0, 0.0,
+                                                                t + 100 * STEP_NS)))
+            peer.states.publish(joint_states(t))
+            for _ in range(4):
+                executor.spin_once(timeout_sec=0.0005)
+        assert slave.ticks > 0, 'the slave never ticked'
+        sent: list[DiagnosticArray] = []
+        slave.pub_diag.publish = sent.append
+        slave._publish_diagnostics()
+        stamp = sent[0].header.stamp
+        assert stamp.sec * 1_000_000_000 + stamp.nanosec == t  # 1.234 s, not the wall clock
+    finally:
+        executor.shutdown()
+        slave.destroy_node()
+        peer.node.destroy_node()
+        context.try_shutdown()

@@ -13,7 +13,6 @@ lower_body_sim:
     task_state_period_steps: 5
 master:
   ros__parameters:
-    use_sim_time: true
     joints: [right_hip_yaw, right_hip_roll, right_hip_pitch, right_knee_pitch, right_ankle_pitch]
     mode: ppd
     clock_mode: lockstep
@@ -23,12 +22,12 @@ master:
     exit_when_done: false
     joint_states_topic: /lower_body/task_joint_states
 right_hip_yaw_slave:
-  ros__parameters: {use_sim_time: true, joint: right_hip_yaw, mode: ppd, clock_mode: lockstep}
+  ros__parameters: {joint: right_hip_yaw, mode: ppd, clock_mode: lockstep}
 right_hip_roll_slave:
-  ros__parameters: {use_sim_time: true, joint: right_hip_roll, mode: ppd, clock_mode: lockstep}
+  ros__parameters: {joint: right_hip_roll, mode: ppd, clock_mode: lockstep}
 right_hip_pitch_slave:
-  ros__parameters: {use_sim_time: true, joint: right_hip_pitch, mode: ppd, clock_mode: lockstep}
+  ros__parameters: {joint: right_hip_pitch, mode: ppd, clock_mode: lockstep}
 right_knee_pitch_slave:
-  ros__parameters: {use_sim_time: true, joint: right_knee_pitch, mode: ppd, clock_mode: lockstep}
+  ros__parameters: {joint: right_knee_pitch, mode: ppd, clock_mode: lockstep}
 right_ankle_pitch_slave:
-  ros__parameters: {use_sim_time: true, joint: right_ankle_pitch, mode: ppd, clock_mode: lockstep}
+  ros__parameters: {joint: right_ankle_pitch, mode: ppd, clock_mode: lockstep}

@@ -28,7 +28,7 @@ from lower_body_msgs_py.cdr import (
     JointStateWriter,
     SetpointWriter,
 )
-from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg
+from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg, time_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.runtime import executor_kind, hot_path, raw_publish, run_node, set_lazy
 from lower_body_msgs_py.supervision import writer_left
@@ -386,7 +386,8 @@ class SlaveNode(LifecycleNode):
             message=mode.name.lower(),
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp = (time_msg(max(self._last_stamp, 0)) if self.lockstep
+                            else self.get_clock().now().to_msg())  # the sensor's time
         self.pub_diag.publish(arr)
 
 

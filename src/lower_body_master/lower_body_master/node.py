@@ -23,7 +23,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from lower_body_msgs_py import qos, scheduling, topics
 from lower_body_msgs_py.cdr import SetpointWriter
-from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, stamp_ns
+from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, stamp_ns, time_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.runtime import liveliness_alive_count, run_node
@@ -481,7 +481,9 @@ class MasterNode(Node):
             name='lower_body_master', message=self.planner.task_name,
             values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp = (time_msg(max(self._last_tick_ns, 0))  # the states' time
+                            if self.settings.clock_mode == 'lockstep'
+                            else self.get_clock().now().to_msg())
         self.pub_diag.publish(arr)
 
 

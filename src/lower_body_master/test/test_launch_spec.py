@@ -45,3 +45,17 @@ def test_rt_priority_with_a_recorder_is_refused_on_two_cpus_and_allowed_on_more(
     assert check_rt_priority(args, cpus=2) == ''
     lockstep = parse_args(['--rt-priority', '50', '--record', 'run.mcap'])  # ignored there
     assert check_rt_priority(lockstep, cpus=2) == ''
+
+
+def test_in_lockstep_only_the_tools_follow_clock_and_the_loop_runs_on_the_state_stamps():
+    """/clock at 100 Hz woke every slave's and the master's Python thread for nothing but a
+    diagnostics stamp; the tools stamp what they write with their clock, so they follow it."""
+    params = _params(['--record', 'run.mcap', '--tf'])
+    loop = [k for k in params if k.endswith('_slave')] + ['master']
+    assert len(loop) == 6
+    for name in loop:
+        assert not params[name].get('use_sim_time', False), name
+    for name in ('recorder', 'state_publisher'):
+        assert params[name]['use_sim_time'] is True, name
+    realtime = _params(['--clock-mode', 'realtime', '--record', 'run.mcap'])
+    assert realtime['recorder']['use_sim_time'] is False

@@ -5,7 +5,8 @@
 | ``/joint_states`` | sensor_msgs/JointState | sim -> slaves, master, recorder |
 | ``/lower_body/task_joint_states`` | sensor_msgs/JointState | sim -> master (the same states at
   the task rate, when the sim's ``task_state_period_steps`` > 0) |
-| ``/clock`` | rosgraph_msgs/Clock | sim -> every node with use_sim_time |
+| ``/clock`` | rosgraph_msgs/Clock | sim -> tools with use_sim_time (the master and the
+  slaves run on the states' stamps) |
 | ``/lower_body/<joint>/setpoint`` | trajectory_msgs/JointTrajectory | master -> slave |
 | ``/lower_body/<joint>/effort_command`` | sensor_msgs/JointState | slave -> sim |
 | ``/lower_body/<joint>/state`` | std_msgs/Float64MultiArray | slave -> recorder, tools |

@@ -105,6 +105,10 @@ class StackSpec:
         lockstep = self.clock_mode == 'lockstep'
         joints = list(self.joints)
         n_subscribers = len(joints) + 1 + sum(map(bool, (self.record, self.tf, self.foxglove)))
+        # The loop's nodes (master, slaves) run on the stamps of the states they receive,
+        # like drives clocked by their sensor: /clock at 100 Hz woke each of their Python
+        # threads only for a diagnostics stamp (7.6-13.7 % of the CPU per step at N5, issue
+        # 6). The tools, whose clocks stamp what they write, follow /clock.
         common = {'use_sim_time': lockstep}
         loop = {'realtime_priority': self.realtime_priority} if self.realtime_priority else {}
         feed = self.task_state_period_steps()
@@ -114,7 +118,7 @@ class StackSpec:
             'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed, **loop,
             **self.extra.get('sim', {})})]
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
-            **common, 'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
+            'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
             'exit_when_done': self.exit_when_done,
             'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
@@ -122,7 +126,7 @@ class StackSpec:
             **self.extra.get('master', {})}))
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {
-                **common, 'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
+                'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
                 **loop, **self.extra.get('slave', {})}))
         if self.record:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_master.bringup.recorder',
