@@ -53,6 +53,15 @@ from lower_body_description.actuators import ActuatorParams
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
 from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
 
+try:  # the per-step small-matrix arithmetic in C (_shaping.c), built by setup.py
+    from . import _shaping
+except ImportError:  # not built (no compiler): numpy, the reference
+    _shaping = None
+
+#: Environment variable: ``0`` keeps the shaping's arithmetic in numpy where ``_shaping``
+#: was built (for comparison).
+SHAPING_ENV = 'LOWER_BODY_SHAPING_IN_C'
+
 
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
@@ -131,6 +140,7 @@ class PybulletLowerBody:
             raise
         self._driven = np.ones(len(ALL_JOINTS), dtype=bool)
         self._zeros = np.zeros(len(ALL_JOINTS))
+        self._c = _shaping if os.environ.get(SHAPING_ENV, '1') != '0' else None
         self._state: tuple[np.ndarray, np.ndarray] | None = None  # read() since the last step
         self._driven_changed()
         if self.rotor_model:
@@ -243,8 +253,12 @@ class PybulletLowerBody:
         if self._state is None:
             states = self._p.getJointStates(self._body, self._index,
                                             physicsClientId=self._client)
-            q = np.fromiter((s[0] for s in states), float, len(states))
-            v = np.fromiter((s[1] for s in states), float, len(states))
+            if self._c is not None:
+                q, v = np.empty(len(states)), np.empty(len(states))
+                self._c.readings(states, q, v)
+            else:
+                q = np.fromiter((s[0] for s in states), float, len(states))
+                v = np.fromiter((s[1] for s in states), float, len(states))
             self._state = (q, v)
         q, v = self._state
         return q.copy(), v.copy()
@@ -264,9 +278,16 @@ class PybulletLowerBody:
             return
         q, v = self.read()
         pin, model, data, d = self._pin, self._model, self._data, self._d_idx
-        m_dd = pin.crba(model, data, q)[self._dd]  # CRBA fills the upper triangle only
+        m = pin.crba(model, data, q)  # CRBA fills the upper triangle only
+        b = pin.rnea(model, data, q, v, self._zeros)
+        if self._c is not None and d.size <= 32:
+            k, c = self._k_out, self._c_out  # terms() writes them: Cholesky of M_dd + A
+            if self._c.terms(m, b, v, d, self._armature_d, self._damping_d, k, c):
+                self._affine = (k, c)
+                return
+        m_dd = m[self._dd]
         m_dd[self._lower] = m_dd.T[self._lower]
-        b_d = pin.rnea(model, data, q, v, self._zeros)[d]
+        b_d = b[d]
         k = m_dd @ np.linalg.inv(m_dd + self._armature_dd)
         self._affine = (k, b_d - k @ (self._damping_d * v[d] + b_d))
 
@@ -281,7 +302,11 @@ class PybulletLowerBody:
         self._d_idx = np.flatnonzero(self._driven)
         self._passive_idx = np.flatnonzero(~self._driven)
         self._d_bullet = [self._index[i] for i in self._d_idx]
-        self._armature_dd = np.diag(self.reflected_inertia_kg_m2[self._d_idx])
+        self._armature_d = self.reflected_inertia_kg_m2[self._d_idx]
+        self._armature_dd = np.diag(self._armature_d)
+        self._k_out = np.empty((self._d_idx.size, self._d_idx.size))  # _shaping.terms
+        self._c_out = np.empty(self._d_idx.size)
+        self._applied_out = np.empty(self._d_idx.size)  # _shaping.apply
         self._damping_d = self.damping_nm_s_rad[self._d_idx]
         self._dd = np.ix_(self._d_idx, self._d_idx)
         self._lower = np.tril_indices(self._d_idx.size, -1)
@@ -302,7 +327,11 @@ class PybulletLowerBody:
             if self.rotor_model:
                 self.prepare()
                 k, c = self._affine
-                applied = k @ limited[self._d_idx] + c
+                if self._c is not None:
+                    applied = self._applied_out
+                    self._c.apply(k, c, limited, self._d_idx, applied)
+                else:
+                    applied = k @ limited[self._d_idx] + c
             else:
                 applied = limited[self._d_idx]
             self._p.setJointMotorControlArray(self._body, self._d_bullet,

@@ -240,3 +240,62 @@ def test_independent_clients(actuators: dict) -> None:
                            ) as a, PybulletLowerBody(urdf_path(), actuators) as b:
         a.step(np.zeros(10))
         assert b.read()[0][KNEE] == 0.0 and a.read()[0][KNEE] != 0.0
+
+
+_C_BUILT = pytest.mark.skipif(__import__('lower_body_sim.physics', fromlist=['_shaping'])
+                              ._shaping is None, reason='_shaping not built')
+
+
+@_C_BUILT
+@pytest.mark.parametrize('passive', [(), ('right_ankle_pitch', 'left_hip_yaw')],
+                         ids=['all driven', 'two held'])
+def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None:
+    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the readings) against the numpy
+    reference (inverse, fancy indexing) over random states and commands: the same terms to
+    rounding, and the same motion over 300 steps."""
+    rng = np.random.default_rng(11)
+    start = {'right_hip_pitch': -0.5, 'right_knee_pitch': 0.9, 'left_knee_pitch': 0.4}
+    with PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as c, \
+            PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as ref:
+        ref._c = None
+        assert c._c is not None
+        for sim in (c, ref):
+            sim.hold_passive(passive)
+        for k in range(300):
+            if k % 50 == 0:  # a random state: the terms at it must agree
+                q = rng.uniform(-0.6, 0.6, 10)
+                v = rng.normal(0.0, 2.0, 10)
+                for sim in (c, ref):
+                    sim.reset(q, v)
+                    sim.hold_passive(passive)
+                c.prepare()
+                ref.prepare()
+                for x, y in zip(c._affine, ref._affine):
+                    np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+                for x, y in zip(c.read(), ref.read()):
+                    assert x.tobytes() == y.tobytes()
+            tau = rng.normal(0.0, 30.0, 10)
+            a, b = c.step(tau), ref.step(tau)
+            assert np.array_equal(a.applied_nm, b.applied_nm)  # the clamp is not C's
+            for x, y in zip(c.read(), ref.read()):
+                np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9)
+
+
+@_C_BUILT
+def test_the_c_shaping_refuses_bad_arrays_and_a_matrix_that_is_not_positive_definite():
+    from lower_body_sim import _shaping
+
+    d = np.arange(2)
+    k, c = np.empty((2, 2)), np.empty(2)
+    ok = _shaping.terms(np.eye(3), np.zeros(3), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
+    assert ok is True
+    np.testing.assert_allclose(k, np.eye(2) / 2)        # M (M + I)^-1 with M = I
+    assert _shaping.terms(-np.eye(3), np.zeros(3), np.zeros(3), d, np.zeros(2), np.ones(2),
+                          k, c) is False               # M + A not positive definite
+    with pytest.raises(TypeError):
+        _shaping.terms(np.eye(3, dtype=np.float32), np.zeros(3), np.zeros(3), d, np.ones(2),
+                       np.ones(2), k, c)
+    with pytest.raises(ValueError):
+        _shaping.terms(np.eye(3), np.zeros(2), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
+    with pytest.raises(IndexError):
+        _shaping.apply(k, c, np.zeros(3), np.array([0, 7]), np.empty(2))
