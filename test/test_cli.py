@@ -168,7 +168,10 @@ def test_hz_of_clock_is_the_sim_step_rate(stack):
     assert int(reports[-1][1]) > int(reports[0][1])  # the window grows
     t, steps, published = np.array(samples).T
     w = (t >= rates.first_s) & (t <= rates.last_s)
-    assert w.sum() > 100
+    # The sampler shares the GIL with the whole in-process stack and gets a few hundred of
+    # its 5 ms turns in the 4 s; the rates come from the window's first and last samples,
+    # each (time, step, count) read at once, so a few suffice.
+    assert w.sum() >= 10
     published_per_s = (published[w][-1] - published[w][0]) / (t[w][-1] - t[w][0])
     steps_per_s = (steps[w][-1] - steps[w][0]) / (t[w][-1] - t[w][0])
     measured = rates.stats().rate_hz

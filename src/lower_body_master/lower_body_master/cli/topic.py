@@ -108,8 +108,25 @@ def hz(node: Node, executor, topic: str, *, window: int = 10000,
     # A deep queue: on a best-effort topic a subscriber that falls behind for a moment
     # (a busy machine) would otherwise drop samples and report a rate below the real one.
     profile = choose_qos(node, topic, depth=1000)
-    sub = node.create_subscription(message_class(types[0]), topic,
-                                   lambda _data: rates.add(time.monotonic()), profile, raw=True)
+    # Each message counts at its reception by the middleware, not when Python took it, and
+    # every wake-up takes the whole queue: one executor round per message measured only
+    # ~990 Hz of a 1445 Hz /clock next to a lockstep stack in the same process (CI).
+    offset_ns = time.time_ns() - time.monotonic_ns()  # rmw stamps receptions in system time
+
+    def arrival_s(info) -> float:
+        received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
+        return (received - offset_ns) * 1e-9 if received > 0 else time.monotonic()
+
+    def on_message(_data, info) -> None:
+        rates.add(arrival_s(info))
+        for _ in range(63):  # then back to the executor's wait (other threads' turn)
+            taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return
+            rates.add(arrival_s(taken[1]))
+
+    sub = node.create_subscription(message_class(types[0]), topic, on_message, profile,
+                                   raw=True)
     start = time.monotonic()
     next_print, seen = start + print_period_s, 0
     try:
