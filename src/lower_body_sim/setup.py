@@ -18,14 +18,14 @@ _effort_gate = Extension(f'{package_name}._effortgate',
                          sources=[f'{package_name}/_effortgate.c'],
                          extra_compile_args=['-O2', '-std=c11'], optional=True)
 
-# The per-step small-matrix arithmetic of the rotor shaping in C (lower_body_sim/_stepmath.c,
+# The per-step small-matrix arithmetic of the rotor shaping in C (lower_body_sim/_shaping.c,
 # see physics.py): Python's C API only. Optional: without it numpy does it.
-_stepmath = Extension(f'{package_name}._stepmath', sources=[f'{package_name}/_stepmath.c'],
+_shaping = Extension(f'{package_name}._shaping', sources=[f'{package_name}/_shaping.c'],
                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
 setup(
     name=package_name,
-    ext_modules=[_effort_gate, _stepmath],
+    ext_modules=[_effort_gate, _shaping],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

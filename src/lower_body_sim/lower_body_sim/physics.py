@@ -53,7 +53,14 @@ from lower_body_description.actuators import ActuatorParams
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
 from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
 
-from . import step_math
+try:  # the per-step small-matrix arithmetic in C (_shaping.c), built by setup.py
+    from . import _shaping
+except ImportError:  # not built (no compiler): numpy, the reference
+    _shaping = None
+
+#: Environment variable: ``0`` keeps the shaping's arithmetic in numpy where ``_shaping``
+#: was built (for comparison).
+SHAPING_ENV = 'LOWER_BODY_SHAPING_IN_C'
 
 
 @contextlib.contextmanager
@@ -133,7 +140,7 @@ class PybulletLowerBody:
             raise
         self._driven = np.ones(len(ALL_JOINTS), dtype=bool)
         self._zeros = np.zeros(len(ALL_JOINTS))
-        self._c = step_math.c_module()  # None: numpy
+        self._c = _shaping if os.environ.get(SHAPING_ENV, '1') != '0' else None
         self._state: tuple[np.ndarray, np.ndarray] | None = None  # read() since the last step
         self._driven_changed()
         if self.rotor_model:
@@ -297,9 +304,9 @@ class PybulletLowerBody:
         self._d_bullet = [self._index[i] for i in self._d_idx]
         self._armature_d = self.reflected_inertia_kg_m2[self._d_idx]
         self._armature_dd = np.diag(self._armature_d)
-        self._k_out = np.empty((self._d_idx.size, self._d_idx.size))  # _stepmath.terms
+        self._k_out = np.empty((self._d_idx.size, self._d_idx.size))  # _shaping.terms
         self._c_out = np.empty(self._d_idx.size)
-        self._applied_out = np.empty(self._d_idx.size)  # _stepmath.apply
+        self._applied_out = np.empty(self._d_idx.size)  # _shaping.apply
         self._damping_d = self.damping_nm_s_rad[self._d_idx]
         self._dd = np.ix_(self._d_idx, self._d_idx)
         self._lower = np.tril_indices(self._d_idx.size, -1)
@@ -310,18 +317,10 @@ class PybulletLowerBody:
         Commands beyond the peak torque are clamped; entries of joints held passive are
         ignored. Raises :class:`InvalidInputError` on a wrong shape or a non-finite value.
         """
-        values = torque_link_nm
-        if self._c is not None and type(values) is np.ndarray \
-                and values.shape == self._zeros.shape and values.dtype == np.float64:
-            limited, clamped = np.empty(values.shape), np.empty(values.shape, bool)
-            if not self._c.limit(values, self._neg_peak_nm, self.peak_torque_nm, self._driven,
-                                 limited, clamped):
-                raise InvalidInputError('torque_link_nm contains a non-finite value')
-        else:
-            tau = self._vector(values, 'torque_link_nm')
-            # np.clip's dispatch costs ~3x this; the same values for finite input (_vector)
-            limited = np.minimum(np.maximum(tau, self._neg_peak_nm), self.peak_torque_nm)
-            clamped = (limited != tau) & self._driven
+        tau = self._vector(torque_link_nm, 'torque_link_nm')
+        # np.clip's dispatch costs ~3x this here; the same values for finite input (_vector)
+        limited = np.minimum(np.maximum(tau, self._neg_peak_nm), self.peak_torque_nm)
+        clamped = (limited != tau) & self._driven
         if self._passive_idx.size:
             limited[self._passive_idx] = 0.0
         if self._d_idx.size:

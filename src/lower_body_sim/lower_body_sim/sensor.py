@@ -11,8 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import step_math
-
 
 @dataclass(frozen=True, slots=True)
 class SensorModel:
@@ -41,7 +39,6 @@ class Sensor:
         self._rng = np.random.default_rng(model.seed)
         self._quantised = np.flatnonzero(np.asarray(model.position_step_rad) > 0)
         self._steps = np.asarray(model.position_step_rad, float)[self._quantised]
-        self._c = step_math.c_module()  # None: numpy
 
     def read(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (position, velocity) for the true (q, v)."""
@@ -50,11 +47,6 @@ class Sensor:
             q = q + self._rng.normal(0.0, m.position_noise_rad, q.shape)
         if m.velocity_noise_rad_s:
             v = v + self._rng.normal(0.0, m.velocity_noise_rad_s, v.shape)
-        if self._c is not None and type(q) is np.ndarray and q.dtype == np.float64 \
-                and q.ndim == 1:
-            out = np.empty(q.shape)
-            self._c.quantise(q, self._quantised, self._steps, out)  # the same, bit for bit
-            return out, v
         q = np.array(q, float)  # (read every step: only the quantised joints are touched)
         q[self._quantised] = np.rint(q[self._quantised] / self._steps) * self._steps
         return q, v

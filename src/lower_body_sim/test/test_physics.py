@@ -31,7 +31,6 @@ from lower_body_description.paths import urdf_path
 from lower_body_description.robot_model import build_pinocchio_model
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
-from lower_body_sim import step_math
 from lower_body_sim.physics import PybulletLowerBody
 
 DT = 1e-3
@@ -243,14 +242,15 @@ def test_independent_clients(actuators: dict) -> None:
         assert b.read()[0][KNEE] == 0.0 and a.read()[0][KNEE] != 0.0
 
 
-_C_BUILT = pytest.mark.skipif(step_math.c_module() is None, reason='_stepmath not built')
+_C_BUILT = pytest.mark.skipif(__import__('lower_body_sim.physics', fromlist=['_shaping'])
+                              ._shaping is None, reason='_shaping not built')
 
 
 @_C_BUILT
 @pytest.mark.parametrize('passive', [(), ('right_ankle_pitch', 'left_hip_yaw')],
                          ids=['all driven', 'two held'])
 def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None:
-    """_stepmath.c (K, c by Cholesky of M_dd + A, K τ + c, the readings) against the numpy
+    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the readings) against the numpy
     reference (inverse, fancy indexing) over random states and commands: the same terms to
     rounding, and the same motion over 300 steps."""
     rng = np.random.default_rng(11)
@@ -283,54 +283,19 @@ def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None
 
 @_C_BUILT
 def test_the_c_shaping_refuses_bad_arrays_and_a_matrix_that_is_not_positive_definite():
-    from lower_body_sim import _stepmath
+    from lower_body_sim import _shaping
 
     d = np.arange(2)
     k, c = np.empty((2, 2)), np.empty(2)
-    ok = _stepmath.terms(np.eye(3), np.zeros(3), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
+    ok = _shaping.terms(np.eye(3), np.zeros(3), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
     assert ok is True
     np.testing.assert_allclose(k, np.eye(2) / 2)        # M (M + I)^-1 with M = I
-    assert _stepmath.terms(-np.eye(3), np.zeros(3), np.zeros(3), d, np.zeros(2), np.ones(2),
+    assert _shaping.terms(-np.eye(3), np.zeros(3), np.zeros(3), d, np.zeros(2), np.ones(2),
                           k, c) is False               # M + A not positive definite
     with pytest.raises(TypeError):
-        _stepmath.terms(np.eye(3, dtype=np.float32), np.zeros(3), np.zeros(3), d, np.ones(2),
+        _shaping.terms(np.eye(3, dtype=np.float32), np.zeros(3), np.zeros(3), d, np.ones(2),
                        np.ones(2), k, c)
     with pytest.raises(ValueError):
-        _stepmath.terms(np.eye(3), np.zeros(2), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
+        _shaping.terms(np.eye(3), np.zeros(2), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
     with pytest.raises(IndexError):
-        _stepmath.apply(k, c, np.zeros(3), np.array([0, 7]), np.empty(2))
-    limited, clamped = np.empty(2), np.empty(2, bool)
-    assert _stepmath.limit(np.array([1.0, np.nan]), -np.ones(2), np.ones(2),
-                           np.ones(2, bool), limited, clamped) is False
-    with pytest.raises(TypeError):   # the clamp flags must be a bool array
-        _stepmath.limit(np.zeros(2), -np.ones(2), np.ones(2), np.ones(2), limited, clamped)
-
-
-@_C_BUILT
-def test_the_c_torque_limit_is_numpys_and_bad_torques_are_refused(actuators: dict) -> None:
-    """step()'s clamp in C against the numpy path: the same limited torques and clamp flags,
-    bit for bit, for commands inside, at and beyond the peaks, with a joint held; NaN and
-    inf refused with the same error, before anything is applied."""
-    rng = np.random.default_rng(5)
-    with PybulletLowerBody(urdf_path(), actuators, dt_s=DT) as c, \
-            PybulletLowerBody(urdf_path(), actuators, dt_s=DT) as ref:
-        ref._c = None
-        peak = c.peak_torque_nm
-        for sim in (c, ref):
-            sim.hold_passive(['left_knee_pitch'])
-        commands = [rng.normal(0.0, 1.0, 10) * peak * 1.5 for _ in range(50)]
-        commands += [peak.copy(), -peak, np.nextafter(peak, np.inf), np.zeros(10)]
-        for tau in commands:
-            a, b = c.step(tau), ref.step(tau)
-            assert a.applied_nm.tobytes() == b.applied_nm.tobytes()
-            assert np.array_equal(a.clamped, b.clamped)
-        assert c.step(peak * 2).clamped.sum() == 9         # all but the held joint
-        before = c.read()
-        for bad in (np.nan, np.inf, -np.inf):
-            tau = np.zeros(10)
-            tau[3] = bad
-            for sim in (c, ref):
-                with pytest.raises(InvalidInputError, match='non-finite'):
-                    sim.step(tau)
-        for x, y in zip(before, c.read()):
-            assert x.tobytes() == y.tobytes()  # nothing was applied
+        _shaping.apply(k, c, np.zeros(3), np.array([0, 7]), np.empty(2))

@@ -31,24 +31,3 @@ def test_noise_is_seeded():
     a = [Sensor(model).read(np.zeros(3), np.zeros(3)) for _ in range(2)]
     assert np.array_equal(a[0][0], a[1][0]) and np.array_equal(a[0][1], a[1][1])
     assert 0 < np.std(a[0][0]) and np.all(np.abs(a[0][0]) < 5e-3)
-
-
-def test_the_c_quantisation_is_numpys_bit_for_bit(monkeypatch):
-    """_stepmath.quantise against the numpy path, on random angles and exact half steps
-    (rint rounds half to even in both)."""
-    import pytest
-    from lower_body_sim import step_math
-
-    if step_math.c_module() is None:
-        pytest.skip('_stepmath not built')
-    model = SensorModel.from_encoders(np.array([4096, 1000, 4096, 1]), np.array([100, 50, 1, 1]))
-    fast = Sensor(model)
-    monkeypatch.setenv(step_math.ENV, '0')
-    reference = Sensor(model)
-    assert fast._c is not None and reference._c is None
-    rng = np.random.default_rng(3)
-    rows = list(rng.uniform(-3, 3, (500, 4)))
-    rows += [np.asarray(model.position_step_rad) * k for k in (0.5, 1.5, 2.5, -0.5)]
-    for row in rows:
-        assert fast.read(row, np.zeros(4))[0].tobytes() == \
-            reference.read(row, np.zeros(4))[0].tobytes()

@@ -1,12 +1,11 @@
 /*
- * The sim step's small-vector arithmetic in C (issue 6): the rotor shaping's terms
+ * The sim's per-step small-matrix arithmetic in C (issue 6): the rotor shaping's terms
  * K = M_dd (M_dd + A)^-1, c = b_d - K (D v_d + b_d) from Pinocchio's CRBA and RNEA, the
- * applied torques K tau_d + c, the torque limit, the joint readings out of pybullet's
- * getJointStates and the encoder quantisation. See physics.py (PybulletLowerBody.prepare,
- * step, read) and sensor.py for the equations; the numpy code there is the reference and
- * the fallback where this was not built. On a 5x5 block numpy's dispatch (the linalg
- * error state, fancy indexing, temporaries) was ~60 us per step on the sim's cold caches,
- * for ~0.5 us of arithmetic.
+ * applied torques K tau_d + c, and the joint readings out of pybullet's getJointStates.
+ * See physics.py (PybulletLowerBody.prepare, step, read) for the equations; the numpy
+ * code there is the reference and the fallback where this was not built. On a 5x5 block
+ * numpy's dispatch (the linalg error state, fancy indexing, temporaries) was ~60 us per
+ * step on the sim's cold caches, for ~0.5 us of arithmetic.
  *
  * Every function writes into arrays the caller allocated (float64, any strides, through
  * the buffer protocol): no NumPy C API.
@@ -32,10 +31,7 @@ static void release(Buf *b)
     }
 }
 
-#define IS_BOOL 2
-
-/* A float64 (or, with is_index, int64; with IS_BOOL, bool) array of ndim dimensions,
- * writable if asked. */
+/* A float64 (or, with is_index, int64) array of ndim dimensions, writable if asked. */
 static int get(PyObject *obj, Buf *b, int ndim, int writable, int is_index, const char *what)
 {
     int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
@@ -45,13 +41,12 @@ static int get(PyObject *obj, Buf *b, int ndim, int writable, int is_index, cons
     const char *fmt = b->view.format ? b->view.format : "B";
     if (*fmt == '<' || *fmt == '=' || *fmt == '@')
         fmt++;
-    int ok_fmt = is_index == IS_BOOL ? (strcmp(fmt, "?") == 0 && b->view.itemsize == 1)
-               : is_index ? ((strcmp(fmt, "q") == 0 || strcmp(fmt, "l") == 0)
+    int ok_fmt = is_index ? ((strcmp(fmt, "q") == 0 || strcmp(fmt, "l") == 0)
                              && b->view.itemsize == 8)
                           : (strcmp(fmt, "d") == 0 && b->view.itemsize == 8);
     if (!ok_fmt || b->view.ndim != ndim) {
         PyErr_Format(PyExc_TypeError, "%s: expected a %d-d %s array", what, ndim,
-                     is_index == IS_BOOL ? "bool" : is_index ? "int64" : "float64");
+                     is_index ? "int64" : "float64");
         release(b);
         return -1;
     }
@@ -257,97 +252,7 @@ done:
     return result;
 }
 
-static inline unsigned char *refb(Buf *b, Py_ssize_t i)
-{
-    return (unsigned char *)b->view.buf + i * b->view.strides[0];
-}
-
-PyDoc_STRVAR(limit_doc,
-"limit(tau, neg_peak, peak, driven, limited_out, clamped_out) -> bool\n\n"
-"limited = min(max(tau, neg_peak), peak) and clamped = (limited != tau) & driven, all of\n"
-"one length. False, writing nothing, if a torque is not finite.");
-
-static PyObject *limit(PyObject *self, PyObject *args)
-{
-    PyObject *o[6];
-    if (!PyArg_UnpackTuple(args, "limit", 6, 6, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
-        return NULL;
-    Buf tau = {0}, lo = {0}, hi = {0}, driven = {0}, out = {0}, clamped = {0};
-    PyObject *result = NULL;
-    if (get(o[0], &tau, 1, 0, 0, "tau") < 0 || get(o[1], &lo, 1, 0, 0, "neg_peak") < 0
-        || get(o[2], &hi, 1, 0, 0, "peak") < 0 || get(o[3], &driven, 1, 0, IS_BOOL, "driven") < 0
-        || get(o[4], &out, 1, 1, 0, "limited_out") < 0
-        || get(o[5], &clamped, 1, 1, IS_BOOL, "clamped_out") < 0)
-        goto done;
-    Py_ssize_t n = tau.view.shape[0];
-    if (lo.view.shape[0] != n || hi.view.shape[0] != n || driven.view.shape[0] != n
-        || out.view.shape[0] != n || clamped.view.shape[0] != n) {
-        PyErr_SetString(PyExc_ValueError, "limit: inconsistent shapes");
-        goto done;
-    }
-    for (Py_ssize_t i = 0; i < n; i++)
-        if (!isfinite(at1(&tau, i))) {
-            result = Py_NewRef(Py_False);
-            goto done;
-        }
-    for (Py_ssize_t i = 0; i < n; i++) {
-        double t = at1(&tau, i), x = t;
-        double l = at1(&lo, i), h = at1(&hi, i);
-        if (x < l)  /* np.maximum(t, l), then np.minimum(., h), for finite t */
-            x = l;
-        if (x > h)
-            x = h;
-        *ref1(&out, i) = x;
-        *refb(&clamped, i) = (unsigned char)(x != t && *refb(&driven, i));
-    }
-    result = Py_NewRef(Py_True);
-done:
-    release(&tau); release(&lo); release(&hi); release(&driven); release(&out);
-    release(&clamped);
-    return result;
-}
-
-PyDoc_STRVAR(quantise_doc,
-"quantise(q, idx, steps, q_out) -> None\n\n"
-"q_out = q, then q_out[idx[k]] = rint(q[idx[k]] / steps[k]) * steps[k] (round half to\n"
-"even, as numpy's rint).");
-
-static PyObject *quantise(PyObject *self, PyObject *args)
-{
-    PyObject *o[4];
-    if (!PyArg_UnpackTuple(args, "quantise", 4, 4, &o[0], &o[1], &o[2], &o[3]))
-        return NULL;
-    Buf q = {0}, idx = {0}, steps = {0}, out = {0};
-    PyObject *result = NULL;
-    if (get(o[0], &q, 1, 0, 0, "q") < 0 || get(o[1], &idx, 1, 0, 1, "idx") < 0
-        || get(o[2], &steps, 1, 0, 0, "steps") < 0 || get(o[3], &out, 1, 1, 0, "q_out") < 0)
-        goto done;
-    Py_ssize_t n = q.view.shape[0], m = idx.view.shape[0];
-    if (steps.view.shape[0] != m || out.view.shape[0] != n) {
-        PyErr_SetString(PyExc_ValueError, "quantise: inconsistent shapes");
-        goto done;
-    }
-    for (Py_ssize_t k = 0; k < m; k++)
-        if (idx1(&idx, k) < 0 || idx1(&idx, k) >= n) {
-            PyErr_SetString(PyExc_IndexError, "quantise: index out of range");
-            goto done;
-        }
-    for (Py_ssize_t i = 0; i < n; i++)
-        *ref1(&out, i) = at1(&q, i);
-    for (Py_ssize_t k = 0; k < m; k++) {
-        long long i = idx1(&idx, k);
-        double st = at1(&steps, k);
-        *ref1(&out, i) = rint(at1(&q, i) / st) * st;
-    }
-    result = Py_NewRef(Py_None);
-done:
-    release(&q); release(&idx); release(&steps); release(&out);
-    return result;
-}
-
 static PyMethodDef methods[] = {
-    {"limit", limit, METH_VARARGS, limit_doc},
-    {"quantise", quantise, METH_VARARGS, quantise_doc},
     {"terms", terms, METH_VARARGS, terms_doc},
     {"apply", apply, METH_VARARGS, apply_doc},
     {"readings", readings, METH_VARARGS, readings_doc},
@@ -355,11 +260,11 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_stepmath",
-    "The sim step's small-vector arithmetic (see physics.py, sensor.py).", -1, methods,
+    PyModuleDef_HEAD_INIT, "_shaping",
+    "The sim's per-step small-matrix arithmetic (see physics.py).", -1, methods,
 };
 
-PyMODINIT_FUNC PyInit__stepmath(void)
+PyMODINIT_FUNC PyInit__shaping(void)
 {
     return PyModule_Create(&module);
 }
