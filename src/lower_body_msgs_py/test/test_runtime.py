@@ -71,17 +71,22 @@ sys.exit(run_node('busy', Busy))
 '''
 
 
-def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
-    """The recorder wrote half an MCAP record when Ctrl-C raised inside its callback."""
+def _run_script(tmp_path, name: str, source: str):
+    """``source`` run as a script of its own (its own rclpy, DDS participant and exit)."""
     import os
     import subprocess
     import sys
 
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    script = tmp_path / 'busy.py'
-    script.write_text(BUSY_NODE)
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+    script = tmp_path / name
+    script.write_text(source)
+    return subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=60, env=env)
+
+
+def test_ctrl_c_stops_a_node_between_callbacks_never_inside_one(tmp_path):
+    """The recorder wrote half an MCAP record when Ctrl-C raised inside its callback."""
+    done = _run_script(tmp_path, 'busy.py', BUSY_NODE)
     assert done.returncode == 0, done.stderr
     assert 'callback completed' in done.stdout
     assert 'Traceback' not in done.stderr and 'KeyboardInterrupt' not in done.stderr
@@ -122,15 +127,7 @@ sys.exit(code)
 def test_a_node_that_fails_its_parameters_is_destroyed_before_main_returns(tmp_path):
     """Its DDS participant must go inside the teardown deadline, not at interpreter exit,
     where Fast DDS's teardown hang once kept a failed slave alive past 120 s (CI)."""
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    script = tmp_path / 'half_built.py'
-    script.write_text(HALF_BUILT_NODE)
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          timeout=60, env=env)
+    done = _run_script(tmp_path, 'half_built.py', HALF_BUILT_NODE)
     assert done.returncode == 2, done.stderr
     assert "half_built: parameters of node /half_built: key 'gain': expected a number > 0" \
         in done.stderr
