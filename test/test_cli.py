@@ -204,6 +204,9 @@ def test_yaml_format_matches_ros2_echo():
         "header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\nname:\n- a\n- b\n"
         "position:\n- 1.0\n- 2.5e-05\nvelocity: []\neffort: []\n")
     assert "name: '<sequence type: list, length: 2>'" in message_to_yaml(msg, no_arr=True)
+    from diagnostic_msgs.msg import DiagnosticStatus  # a byte field: a character per byte
+    assert message_to_yaml(DiagnosticStatus(level=b'\x00')).startswith('level: "\\0"\n')
+    assert message_to_yaml(DiagnosticStatus(level=b'\x02')).startswith('level: "\\x02"\n')
 
 
 def test_service_list_with_types_names_the_master_services(stack):

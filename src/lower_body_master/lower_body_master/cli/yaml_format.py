@@ -36,8 +36,9 @@ def _convert(value: Any, truncate_length: int | None, no_arr: bool, no_str: bool
         if truncate_length is not None and len(items) > truncate_length:
             items = items[:truncate_length] + ['...']
         return [_convert(v, truncate_length, no_arr, no_str) for v in items]
-    if isinstance(value, (bytes, bytearray)):
-        return list(value)
+    if isinstance(value, (bytes, bytearray)):  # a byte field: a character per byte
+        text = "".join(map(chr, value[:truncate_length] if truncate_length else value))
+        return text + '...' if truncate_length and len(value) > truncate_length else text
     if isinstance(value, str):
         if no_str:
             return f'<string length: <{len(value)}>>'
