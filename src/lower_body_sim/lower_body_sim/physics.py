@@ -61,6 +61,8 @@ except ImportError:  # not built (no compiler): numpy, the reference
 #: Environment variable: ``0`` keeps the shaping's arithmetic in numpy where ``_shaping``
 #: was built (for comparison).
 SHAPING_ENV = 'LOWER_BODY_SHAPING_IN_C'
+#: The most driven joints ``_shaping.terms`` takes (its MAX_N); more go through numpy.
+_C_MAX_DRIVEN = 32
 
 
 @contextlib.contextmanager
@@ -273,6 +275,8 @@ class PybulletLowerBody:
         joints. K and c depend on the state only, so the sim evaluates them while the
         commands of the next step are on their way (CRBA, RNEA and the inverse, ~30 µs here),
         and :meth:`step` only applies them. :meth:`step` calls this itself if nobody did.
+        The algebra runs in C where ``_shaping`` was built (Cholesky of M_dd + A, ~60 µs of
+        numpy dispatch saved per step); the numpy lines below are its reference.
         """
         if self._affine is not None or not (self.rotor_model and self._d_idx.size):
             return
@@ -280,7 +284,7 @@ class PybulletLowerBody:
         pin, model, data, d = self._pin, self._model, self._data, self._d_idx
         m = pin.crba(model, data, q)  # CRBA fills the upper triangle only
         b = pin.rnea(model, data, q, v, self._zeros)
-        if self._c is not None and d.size <= 32:
+        if self._c is not None and d.size <= _C_MAX_DRIVEN:
             k, c = self._k_out, self._c_out  # terms() writes them: Cholesky of M_dd + A
             if self._c.terms(m, b, v, d, self._armature_d, self._damping_d, k, c):
                 self._affine = (k, c)
