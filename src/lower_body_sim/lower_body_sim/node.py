@@ -294,14 +294,14 @@ class SimNode(Node):
         result = self.physics.step(efforts)
         self.applied = np.asarray(result.applied_nm)
         self.step += 1
+        self.resend.progressed(time.monotonic())
         if self.max_steps and self.step >= self.max_steps:
             self.get_logger().info(f'sim: {self.step} steps done')
             self.exit_code = 0
             self.context.try_shutdown()
             return
-        self._publish_state()  # the loop's serial path first: answers wait for this thread
         self.barrier.open(self.stamp_ns)
-        self.resend.progressed(time.monotonic())
+        self._publish_state()
         self.physics.prepare()  # the next step's shaping terms, while the slaves compute
 
     def _on_resend(self) -> None:
