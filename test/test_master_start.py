@@ -106,6 +106,19 @@ def test_lockstep_task_starts_at_the_first_joint_state(lockstep):
     assert lockstep.master.planner.task_start_ns == 1_000_000
 
 
+def test_lockstep_diagnostics_carry_the_time_of_the_states_not_the_wall_clock(lockstep):
+    """The master does not read /clock: its time is the stamp of its last task tick."""
+    lockstep.run(0.3)
+    master = lockstep.master
+    assert not master.get_parameter('use_sim_time').value and master.ticks > 0
+    sent = []
+    master.pub_diag.publish = sent.append
+    master._publish_diagnostics()
+    stamp = sent[0].header.stamp
+    assert stamp.sec * 1_000_000_000 + stamp.nanosec == master._last_tick_ns
+    assert 0 < master._last_tick_ns <= lockstep.step * 1_000_000
+
+
 def test_realtime_a_slave_never_seen_alive_holds_the_task_and_the_master_says_why(realtime):
     """The slave subscribes to its set-points but its liveliness does not reach the master
     (here: it never asserts). The task waits, and the master's reason names a matched
