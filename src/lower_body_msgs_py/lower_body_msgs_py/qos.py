@@ -111,11 +111,13 @@ def setpoint_writer(lease_s: float, lockstep: bool) -> QoSProfile:
     MANUAL_BY_TOPIC writer cost ~30 µs of CPU more than on a plain one (93-108 against
     65-77 µs, issue 6), five writes per task period, for an assertion nobody used.
     """
-    if not lockstep:
-        return supervised(lease_s)
-    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth,
-                      reliability=CONTROL.reliability, durability=CONTROL.durability,
-                      liveliness=LivelinessPolicy.AUTOMATIC)
+    return supervised(lease_s) if not lockstep else _lockstep_setpoints(CONTROL.reliability)
+
+
+def _lockstep_setpoints(reliability: ReliabilityPolicy) -> QoSProfile:
+    """:data:`CONTROL` with ``reliability`` and AUTOMATIC liveliness (no lease)."""
+    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth, reliability=reliability,
+                      durability=CONTROL.durability, liveliness=LivelinessPolicy.AUTOMATIC)
 
 
 def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
@@ -126,19 +128,18 @@ def setpoint_reader(lease_s: float, lockstep: bool) -> QoSProfile:
     its cached set-points. A reliable reader delivers in order, so it held that re-send back
     until Fast DDS repaired the lost original at a writer heartbeat, seconds apart: at 20 %
     loss a slave once waited 5.4 s for the first set-point of the run. Best effort takes the
-    re-send as it comes (MANUAL_BY_TOPIC liveliness works the same on a best-effort reader
-    of a reliable writer: lapse reported 50 ms after the last write, measured). In real time
+    re-send as it comes (a lockstep slave ignores the master's liveliness, so none is
+    requested; MANUAL_BY_TOPIC liveliness would work on a best-effort reader of a reliable
+    writer too, as long as the writes assert it: lapse reported 50 ms after the last write,
+    measured). In real time
     nothing is re-sent and DDS's repair is the only one, so the reader stays reliable there
     (at 5 % loss, three runs each: RMS 1.00x the lossless run's in most runs either way, one
     outlier each, 6.5x reliable, 32x best effort; not a measured difference, so the
     behaviour real time was validated with is kept). The writer stays reliable for the
     recorder and ROS tools.
     """
-    if not lockstep:
-        return supervised(lease_s)
-    return QoSProfile(history=CONTROL.history, depth=CONTROL.depth,
-                      reliability=ReliabilityPolicy.BEST_EFFORT, durability=CONTROL.durability,
-                      liveliness=LivelinessPolicy.AUTOMATIC)
+    return (supervised(lease_s) if not lockstep
+            else _lockstep_setpoints(ReliabilityPolicy.BEST_EFFORT))
 
 
 #: Default liveliness lease of the supervised topics in real time [s]: a killed, frozen or
