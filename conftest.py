@@ -14,5 +14,5 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 # The loop's switches (make bench's A/B variants) are the tests' to set: the suite tests
 # the default paths, and the tests of the others set them themselves.
 for _switch in ('LOWER_BODY_EXECUTOR', 'LOWER_BODY_HOT_PATH', 'LOWER_BODY_FAST_TICK',
-                'LOWER_BODY_RECEIVE_THREAD_TICK'):
+                'LOWER_BODY_RECEIVE_THREAD_TICK', 'LOWER_BODY_SIM_RECEIVE_THREAD'):
     os.environ.pop(_switch, None)

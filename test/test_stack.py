@@ -74,6 +74,16 @@ def test_multi_process_run_through_the_launcher_equals_the_in_process_run(runs):
         first_difference(t_a[:n], q_l[:n], v_l[:n], q_a[:n], v_a[:n]), errors[-30:])
 
 
+def test_the_launched_sim_takes_its_answers_in_the_receive_thread_and_in_process_not(runs):
+    """The equality above then covers both paths of the sim's effort commands: Fast DDS's
+    receive thread (a sim in a process of its own) and the executor's (in one process)."""
+    _code, _children, rec, _states, _errors = runs['launcher']
+    in_process, _ = runs['a']
+    steps = int(rec.timing.sim_values['step'])
+    assert int(rec.timing.sim_values['answers_in_receive_thread']) > 0.5 * steps * len(JOINTS)
+    assert int(in_process.timing.sim_values['answers_in_receive_thread']) == 0
+
+
 def test_the_launchers_recording_hears_every_slave_from_the_first_step(runs):
     """The sim starts once every node reads /joint_states, and the recorder reads it only
     once it hears the rest of the loop: every slave's servo state is there from step 0,

@@ -38,6 +38,14 @@ _hot_path = Extension(
     libraries=['rcl', 'rmw', 'rcutils'],
     extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
+# Raw readers' Python callbacks in Fast DDS's receive thread (lower_body_msgs_py/_rxcalls.c,
+# receive_thread.py): rcl's C API as above. Optional: without it the executor takes them.
+_rx_calls = Extension(
+    f'{package_name}._rxcalls', sources=[f'{package_name}/_rxcalls.c'],
+    include_dirs=_hot_path.include_dirs, library_dirs=_hot_path.library_dirs,
+    runtime_library_dirs=_hot_path.runtime_library_dirs, libraries=['rcl', 'rmw', 'rcutils'],
+    extra_compile_args=['-O2', '-std=gnu11', '-ffp-contract=off'], optional=True)
+
 # The exit deadline of a node's DDS teardown (lower_body_msgs_py/_deadline.c, runtime.py
 # arm_teardown_deadline): plain C and pthreads. Optional too (faulthandler stands in).
 _deadline = Extension(
@@ -46,7 +54,7 @@ _deadline = Extension(
 
 setup(
     name=package_name,
-    ext_modules=[_hot_path, _deadline],
+    ext_modules=[_hot_path, _rx_calls, _deadline],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

@@ -12,6 +12,7 @@ lockstep the barrier stops waiting for a lost slave and takes it back when it re
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -24,7 +25,9 @@ from lower_body_msgs_py.cdr import JointEntryReader, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_entry, time_msg
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
-from lower_body_msgs_py.runtime import liveliness_alive_count, raw_publish, run_node
+from lower_body_msgs_py.receive_thread import ReceiveThreadCallbacks
+from lower_body_msgs_py.receive_thread import available as receive_thread_available
+from lower_body_msgs_py.runtime import executor_kind, liveliness_alive_count, raw_publish, run_node
 from lower_body_msgs_py.supervision import AliveCount, LivelinessWatch
 from lower_body_msgs_py.values import EffortCommand
 from rclpy.clock import Clock, ClockType
@@ -40,11 +43,22 @@ from .physics import PybulletLowerBody
 from .probe import StepProbe
 from .sensor import Sensor, SensorModel
 
+#: Environment variable: ``0`` takes the effort commands in the executor's thread even where
+#: they could be taken in the receive thread (lockstep, LeanExecutor; for comparison).
+RECEIVE_THREAD_ENV = 'LOWER_BODY_SIM_RECEIVE_THREAD'
+
 
 class SimNode(Node):
-    """pybullet behind ROS topics."""
+    """pybullet behind ROS topics.
 
-    def __init__(self, name: str = 'lower_body_sim', **kwargs):
+    ``own_process``: the node is its process's only one (:func:`main`), so in lockstep its
+    effort commands may be called back in Fast DDS's receive thread. With other nodes in
+    the process (``bringup.inprocess``) Fast DDS delivers their publishes in the publishing
+    thread, and a step taken there (its /joint_states publish ticking a slave that answers
+    at once) would re-enter the listener of the reader it runs in.
+    """
+
+    def __init__(self, name: str = 'lower_body_sim', own_process: bool = False, **kwargs):
         super().__init__(name, **kwargs)
         src = f'parameters of node {self.get_fully_qualified_name()}'
         driven = params.string_list(self, 'joints', list(leg_joints('right')),
@@ -183,16 +197,26 @@ class SimNode(Node):
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         self._heartbeats = {}
         self._command_callbacks = {}  # the nominal answer in C, every other in Python
+        command_subs = []
         for joint in self.driven:
             self._command_callbacks[joint] = callback = make_effort_gate(
                 self, joint, lambda m, j=joint: self._on_command_raw(j, m))
-            self.create_subscription(JointState, topics.effort_command(joint), callback,
-                                     qos.LOOP_READER, raw=True)
+            command_subs.append(self.create_subscription(
+                JointState, topics.effort_command(joint), callback, qos.LOOP_READER, raw=True))
             self._heartbeats[joint] = self.create_subscription(  # liveliness only, no samples
                 Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease),
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=joint: self._on_liveliness(j, info)),
                 raw=True)
+        # Lockstep, in a process of its own, under LeanExecutor: the effort commands'
+        # callbacks run in Fast DDS's receive thread (receive_thread.py), so the answer that
+        # completes a step steps the physics and publishes the next /joint_states there,
+        # without waking this thread (the count: answers_in_receive_thread in /diagnostics).
+        in_receive_thread = (own_process and self.clock_mode == 'lockstep'
+                             and receive_thread_available()
+                             and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
+        self.receive_thread_ticks = ((ReceiveThreadCallbacks(self, command_subs),)
+                                     if in_receive_thread else ())
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.resend_s, self._on_resend, clock=wall)
         if self.clock_mode == 'realtime':
@@ -200,9 +224,11 @@ class SimNode(Node):
         self.create_timer(0.5, self._publish_diagnostics, clock=wall)
         self.create_timer(0.05, self._poll_watch, clock=wall)
         gate = 'C' if all(map(in_c, self._command_callbacks.values())) else 'Python'
+        where = (', in the receive thread' if self.receive_thread_ticks
+                 and executor_kind() == 'lean' else '')
         self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
                                f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}, '
-                               f'effort commands in {gate}')
+                               f'effort commands in {gate}{where}')
         self.barrier.open(0)
         if self._started:
             self._publish_state()
@@ -421,6 +447,8 @@ class SimNode(Node):
                 'ignored_answers': self.barrier.ignored, 'resent_steps': self.resend.resent,
                 'waiting_for': ','.join(self.barrier.missing),
                 'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, self.braked) if b),
+                'answers_in_receive_thread': sum(r.counts['called']
+                                                 for r in self.receive_thread_ticks),
                 **self.probe.values()}
 
     def _publish_diagnostics(self) -> None:
@@ -435,7 +463,10 @@ class SimNode(Node):
         self.pub_diag.publish(arr)
 
     def close_outputs(self) -> None:
-        """The probe's file and pybullet, before the node's DDS teardown (idempotent)."""
+        """The probe's file and pybullet, before the node's DDS teardown (idempotent); the
+        receive thread stops stepping first."""
+        for receiver in getattr(self, 'receive_thread_ticks', ()):
+            receiver.detach(deliver=False)
         if self.probe_output:
             self.probe.save(self.probe_output)
             self.probe_output = None
@@ -448,7 +479,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run lower_body_sim sim``)."""
-    return run_node('sim', SimNode, args)
+    return run_node('sim', lambda: SimNode(own_process=True), args)
 
 
 if __name__ == '__main__':
