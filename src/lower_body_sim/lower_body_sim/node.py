@@ -44,15 +44,16 @@ from .probe import StepProbe
 from .sensor import Sensor, SensorModel
 
 #: Environment variable: ``0`` takes the effort commands in the executor's thread even where
-#: they could be taken in the receive thread (lockstep, LeanExecutor; for comparison).
+#: they could be taken in the receive thread (a process of its own, LeanExecutor; for
+#: comparison).
 RECEIVE_THREAD_ENV = 'LOWER_BODY_SIM_RECEIVE_THREAD'
 
 
 class SimNode(Node):
     """pybullet behind ROS topics.
 
-    ``own_process``: the node is its process's only one (:func:`main`), so in lockstep its
-    effort commands may be called back in Fast DDS's receive thread. With other nodes in
+    ``own_process``: the node is its process's only one (:func:`main`), so its effort
+    commands may be called back in Fast DDS's receive thread. With other nodes in
     the process (``bringup.inprocess``) Fast DDS delivers their publishes in the publishing
     thread, and a step taken there (its /joint_states publish ticking a slave that answers
     at once) would re-enter the listener of the reader it runs in.
@@ -208,11 +209,12 @@ class SimNode(Node):
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=lambda info, j=joint: self._on_liveliness(j, info)),
                 raw=True)
-        # Lockstep, in a process of its own, under LeanExecutor: the effort commands'
-        # callbacks run in Fast DDS's receive thread (receive_thread.py), so the answer that
-        # completes a step steps the physics and publishes the next /joint_states there,
-        # without waking this thread (the count: answers_in_receive_thread in /diagnostics).
-        in_receive_thread = (own_process and self.clock_mode == 'lockstep'
+        # In a process of its own, under LeanExecutor: the effort commands' callbacks run in
+        # Fast DDS's receive thread (receive_thread.py). In lockstep the answer that
+        # completes a step steps the physics and publishes the next /joint_states there; in
+        # real time the commands are filed there for the next tick. Either way no command
+        # wakes this thread (the count: answers_in_receive_thread in /diagnostics).
+        in_receive_thread = (own_process
                              and receive_thread_available()
                              and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
         self.receive_thread_ticks = ((ReceiveThreadCallbacks(self, command_subs),)
