@@ -152,13 +152,27 @@ def bench_native_ab(repeat: int, window_s: float) -> dict[str, dict]:
     return bench_ab('C paths', {'python': {'env': PYTHON_PATHS}, 'c': {}}, repeat, window_s)
 
 
+#: The variants of the receive-thread A/B, in order: everything in the executors' threads;
+#: the slaves' C tick in Fast DDS's receive thread (joint_slave.fast_tick.ReceiveThreadTick);
+#: the sim's effort commands there too (lower_body_msgs_py.receive_thread), the default.
+RECEIVE_THREAD_VARIANTS = {
+    'executor thread': {'env': {'LOWER_BODY_RECEIVE_THREAD_TICK': '0',
+                                'LOWER_BODY_SIM_RECEIVE_THREAD': '0'}},
+    'slaves in the receive thread': {'env': {'LOWER_BODY_SIM_RECEIVE_THREAD': '0'}},
+    'slaves and sim in the receive thread': {},
+}
+
+
 def bench_receive_thread_ab(repeat: int, window_s: float, legs: str) -> dict[str, dict]:
-    """The slaves' C tick called by the executor in their Python thread vs run in Fast
-    DDS's receive thread (``joint_slave.fast_tick.ReceiveThreadTick``), N5- or N10-ppd
-    lockstep."""
-    off = {'env': {'LOWER_BODY_RECEIVE_THREAD_TICK': '0'}}
-    return bench_ab(f'receive thread ({legs})', {'executor thread': off, 'receive thread': {}},
-                    repeat, window_s, legs=legs)
+    """The loop's callbacks called by each node's executor in its Python thread vs run in
+    Fast DDS's receive thread: the slaves' C tick, then the sim's effort commands too, N5-
+    or N10-ppd lockstep. ``sim_ratio``: the last variant's steps/s over the second's."""
+    out = bench_ab(f'receive thread ({legs})', RECEIVE_THREAD_VARIANTS, repeat, window_s,
+                   legs=legs)
+    names = list(RECEIVE_THREAD_VARIANTS)
+    out['sim_ratio'] = (out[names[2]]['steps_per_s']['median']
+                        / max(out[names[1]]['steps_per_s']['median'], 1e-9))
+    return out
 
 
 #: The SCHED_FIFO priority of the scheduling A/B (ros2_control's default for its loop).
@@ -281,7 +295,7 @@ def _cpu_ab_table(ab: dict, title: str, column: str, ratio: str) -> list[str]:
            f'| {column} | steps/s | CPU per step [ms], all nodes | latency p50 [µs] |',
            '|---|---|---|---|']
     for name, v in ab.items():
-        if name == 'ratio':
+        if name.endswith('ratio'):
             continue
         lat = v['latency_us']
         cpu = sum(c['median'] for c in v.get('cpu_percent', {}).values())
@@ -341,9 +355,12 @@ def tables(res: dict) -> str:
         for legs, ab in res.get('receive_thread_ab', {}).items():
             n = 10 if legs == 'both' else 5
             out += _cpu_ab_table(
-                ab, f'Receive-thread tick A/B (N{n}-ppd lockstep, alternating runs: the '
-                'slaves\' C tick in their executor\'s thread, or in Fast DDS\'s receive '
-                'thread)', 'slave tick', 'receive / executor thread')
+                ab, f'Receive-thread A/B (N{n}-ppd lockstep, alternating runs: the slaves\' '
+                'C tick and the sim\'s effort commands in their executor\'s thread, or in Fast '
+                'DDS\'s receive thread)', 'callbacks', 'all in the receive thread / executor '
+                'thread')
+            if 'sim_ratio' in ab:
+                out.append(f"the sim's too / the slaves' only = {ab['sim_ratio']:.2f}")
         out += ['', '### Set-point look-ahead A/B (N5 lockstep, alternating runs)', '',
                 '| mode | look-ahead | steps/s | latency p50 / p99 [µs] |', '|---|---|---|---|']
         for mode, ab in res.get('lookahead_ab', {}).items():
