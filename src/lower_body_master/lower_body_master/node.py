@@ -22,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from lower_body_msgs_py import qos, scheduling, topics
-from lower_body_msgs_py.cdr import SetpointWriter
+from lower_body_msgs_py.cdr import JointStateView, SetpointWriter
 from lower_body_msgs_py.conversions import header_stamp_ns_from_cdr, stamp_ns, time_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
@@ -33,7 +33,6 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
@@ -91,6 +90,7 @@ class MasterNode(Node):
                                                  '/change_state') for j in s.joints}
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
+        self._state_layout: dict = {}  # the names' layout JointStateView reuses
         self.create_subscription(JointState, s.joint_states_topic, self._on_joint_states_raw,
                                  qos.master_state_reader(s.clock_mode == 'lockstep'), raw=True)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
@@ -124,7 +124,12 @@ class MasterNode(Node):
         if t is not None and t != self._last_tick_ns and self._next_tick_ns is not None \
                 and t < self._next_tick_ns:
             return
-        self._on_joint_states(deserialize_message(raw, JointState))
+        try:  # read in place (cdr.JointStateView), not converted field by field by rclpy
+            msg = JointStateView(raw, self._state_layout)
+        except InvalidInputError as err:
+            self._reject(f'/joint_states: {err}')
+            return
+        self._on_joint_states(msg)
 
     def _on_joint_states(self, msg: JointState) -> None:
         t = stamp_ns(msg.header.stamp)

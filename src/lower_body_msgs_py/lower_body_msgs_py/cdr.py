@@ -266,6 +266,13 @@ class _Float64Seq:
     def __iter__(self):
         return (self[i] for i in range(self._n))
 
+    def __array__(self, dtype=None, copy=None):
+        """``np.array(seq)``: the float64 values, copied out of the buffer at once (not
+        element by element through ``__getitem__``)."""
+        values = np.frombuffer(self._raw, dtype='<f8' if self._fmt is _F64_LE else '>f8',
+                               count=self._n, offset=self._off).astype(np.float64)
+        return values if dtype is None else values.astype(dtype, copy=False)
+
 
 class JointStateView:
     """The fields of a serialized ``sensor_msgs/JointState`` a slave reads, without

@@ -55,6 +55,9 @@ def _same(view, msg):
         got, want = getattr(view, field), list(getattr(msg, field))
         assert len(got) == len(want)
         assert [struct.pack('<d', x) for x in got] == [struct.pack('<d', x) for x in want]
+        as_array = np.array(got)  # at once, not element by element: the same bits
+        assert as_array.dtype == np.float64 and as_array.flags.writeable
+        assert as_array.tobytes() == np.array(want, dtype=np.float64).tobytes()
 
 
 @pytest.mark.parametrize('frame_id', ['', 'a', 'base_link'])
