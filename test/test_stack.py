@@ -103,3 +103,25 @@ def test_launcher_leaves_no_process_behind(runs):
         assert child.process.returncode is not None
         with pytest.raises(ProcessLookupError):
             os.kill(child.process.pid, 0)
+
+
+def test_a_launched_sim_stops_by_itself_after_max_steps():
+    """The sim's last step may be taken in Fast DDS's receive thread, where shutting the
+    context down hung (it deletes DDS entities): the executor's thread does it, and the sim
+    exits 0 at once."""
+    import time
+
+    from lower_body_master.bringup.launcher import Launcher
+    from lower_body_master.bringup.stack import StackSpec
+
+    launcher = Launcher(StackSpec(duration_s=30.0, extra={'sim': {'max_steps': 800}}),
+                        quiet=True, log=open(os.devnull, 'w'))
+    launcher.start()
+    try:
+        sim = launcher.children[0]
+        assert '-m' in sim.process.args and 'lower_body_sim.node' in sim.process.args
+        t0 = time.monotonic()
+        assert sim.process.wait(timeout=60) == 0
+        assert time.monotonic() - t0 < 30  # long before the master's 30 s task ends
+    finally:
+        launcher.stop()

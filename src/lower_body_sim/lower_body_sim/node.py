@@ -219,6 +219,10 @@ class SimNode(Node):
                              and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
         self.receive_thread_ticks = ((ReceiveThreadCallbacks(self, command_subs),)
                                      if in_receive_thread else ())
+        # Shutting the context down deletes DDS entities, which Fast DDS cannot do from
+        # within a reader's callback (it hung): the executor's thread does it.
+        self._done = False  # max_steps reached
+        self._stop = self.create_guard_condition(self.context.try_shutdown)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.resend_s, self._on_resend, clock=wall)
         if self.clock_mode == 'realtime':
@@ -324,9 +328,11 @@ class SimNode(Node):
         self.step += 1
         self.resend.progressed(time.monotonic())
         if self.max_steps and self.step >= self.max_steps:
-            self.get_logger().info(f'sim: {self.step} steps done')
-            self.exit_code = 0
-            self.context.try_shutdown()
+            if not self._done:
+                self._done = True
+                self.get_logger().info(f'sim: {self.step} steps done')
+                self.exit_code = 0
+                self._stop.trigger()  # not here: this may be Fast DDS's receive thread
             return
         self.barrier.open(self.stamp_ns)
         self._publish_state()
