@@ -64,7 +64,8 @@ def test_the_c_extensions_are_built_and_installed(workspace):
     if shutil.which('cc') is None and shutil.which('gcc') is None:
         pytest.skip('no C compiler here')
     for pkg, module in (('lower_body_msgs_py', '_rclhot'), ('lower_body_msgs_py', '_deadline'),
-                        ('joint_slave', '_fasttick'), ('lower_body_sim', '_effortgate')):
+                        ('lower_body_msgs_py', '_rxcalls'), ('joint_slave', '_fasttick'),
+                        ('lower_body_sim', '_effortgate'), ('lower_body_sim', '_shaping')):
         built = list((workspace / 'install' / pkg).glob(f'lib/python3*/site-packages/{pkg}/'
                                                         f'{module}*.so'))
         assert built, f'{pkg}.{module} was not built by colcon'

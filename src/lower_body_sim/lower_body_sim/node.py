@@ -149,6 +149,7 @@ class SimNode(Node):
         self.never_commanded: list[str] = []  # reported once, see never_commanded_after_s
         self._never_commanded_reported = False
         self.stalled_on: list[str] = []  # lockstep: the joints of a reported stall, if any
+        self.stall_message = ''  # and what it said
 
         actuators = load_actuators()
         self.dt_ns = round(dt * 1e9)
@@ -217,6 +218,7 @@ class SimNode(Node):
         in_receive_thread = (own_process
                              and receive_thread_available()
                              and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
+        self._command_subs = dict(zip(self.driven, command_subs, strict=True))
         self.receive_thread_ticks = ((ReceiveThreadCallbacks(self, command_subs),)
                                      if in_receive_thread else ())
         # Shutting the context down deletes DDS entities, which Fast DDS cannot do from
@@ -373,12 +375,22 @@ class SimNode(Node):
         if self.stalled_on or not missing:
             return
         self.stalled_on = missing
-        self.get_logger().error(
+        absent = [j for j in missing if self._command_subs[j].get_publisher_count() == 0]
+        deaf = [j for j in missing if j not in absent]
+        why = []
+        if absent:
+            why.append(f'no slave of {absent} is on the graph (nothing publishes its effort '
+                       'commands): start it')
+        if deaf:
+            why.append(f'the slaves of {deaf} are up but do not answer: a slave that '
+                       'receives no /joint_states never answers. On one host /joint_states '
+                       'is multicast on the loopback interface: LOWER_BODY_MULTICAST=0 keeps '
+                       'it unicast (README)')
+        self.stall_message = (
             f'sim: lockstep step {self.step} unanswered for {stalled_s:.1f} s by the slaves '
-            f'of {missing} (re-sent {self.resend.resent} times in all): a slave that '
-            'receives no /joint_states never answers. On one host /joint_states is '
-            'multicast on the loopback interface: LOWER_BODY_MULTICAST=0 keeps it unicast '
-            '(README).')
+            f'of {missing} (re-sent {self.resend.resent} times in all): ' + '; '.join(why)
+            + '.')
+        self.get_logger().error(self.stall_message)
 
     def _missing_subscribers(self) -> list[str]:
         """The nodes of ``wait_for_nodes`` with no joint-states reader on the graph yet."""

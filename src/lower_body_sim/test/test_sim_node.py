@@ -97,6 +97,32 @@ def test_lockstep_names_the_slaves_that_leave_a_step_unanswered_until_they_answe
         context.try_shutdown()
 
 
+def test_a_stall_report_tells_a_slave_not_on_the_graph_from_one_that_does_not_answer():
+    """A joint whose effort commands nobody publishes has no slave running at all (the
+    user forgot to start it): the report says so, and points at /joint_states' delivery
+    only for slaves that are up."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        up = DRIVEN[:1]
+        sim, pubs, executor = _sim_and_fake_slaves(
+            context, nodes, [Parameter('joints', value=DRIVEN)], up)
+        sim.stall_reported_after_s = 0.3
+        end = time.monotonic() + 5.0
+        while not sim.stalled_on and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.005)
+        assert sim.stalled_on == DRIVEN
+        absent = [j for j in DRIVEN if j not in up]
+        assert f'no slave of {absent} is on the graph' in sim.stall_message
+        assert f'the slaves of {up} are up but do not answer' in sim.stall_message
+        executor.shutdown()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
 def test_lockstep_start_waits_for_the_named_subscribers_not_for_a_count():
     """A reader left by another node (a killed slave's, until its lease ends) makes up the
     count but not the name of the slave still missing: step 0 waits for that one."""
