@@ -284,6 +284,7 @@ static PyObject *Calls_attach(Calls *self, PyObject *args)
         if (!PyErr_Occurred()) { PyErr_SetString(PyExc_ValueError, "null guard pointer"); }
         return NULL;
     }
+    release_readers(self); /* those of an earlier attach() */
     rcutils_allocator_t alloc = rcutils_get_default_allocator();
     for (Py_ssize_t i = 0; i < n; ++i) {
         Reader *r = &self->readers[i];

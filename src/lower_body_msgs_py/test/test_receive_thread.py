@@ -183,6 +183,19 @@ def test_detached_the_executor_takes_the_reader_again(context):
     n.close()
 
 
+def test_attached_again_after_a_detach_it_calls_back_in_the_receive_thread_again(context):
+    n = _Node(context)
+    n.matched()
+    n.receiver.detach()
+    assert not n.receiver.attached
+    assert n.receiver.attach() and n.receiver.attached
+    n.send(range(5))
+    n.wait_for(5)
+    assert [v for v, _ in n.got] == list(range(5))
+    assert threading.get_ident() not in {t for _, t in n.got}
+    n.close()
+
+
 def test_rclpys_own_executor_never_attaches_it(context):
     n = _Node(context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
