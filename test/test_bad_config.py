@@ -198,3 +198,27 @@ def test_a_good_file_is_accepted_by_the_same_validators():
 
     assert set(load_actuators()) == set(ALL_JOINTS)
     assert yaml.safe_load(GOOD_SLAVE)['joint_slave']['ros__parameters']['joint'] in ALL_JOINTS
+
+
+@pytest.mark.parametrize('script,args,code,stream,wanted', [
+    ('sim', ['--help'], 0, 'stdout',
+     ['usage: sim [--help] [--ros-args', 'clock_mode = \'lockstep\': lockstep: step when all '
+      'slaves answered', 'dt_s = 0.001: Physics step [s].']),
+    ('master', ['-h'], 0, 'stdout', ['usage: master', 'setpoint_lookahead = 1']),
+    ('slave', ['--help', '--ros-args', '-p', 'joint:=right_knee_pitch'], 0, 'stdout',
+     ['usage: slave', "joint = 'right_knee_pitch'"]),
+    ('slave', ['--help'], 2, 'stderr', ["key 'joint'", 'usage: slave',
+                                         'must be set to list the others']),
+])
+def test_help_lists_every_parameter_with_its_value_and_description_and_stops(
+        script, args, code, stream, wanted):
+    """``NODE --help`` builds the node, prints each declared parameter (its value: the
+    default or what ``--ros-args`` set, and its description) and exits without spinning; a
+    node that needs a parameter first says which."""
+    done = subprocess.run([str(BIN / script), *args], capture_output=True, text=True,
+                          timeout=TIMEOUT_S)
+    assert done.returncode == code, (done.stdout[-500:], done.stderr[-500:])
+    text = getattr(done, stream)
+    for piece in wanted:
+        assert piece in text, (piece, text[-2000:])
+    assert 'Traceback' not in done.stderr

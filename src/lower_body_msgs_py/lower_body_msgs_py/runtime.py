@@ -948,10 +948,45 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
         print(f'{prog}: bad ROS arguments or parameter file: {err}', file=sys.stderr)
         return 2
     node, code = _construct(prog, factory)
+    help_asked = wants_help(sys.argv[1:] if args is None else args)
     if node is None:
+        if help_asked and code == 2:
+            print(f'{USAGE.format(prog=prog)}\n\n{prog}: the parameter named above must be set '
+                  f'to list the others, e.g. {prog} --help --ros-args -p NAME:=VALUE',
+                  file=sys.stderr)
         _discard_half_built(prog, code)
         return code
+    if help_asked:
+        print(parameter_help(prog, node))
+        with teardown_deadline(TEARDOWN_DEADLINE_S, 0, prog):
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 0
     return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S)
+
+
+#: The first line of a node's ``--help``.
+USAGE = 'usage: {prog} [--help] [--ros-args [-p NAME:=VALUE]... [--params-file FILE] ' \
+        '[-r __node:=NAME]]'
+
+
+def wants_help(argv) -> bool:
+    """``-h`` or ``--help`` among a node's own arguments (those before ``--ros-args``)."""
+    argv = list(argv)
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    return '-h' in own or '--help' in own
+
+
+def parameter_help(prog: str, node) -> str:
+    """What ``PROG --help`` prints: the usage and every parameter the node declared, with
+    its value (the default, or what ``--ros-args`` set) and its description."""
+    lines = [USAGE.format(prog=prog), '',
+             f'Parameters of {node.get_fully_qualified_name()} (name = value: description):']
+    for name in sorted(node._parameters):
+        description = node.describe_parameter(name).description
+        value = node.get_parameter(name).value
+        lines.append(f'  {name} = {value!r}' + (f': {description}' if description else ''))
+    return '\n'.join(lines)
 
 
 def _construct(prog: str, factory):
