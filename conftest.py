@@ -5,6 +5,8 @@ the process id), so parallel runs on one machine never see each other.
 """
 import os
 
+import pytest
+
 # Always our own, even if the shell exported one for a stack of its own (that stack and the
 # tests must not see each other); LOWER_BODY_TEST_DOMAIN_ID picks it explicitly.
 os.environ['ROS_DOMAIN_ID'] = os.environ.get('LOWER_BODY_TEST_DOMAIN_ID',
@@ -16,3 +18,14 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 for _switch in ('LOWER_BODY_EXECUTOR', 'LOWER_BODY_HOT_PATH', 'LOWER_BODY_FAST_TICK',
                 'LOWER_BODY_RECEIVE_THREAD_TICK', 'LOWER_BODY_SIM_RECEIVE_THREAD'):
     os.environ.pop(_switch, None)
+
+
+@pytest.fixture
+def context():
+    """An rclpy context of the test's own (its participants go away with it)."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    ctx.try_shutdown()

@@ -76,7 +76,6 @@ def test_state_goes_out_only_while_a_reader_listens():
         context.try_shutdown()
 
 
-
 def test_in_lockstep_the_diagnostics_carry_the_sensor_time_without_clock():
     """The slave does not read /clock (the launcher leaves use_sim_time off): its time is
     the stamp of the last /joint_states it servoed, what /clock would have said then."""

@@ -36,14 +36,6 @@ JOINT = 'right_knee_pitch'
 STEP_NS = 1_000_000
 
 
-@pytest.fixture
-def context():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    context.try_shutdown()
-
-
 def _twins(context, mode: str, clock_mode: str):
     def slave(name):
         return SlaveNode(context=context, parameter_overrides=[

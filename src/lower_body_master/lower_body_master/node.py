@@ -131,7 +131,7 @@ class MasterNode(Node):
             return
         self._on_joint_states(msg)
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_joint_states(self, msg: JointState | JointStateView) -> None:
         t = stamp_ns(msg.header.stamp)
         if t == self._last_tick_ns:
             for _stamp, batch in self._cached:  # the sim re-sent this step: one may be lost

@@ -982,7 +982,7 @@ def parameter_help(prog: str, node) -> str:
     its value (the default, or what ``--ros-args`` set) and its description."""
     lines = [USAGE.format(prog=prog), '',
              f'Parameters of {node.get_fully_qualified_name()} (name = value: description):']
-    for name in sorted(node._parameters):
+    for name in sorted(node.list_parameters([], 0).names):  # depth 0: all of them
         description = node.describe_parameter(name).description
         value = node.get_parameter(name).value
         lines.append(f'  {name} = {value!r}' + (f': {description}' if description else ''))

@@ -95,14 +95,6 @@ class _Node:
         self.node.destroy_node()
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    ctx.try_shutdown()
-
-
 def test_each_message_is_called_back_once_in_order_outside_the_executor_thread(context):
     n = _Node(context)
     n.matched()
