@@ -84,9 +84,9 @@ def make_fast_tick(node, fallback):
         return fallback
     writer = node._effort_cdr  # the effort command: one joint, one effort value
     stamp_at = writer._stamp_at
-    value_at, n_effort, _fmt = writer._at[2]
-    if n_effort != 1 or any(n for _at, n, _f in writer._at[:2]):
+    if writer.lengths != (0, 0, 1):
         return fallback
+    value_at = writer.value_offsets[2]
     template = writer.serialize(0, effort=(0.0,))
     tick = _FastTick(node, fallback, constants, JointReading, _track_output, RCLError,
                      template, stamp_at, value_at, Setpoint)

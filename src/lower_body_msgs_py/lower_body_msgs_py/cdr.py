@@ -81,7 +81,8 @@ class JointStateWriter:
     """``sensor_msgs/JointState`` with fixed names and fixed sequence lengths, serialized.
 
     The bytes around the values (frame id, names, counts, padding) are laid out once;
-    :meth:`serialize` writes the stamp and the values into a copy.
+    :meth:`serialize` packs them, the stamp and the values in one ``struct.pack`` (2 µs for
+    the sim's 10-joint message here, 7 µs patching a copy of the template).
     """
 
     def __init__(self, names: Sequence[str], n_position: int, n_velocity: int,
@@ -92,23 +93,39 @@ class JointStateWriter:
         w.u32(len(names))
         for name in names:
             w.string(name)
-        self._at = [(w.float64s(n), n, struct.Struct(f'<{n}d'))
-                    for n in (n_position, n_velocity, n_effort)]
+        self.lengths = (n_position, n_velocity, n_effort)
+        #: Where each sequence's first value is (the C writers patch the template there).
+        self.value_offsets = tuple(w.float64s(n) for n in self.lengths)
         self._template = bytes(w.buf)
         self.padding = tuple(w.padding)  # free bytes (rmw leaves them uninitialised)
+        # One struct.pack writes the whole message: the template's bytes between the stamp
+        # and the three sequences' values are fixed fields of it ('s').
+        fields = [(self._stamp_at, 8, 'iI')] + [(a, 8 * n, f'{n}d') for a, n
+                                                in zip(self.value_offsets, self.lengths)]
+        fmt, pos, self._fixed = '<', 0, []
+        for start, size, kind in fields:
+            fmt += f'{start - pos}s{kind}'
+            self._fixed.append(self._template[pos:start])
+            pos = start + size
+        self._fixed.append(self._template[pos:])
+        self._struct = struct.Struct(f'{fmt}{len(self._template) - pos}s')
 
     def serialize(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The message's CDR bytes; each value sequence must have its declared length."""
-        buf = bytearray(self._template)
-        _STAMP_LE.pack_into(buf, self._stamp_at, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
-        for (at, n, fmt), values in zip(self._at, (position, velocity, effort)):
-            if len(values) != n:
-                raise ValueError(f'{len(values)} values for a sequence of {n}')
-            if type(values) is np.ndarray:
-                buf[at:at + 8 * n] = values.astype('<f8', copy=False).tobytes()
-            elif n:  # a slave's one effort: no array for one number
-                fmt.pack_into(buf, at, *values)
-        return bytes(buf)
+        n_p, n_v, n_e = self.lengths
+        if len(position) != n_p or len(velocity) != n_v or len(effort) != n_e:
+            got, n = next((len(x), n) for x, n in zip((position, velocity, effort),
+                                                      self.lengths) if len(x) != n)
+            raise ValueError(f'{got} values for a sequence of {n}')
+        if type(position) is np.ndarray:
+            position = position.tolist()
+        if type(velocity) is np.ndarray:
+            velocity = velocity.tolist()
+        if type(effort) is np.ndarray:
+            effort = effort.tolist()
+        f0, f1, f2, f3, f4 = self._fixed
+        return self._struct.pack(f0, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S, f1,
+                                 *position, f2, *velocity, f3, *effort, f4)
 
 
 class Float64MultiArrayWriter:

@@ -1,7 +1,8 @@
 /*
  * The sim's per-step small-matrix arithmetic in C (issue 6): the rotor shaping's terms
  * K = M_dd (M_dd + A)^-1, c = b_d - K (D v_d + b_d) from Pinocchio's CRBA and RNEA, the
- * applied torques K tau_d + c, and the joint readings out of pybullet's getJointStates.
+ * applied torques K tau_d + c, the commands' peak-torque limit, and the joint readings out
+ * of pybullet's getJointStates.
  * See physics.py (PybulletLowerBody.prepare, step, read) for the equations; the numpy
  * code there is the reference and the fallback where this was not built. On a 5x5 block
  * numpy's dispatch (the linalg error state, fancy indexing, temporaries) was ~60 us per
@@ -210,6 +211,71 @@ done:
     return result;
 }
 
+PyDoc_STRVAR(limit_doc,
+"limit(tau, lo, hi, driven, limited_out, clamped_out) -> bool\n\n"
+"The peak-torque limit of one step: limited = min(max(tau, lo), hi), 0 where not driven;\n"
+"clamped = (limited != tau) & driven, taken before the zeroing, as numpy computes them.\n"
+"driven and clamped_out are bool arrays. False, writing nothing, if tau holds a value\n"
+"that is not finite (the caller raises).");
+
+/* A 1-d bool array (numpy's '?'), writable if asked. */
+static int get_bools(PyObject *obj, Buf *b, int writable, const char *what)
+{
+    int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &b->view, flags) < 0)
+        return -1;
+    b->held = 1;
+    if (b->view.format == NULL || strcmp(b->view.format, "?") != 0 || b->view.ndim != 1) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a 1-d bool array", what);
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+static inline char *bool1(Buf *b, Py_ssize_t i)
+{
+    return (char *)b->view.buf + i * b->view.strides[0];
+}
+
+static PyObject *limit(PyObject *self, PyObject *args)
+{
+    PyObject *o[6];
+    if (!PyArg_UnpackTuple(args, "limit", 6, 6, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
+        return NULL;
+    Buf tau = {0}, lo = {0}, hi = {0}, driven = {0}, out = {0}, clamped = {0};
+    PyObject *result = NULL;
+    if (get(o[0], &tau, 1, 0, 0, "tau") < 0 || get(o[1], &lo, 1, 0, 0, "lo") < 0
+        || get(o[2], &hi, 1, 0, 0, "hi") < 0 || get_bools(o[3], &driven, 0, "driven") < 0
+        || get(o[4], &out, 1, 1, 0, "limited_out") < 0
+        || get_bools(o[5], &clamped, 1, "clamped_out") < 0)
+        goto done;
+    Py_ssize_t n = tau.view.shape[0];
+    if (lo.view.shape[0] != n || hi.view.shape[0] != n || driven.view.shape[0] != n
+        || out.view.shape[0] != n || clamped.view.shape[0] != n) {
+        PyErr_SetString(PyExc_ValueError, "limit: inconsistent shapes");
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (!isfinite(at1(&tau, i))) {
+            result = Py_NewRef(Py_False);
+            goto done;
+        }
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double t = at1(&tau, i), l = t < at1(&lo, i) ? at1(&lo, i) : t;
+        l = l > at1(&hi, i) ? at1(&hi, i) : l;
+        int is_driven = *bool1(&driven, i) != 0;
+        *bool1(&clamped, i) = is_driven && l != t;
+        *ref1(&out, i) = is_driven ? l : 0.0;
+    }
+    result = Py_NewRef(Py_True);
+done:
+    release(&tau); release(&lo); release(&hi); release(&driven); release(&out);
+    release(&clamped);
+    return result;
+}
+
 PyDoc_STRVAR(readings_doc,
 "readings(states, q_out, v_out) -> None\n\n"
 "Positions and velocities out of pybullet's getJointStates (a sequence of tuples whose\n"
@@ -255,6 +321,7 @@ done:
 static PyMethodDef methods[] = {
     {"terms", terms, METH_VARARGS, terms_doc},
     {"apply", apply, METH_VARARGS, apply_doc},
+    {"limit", limit, METH_VARARGS, limit_doc},
     {"readings", readings, METH_VARARGS, readings_doc},
     {NULL, NULL, 0, NULL},
 };

@@ -321,12 +321,7 @@ class PybulletLowerBody:
         Commands beyond the peak torque are clamped; entries of joints held passive are
         ignored. Raises :class:`InvalidInputError` on a wrong shape or a non-finite value.
         """
-        tau = self._vector(torque_link_nm, 'torque_link_nm')
-        # np.clip's dispatch costs ~3x this here; the same values for finite input (_vector)
-        limited = np.minimum(np.maximum(tau, self._neg_peak_nm), self.peak_torque_nm)
-        clamped = (limited != tau) & self._driven
-        if self._passive_idx.size:
-            limited[self._passive_idx] = 0.0
+        limited, clamped = self._limit(torque_link_nm)
         if self._d_idx.size:
             if self.rotor_model:
                 self.prepare()
@@ -345,6 +340,24 @@ class PybulletLowerBody:
         self._p.stepSimulation(physicsClientId=self._client)
         self._forget_state()
         return StepResult(limited, clamped)
+
+    def _limit(self, torque_link_nm) -> tuple[np.ndarray, np.ndarray]:
+        """(limited, clamped): the commands within ±peak torque, 0 on the joints held
+        passive, and which driven joints were clamped; InvalidInputError as _vector."""
+        tau = torque_link_nm
+        if (self._c is not None and type(tau) is np.ndarray and tau.dtype == np.float64
+                and tau.shape == self._zeros.shape):  # the loop's case: one C call
+            limited, clamped = np.empty(tau.shape), np.empty(tau.shape, bool)
+            if self._c.limit(tau, self._neg_peak_nm, self.peak_torque_nm, self._driven,
+                             limited, clamped):
+                return limited, clamped
+        tau = self._vector(tau, 'torque_link_nm')  # the reference; raises on bad input
+        # np.clip's dispatch costs ~3x this here; the same values for finite input (_vector)
+        limited = np.minimum(np.maximum(tau, self._neg_peak_nm), self.peak_torque_nm)
+        clamped = (limited != tau) & self._driven
+        if self._passive_idx.size:
+            limited[self._passive_idx] = 0.0
+        return limited, clamped
 
     def step_position_motors(self, joints: Iterable[str], targets, velocities,
                              position_gains, velocity_gains, forces) -> None:

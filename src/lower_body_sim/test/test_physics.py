@@ -250,7 +250,7 @@ _C_BUILT = pytest.mark.skipif(__import__('lower_body_sim.physics', fromlist=['_s
 @pytest.mark.parametrize('passive', [(), ('right_ankle_pitch', 'left_hip_yaw')],
                          ids=['all driven', 'two held'])
 def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None:
-    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the readings) against the numpy
+    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the limit, the readings) against the numpy
     reference (inverse, fancy indexing) over random states and commands: the same terms to
     rounding, and the same motion over 300 steps."""
     rng = np.random.default_rng(11)
@@ -274,9 +274,10 @@ def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None
                     np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
                 for x, y in zip(c.read(), ref.read()):
                     assert x.tobytes() == y.tobytes()
-            tau = rng.normal(0.0, 30.0, 10)
+            tau = rng.normal(0.0, 30.0, 10) * rng.choice([1.0, 10.0], 10)  # some clamped
             a, b = c.step(tau), ref.step(tau)
-            assert np.array_equal(a.applied_nm, b.applied_nm)  # the clamp is not C's
+            assert a.applied_nm.tobytes() == b.applied_nm.tobytes()  # the limit, to the bit
+            assert np.array_equal(a.clamped, b.clamped)
             for x, y in zip(c.read(), ref.read()):
                 np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9)
 
@@ -299,3 +300,38 @@ def test_the_c_shaping_refuses_bad_arrays_and_a_matrix_that_is_not_positive_defi
         _shaping.terms(np.eye(3), np.zeros(2), np.zeros(3), d, np.ones(2), np.ones(2), k, c)
     with pytest.raises(IndexError):
         _shaping.apply(k, c, np.zeros(3), np.array([0, 7]), np.empty(2))
+
+
+@_C_BUILT
+def test_the_c_limit_is_numpys_on_every_boundary_and_refuses_non_finite_commands():
+    """_shaping.limit against the numpy reference (np.minimum(np.maximum(...)), zero where
+    passive, clamped only where driven), bit for bit, on values at, just beyond and far
+    beyond the limits, signed zeros and subnormals; a NaN or an infinity anywhere makes it
+    return False and write nothing (step() then raises InvalidInputError)."""
+    from lower_body_sim import _shaping
+
+    hi = np.array([10.0, 10.0, 5.0, 5.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0])
+    lo = -hi
+    driven = np.array([True] * 6 + [False, True, False, True])
+    edge = [10.0, -10.0, np.nextafter(5.0, 6.0), -np.nextafter(5.0, 6.0), 0.0, -0.0, 5e-324,
+            -1e300, 1e300, np.nextafter(3.0, 0.0)]
+    rng = np.random.default_rng(3)
+    for tau in [np.array(edge)] + [rng.normal(0.0, 8.0, 10) for _ in range(200)]:
+        limited, clamped = np.empty(10), np.empty(10, bool)
+        assert _shaping.limit(tau, lo, hi, driven, limited, clamped) is True
+        ref = np.minimum(np.maximum(tau, lo), hi)
+        ref_clamped = (ref != tau) & driven
+        ref[~driven] = 0.0
+        assert limited.tobytes() == ref.tobytes()
+        assert np.array_equal(clamped, ref_clamped)
+    for bad in (np.nan, np.inf, -np.inf):
+        tau = np.zeros(10)
+        tau[7] = bad
+        limited, clamped = np.full(10, 7.0), np.zeros(10, bool)
+        assert _shaping.limit(tau, lo, hi, driven, limited, clamped) is False
+        assert (limited == 7.0).all() and not clamped.any()
+    with pytest.raises(TypeError):
+        _shaping.limit(np.zeros(10), lo, hi, driven.astype(float), np.empty(10),
+                       np.empty(10, bool))
+    with pytest.raises(ValueError):
+        _shaping.limit(np.zeros(9), lo, hi, driven, np.empty(10), np.empty(10, bool))
