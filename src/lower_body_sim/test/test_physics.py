@@ -250,9 +250,10 @@ _C_BUILT = pytest.mark.skipif(__import__('lower_body_sim.physics', fromlist=['_s
 @pytest.mark.parametrize('passive', [(), ('right_ankle_pitch', 'left_hip_yaw')],
                          ids=['all driven', 'two held'])
 def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None:
-    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the limit, the readings) against the numpy
-    reference (inverse, fancy indexing) over random states and commands: the same terms to
-    rounding, and the same motion over 300 steps."""
+    """_shaping.c (K, c by Cholesky of M_dd + A, K τ + c, the limit, the readings) against
+    the numpy reference (inverse, fancy indexing) over random states and commands: the same
+    terms to rounding, the same limited commands to the bit, the same motion over 300
+    steps."""
     rng = np.random.default_rng(11)
     start = {'right_hip_pitch': -0.5, 'right_knee_pitch': 0.9, 'left_knee_pitch': 0.4}
     with PybulletLowerBody(urdf_path(), actuators, dt_s=DT, initial_positions=start) as c, \
