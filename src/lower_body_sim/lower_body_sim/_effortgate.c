@@ -1,17 +1,18 @@
 /*
  * The sim's effort-command callback in C for the case that runs N times per step: an
- * answer that is valid, of the known layout, and neither completes the lockstep step nor
- * a latency sample (issue 6). See effort_gate.py for what it is and how it is tested.
+ * answer that is valid, of the known layout, and the first of its joint to the open step
+ * (issue 6). See effort_gate.py for what it is and how it is tested.
  *
  * The reference is Python: SimNode._on_command_raw -> effort_command_from_entry ->
- * SimNode._on_command -> StepProbe.answered, the newest-command arrays, StepBarrier.offer,
- * ResendBackoff.progressed. This file first decides, changing nothing, whether the message
- * is that case; if it is, it makes exactly the changes the Python path makes, through the
- * same objects (the probe's lists, the numpy arrays, the barrier's set); if it is not
- * (another layout, other names or counts, a non-finite effort, a negative stamp, an answer
- * for another step or a second one, the answer that completes the step or the probe's
- * sample), the Python callback gets the message untouched. The step itself (physics, the
- * next /joint_states) therefore stays Python's.
+ * SimNode._on_command -> StepProbe.answered (the latency sample with the step's last
+ * answer), the newest-command arrays, StepBarrier.offer, then ResendBackoff.progressed or,
+ * for the answer that completes the step, SimNode._advance(StepBarrier.efforts()). This
+ * file first decides, changing nothing, whether the message is that case; if it is, it
+ * makes exactly the changes the Python path makes, through the same objects (the probe's
+ * lists and arrays, the numpy arrays, the barrier's set), and calls the same _advance; if
+ * it is not (another layout, other names or counts, a non-finite effort, a negative stamp,
+ * an answer for another step or a second one), the Python callback gets the message
+ * untouched. The step itself (physics, the next /joint_states) stays Python's.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -36,11 +37,13 @@ typedef struct {
     int lockstep;
     long long taken;     /* answers taken here */
     long long fallbacks; /* messages handed to Python */
+    long long stepped;   /* lockstep steps this gate's answer completed */
 } EffortGate;
 
 static PyObject *s_length, *s_segments, *s_known, *s_step_of, *s_answers, *s_latest,
     *s_latest_stamp, *s_stamp_ns, *s_have, *s_expected, *s_efforts, *s_progressed,
-    *s_dt_ns, *s_n_driven;
+    *s_dt_ns, *s_n_driven, *s_pub_ns, *s_samples, *s_at_ns, *s_lat_ns, *s_efforts_method,
+    *s_advance;
 
 static int intern_all(void)
 {
@@ -49,7 +52,9 @@ static int intern_all(void)
     I(s_step_of, "_step_of"); I(s_answers, "_answers"); I(s_latest, "_latest");
     I(s_latest_stamp, "_latest_stamp"); I(s_stamp_ns, "stamp_ns"); I(s_have, "_have");
     I(s_expected, "expected"); I(s_efforts, "_efforts"); I(s_progressed, "progressed");
-    I(s_dt_ns, "dt_ns"); I(s_n_driven, "n_driven");
+    I(s_dt_ns, "dt_ns"); I(s_n_driven, "n_driven"); I(s_pub_ns, "_pub_ns");
+    I(s_samples, "samples"); I(s_at_ns, "_at_ns"); I(s_lat_ns, "_lat_ns");
+    I(s_efforts_method, "efforts"); I(s_advance, "_advance");
 #undef I
     return 0;
 }
@@ -178,6 +183,75 @@ static int completes(PyObject *expected, PyObject *have, PyObject *joint)
     return all;
 }
 
+static long long get_ll(PyObject *obj, PyObject *name)
+{
+    PyObject *v = PyObject_GetAttr(obj, name);
+    if (v == NULL) { return -1; }
+    long long x = PyLong_AsLongLong(v);
+    Py_DECREF(v);
+    return x;
+}
+
+/* The probe's latency sample (StepProbe.answered, the step's last answer): its arrays
+ * and the publish time of the step, gathered before anything changes. */
+typedef struct {
+    int held;
+    Py_buffer at_ns, lat_ns;
+    long long pub_ns, samples;
+} Sample;
+
+static void sample_release(Sample *s)
+{
+    if (s->held) {
+        PyBuffer_Release(&s->at_ns);
+        PyBuffer_Release(&s->lat_ns);
+        s->held = 0;
+    }
+}
+
+/* 1 with the views held, 0 if the probe is not laid out as this was written for, -1. */
+static int sample_views(EffortGate *self, Py_ssize_t k, Sample *s)
+{
+    PyObject *pub = PyObject_GetAttr(self->probe, s_pub_ns);
+    if (pub == NULL) { return -1; }
+    int ok = PyList_Check(pub) && k < PyList_GET_SIZE(pub);
+    s->pub_ns = ok ? PyLong_AsLongLong(PyList_GET_ITEM(pub, k)) : 0;
+    Py_DECREF(pub);
+    s->samples = ok ? get_ll(self->probe, s_samples) : 0;
+    if (PyErr_Occurred()) { return -1; }
+    if (!ok || s->samples < 0) { return 0; }
+    if (array_of(self->probe, s_at_ns, "l", 1, &s->at_ns) < 0) { PyErr_Clear(); return 0; }
+    if (array_of(self->probe, s_lat_ns, "l", 1, &s->lat_ns) < 0) {
+        PyErr_Clear();
+        PyBuffer_Release(&s->at_ns);
+        return 0;
+    }
+    if (s->at_ns.shape[0] != s->lat_ns.shape[0]) {
+        PyBuffer_Release(&s->at_ns);
+        PyBuffer_Release(&s->lat_ns);
+        return 0;
+    }
+    s->held = 1;
+    return 1;
+}
+
+/* The sample itself: at_ns[i] = published, lat_ns[i] = now - published (the clock of
+ * time.perf_counter_ns), samples += 1, with i = samples % len(lat_ns). */
+static int sample_take(EffortGate *self, Sample *s)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    long long now = (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+    Py_ssize_t i = (Py_ssize_t)(s->samples % s->lat_ns.shape[0]);
+    ((long *)s->at_ns.buf)[i] = (long)s->pub_ns;
+    ((long *)s->lat_ns.buf)[i] = (long)(now - s->pub_ns);
+    PyObject *n = PyLong_FromLongLong(s->samples + 1);
+    if (n == NULL) { return -1; }
+    int r = PyObject_SetAttr(self->probe, s_samples, n);
+    Py_DECREF(n);
+    return r;
+}
+
 static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwargs)
 {
     PyObject *raw;
@@ -201,7 +275,7 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
     double effort = read_f64(buf + at, little);
     if (t < 0 || !isfinite(effort)) { return hand_over(self, raw); }
 
-    /* StepProbe.answered: the step's answer count, unless this answer completes it */
+    /* StepProbe.answered: the step's answer count; the latency sample if this is its last */
     PyObject *step_of = PyObject_GetAttr(self->probe, s_step_of);
     PyObject *answers = step_of ? PyObject_GetAttr(self->probe, s_answers) : NULL;
     if (answers == NULL) { Py_XDECREF(step_of); return NULL; }
@@ -217,31 +291,36 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
     Py_DECREF(step_of);
     if (PyErr_Occurred()) { Py_DECREF(answers); return NULL; }
     int counted = step_k == step;
-    if (counted && count + 1 == self->n_driven) { /* the latency sample: Python's */
-        Py_DECREF(answers);
-        return hand_over(self, raw);
+    Sample sample = {0};
+    if (counted && count + 1 == self->n_driven) {
+        int got = sample_views(self, k, &sample);
+        if (got <= 0) {
+            Py_DECREF(answers);
+            return got < 0 ? NULL : hand_over(self, raw);
+        }
     }
 
-    /* StepBarrier.offer (lockstep): an answer to this step, not the one that completes it */
+    /* StepBarrier.offer (lockstep): a first answer to this step; done if it completes it */
     PyObject *have = NULL;
+    int done = 0;
     if (self->lockstep) {
         PyObject *v = PyObject_GetAttr(self->barrier, s_stamp_ns);
         long long open = v ? PyLong_AsLongLong(v) : -1;
         Py_XDECREF(v);
-        if (open == -1 && PyErr_Occurred()) { Py_DECREF(answers); return NULL; }
+        if (open == -1 && PyErr_Occurred()) { goto fail; }
         have = PyObject_GetAttr(self->barrier, s_have);
         PyObject *expected = have ? PyObject_GetAttr(self->barrier, s_expected) : NULL;
-        if (expected == NULL) { Py_XDECREF(have); Py_DECREF(answers); return NULL; }
+        if (expected == NULL) { goto fail; }
         int nominal = t == open && PySet_Check(have) && PyAnySet_Check(expected);
-        int done = 1;
         if (nominal) {
             int in = PySet_Contains(have, self->joint);
-            done = in != 0 ? in : completes(expected, have, self->joint);
+            nominal = in == 0;
+            done = in < 0 ? -1 : in ? 0 : completes(expected, have, self->joint);
         }
         Py_DECREF(expected);
-        if (done < 0) { Py_DECREF(have); Py_DECREF(answers); return NULL; }
-        if (!nominal || done) { /* ignored, a second answer, or the step: Python's */
-            Py_DECREF(have); Py_DECREF(answers);
+        if (done < 0) { goto fail; }
+        if (!nominal) { /* ignored or a second answer: Python's (the barrier counts it) */
+            Py_DECREF(have); Py_DECREF(answers); sample_release(&sample);
             return hand_over(self, raw);
         }
     }
@@ -258,7 +337,7 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
                         format, say): Python's path, which takes any */
         if (views >= 1) { PyBuffer_Release(&latest); }
         if (views >= 2) { PyBuffer_Release(&latest_stamp); }
-        Py_XDECREF(have); Py_DECREF(answers);
+        Py_XDECREF(have); Py_DECREF(answers); sample_release(&sample);
         PyErr_Clear();
         return hand_over(self, raw);
     }
@@ -270,6 +349,8 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
         err = n == NULL || PyList_SetItem(answers, k, n) < 0; /* steals n */
     }
     Py_DECREF(answers);
+    if (!err && sample.held) { err = sample_take(self, &sample) < 0; }
+    sample_release(&sample);
     ((double *)latest.buf)[self->slot] = effort;
     ((long *)latest_stamp.buf)[self->slot] = (long)t;
     PyBuffer_Release(&latest);
@@ -279,7 +360,14 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
         PyBuffer_Release(&efforts);
         err = err || PySet_Add(have, self->joint) < 0;
         Py_DECREF(have);
-        if (!err) { /* time.monotonic() */
+        if (!err && done) { /* SimNode._advance(self.barrier.efforts()): the step */
+            PyObject *e = PyObject_CallMethodNoArgs(self->barrier, s_efforts_method);
+            PyObject *r = e ? PyObject_CallMethodOneArg(self->node, s_advance, e) : NULL;
+            Py_XDECREF(e);
+            err = r == NULL;
+            Py_XDECREF(r);
+            self->stepped += !err;
+        } else if (!err) { /* time.monotonic() */
             struct timespec ts;
             clock_gettime(CLOCK_MONOTONIC, &ts);
             PyObject *now = PyFloat_FromDouble((double)ts.tv_sec + ts.tv_nsec * 1e-9);
@@ -293,15 +381,9 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
     if (err) { return NULL; }
     self->taken++;
     Py_RETURN_NONE;
-}
-
-static long long get_ll(PyObject *obj, PyObject *name)
-{
-    PyObject *v = PyObject_GetAttr(obj, name);
-    if (v == NULL) { return -1; }
-    long long x = PyLong_AsLongLong(v);
-    Py_DECREF(v);
-    return x;
+fail:
+    Py_XDECREF(have); Py_DECREF(answers); sample_release(&sample);
+    return NULL;
 }
 
 static int EffortGate_init(EffortGate *self, PyObject *args, PyObject *kwargs)
@@ -369,7 +451,14 @@ static PyObject *EffortGate_get_fallbacks(EffortGate *self, void *Py_UNUSED(clos
     return PyLong_FromLongLong(self->fallbacks);
 }
 
+static PyObject *EffortGate_get_stepped(EffortGate *self, void *Py_UNUSED(closure))
+{
+    return PyLong_FromLongLong(self->stepped);
+}
+
 static PyGetSetDef EffortGate_getset[] = {
+    {"stepped", (getter)EffortGate_get_stepped, NULL,
+     "lockstep steps taken from an answer taken here", NULL},
     {"taken", (getter)EffortGate_get_taken, NULL, "answers taken here", NULL},
     {"fallbacks", (getter)EffortGate_get_fallbacks, NULL, "messages handed to Python", NULL},
     {NULL, NULL, NULL, NULL, NULL},

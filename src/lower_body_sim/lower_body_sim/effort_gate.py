@@ -1,23 +1,24 @@
 """The sim's effort-command callback in C (``_effortgate.c``) for the nominal answer.
 
-In lockstep the sim takes N effort commands per step, and all but the last only record an
-answer: read the command, count it for the latency probe, keep it as the joint's newest,
-file it with the barrier, push the re-send back. With seven processes on two cores each
-such callback runs on cold caches, several times its warm cost, on the sim's thread, the
-loop's critical path (issue 6). ``EffortGate`` does exactly this in C:
+In lockstep the sim takes N effort commands per step: read the command, count it for the
+latency probe (the step's last answer takes the latency sample), keep it as the joint's
+newest, file it with the barrier, then push the re-send back or, with the answer that
+completes the step, step. With seven processes on two cores each such callback runs on
+cold caches, several times its warm cost, on the sim's thread, the loop's critical path
+(issue 6). ``EffortGate`` does this bookkeeping in C:
 
 - The Python callback (``SimNode._on_command_raw`` and ``_on_command``) is the reference.
   The gate first decides, changing nothing, whether a message is that case: the layout the
   joint's ``JointEntryReader`` knows, a command for this joint with one finite effort, a
-  stamp that is not negative, and (in lockstep) an answer to the open step that is this
-  joint's first and not the one that completes the step; not the answer that completes the
-  probe's latency sample either. Then it makes the changes the Python path makes, in its
-  order, on the same objects.
+  stamp that is not negative, and (in lockstep) this joint's first answer to the open
+  step. Then it makes the changes the Python path makes, in its order, on the same
+  objects, and for the completing answer calls the same ``SimNode._advance`` with
+  ``StepBarrier.efforts()``: the step itself (physics, the next ``/joint_states``) and
+  every watchdog stay Python's.
 - Everything else goes to the Python callback untouched: a new or malformed layout, a
-  rejected command, an answer for another step or a second one (the barrier counts those),
-  and the completing answer, so that the step itself (physics, the next ``/joint_states``)
-  and every watchdog stay Python's. In real time only the probe and the newest-command
-  arrays are written, as in Python.
+  rejected command, an answer for another step or a second one (the barrier counts
+  those). In real time only the probe and the newest-command arrays are written, as in
+  Python.
 
 ``test_effort_gate.py`` feeds a sim with the gate and one without the same random and
 boundary messages and compares their state after each one. ``LOWER_BODY_EFFORT_GATE=0``

@@ -5,11 +5,11 @@ C gate, one through ``SimNode._on_command_raw`` only. After every message both m
 the same state, to the bit: the step, the barrier (open stamp, who answered, who is
 expected, the efforts, the ignored count), the latency probe's counts, the newest commands
 and their stamps, the rejected count, the re-send schedule, the brakes, the physics state
-and the applied torques. The messages cover the nominal answer and every case the gate
-hands to Python (the completing answer, duplicates, older and newer steps, a joint lost and
-back, other layouts, a command for another joint, two efforts, non-finite efforts, negative
-stamps, truncated bytes), in lockstep and real time; the gate must have taken a good share
-of the answers, or the test says nothing.
+and the applied torques. The messages cover the nominal answer, the one that completes the
+step (and the probe's latency sample) and every case the gate hands to Python (duplicates,
+older and newer steps, a joint lost and back, other layouts, a command for another joint,
+two efforts, non-finite efforts, negative stamps, truncated bytes), in lockstep and real
+time; the gate must have taken a good share of the answers, or the test says nothing.
 """
 from __future__ import annotations
 
@@ -140,9 +140,16 @@ def test_lockstep_answers_leave_both_sims_in_the_same_state(twins):
             _feed(sims, joint, _command(joint, t, 0.5))
         assert gated.stamp_ns == t + STEP_NS
     fallbacks = sum(cb.fallbacks for cb in gated._command_callbacks.values())
-    assert _taken(gated) > 2.5 * steps, (_taken(gated), fallbacks)  # ~4 of 5 answers
-    assert fallbacks >= steps  # the completing answers at least
+    stepped = sum(cb.stepped for cb in gated._command_callbacks.values())
+    assert _taken(gated) > 4 * steps, (_taken(gated), fallbacks)  # ~5 answers per step
+    assert stepped > 0.9 * steps  # the completing answers too (a lost slave's exclusion
+    assert fallbacks > 0.1 * steps  # steps in Python); the odd messages are Python's
     assert gated.rejected > 0 and gated.barrier.ignored > 0
+    assert gated.probe.samples == reference.probe.samples > 0.9 * steps
+    p = gated.probe  # the latency samples the gate took: a publish time, a short latency
+    newest = np.arange(p.samples) % len(p._lat_ns)
+    assert set(p._at_ns[newest[-50:]]) <= set(p._pub_ns)
+    assert (p._lat_ns[newest] > 0).all() and (p._lat_ns[newest] < 10**9).all()
 
 
 def test_real_time_answers_leave_both_sims_in_the_same_state(twins):
