@@ -111,15 +111,23 @@ class ResendBackoff:
     def progressed(self, now_s: float) -> None:
         """The step advanced or got an answer at ``now_s``: the next re-send is ``first_s``
         away, or more while recent natural gaps were long."""
+        # (called with every answer, ~5 times per step: comparisons, not max() and min())
         gap = now_s - self._last_s
-        self.slow_gap_s *= math.exp(-max(gap, 0.0) / self.MEMORY_S)
-        if not self._resent_since:
-            self.slow_gap_s = max(self.slow_gap_s, gap)
+        slow = self.slow_gap_s
+        if gap > 0.0:  # the longest gap decays; a gap ending after a re-send does not count
+            slow *= math.exp(-gap / self.MEMORY_S)
+        if gap > slow and not self._resent_since:
+            slow = gap
+        self.slow_gap_s = slow
         self._last_s = now_s
         self._resent_since = False
-        self._interval = self.first_s
-        self._due_s = now_s + min(self.max_s, max(self.first_s,
-                                                  self.GAP_FACTOR * self.slow_gap_s))
+        self._interval = first = self.first_s
+        wait = self.GAP_FACTOR * slow  # within [first_s, max_s]
+        if wait < first:
+            wait = first
+        elif wait > self.max_s:
+            wait = self.max_s
+        self._due_s = now_s + wait
 
     def since_progress_s(self, now_s: float) -> float:
         """Wall time since the last progress (or the reset)."""
