@@ -57,13 +57,28 @@ def _coefficients(duration: float, q0: float, q1: float, v0: float, v1: float, a
     return np.array([q0, v0, 0.5 * a0, c3, c4, c5])
 
 
-def _evaluate(c: np.ndarray, tau: np.ndarray) -> Sample:
+def _evaluate(c: np.ndarray, tau: np.ndarray | float) -> Sample:
     """q, v, a of polynomials with coefficient rows ``c[..., 0:6]`` at local times ``tau``."""
+    if isinstance(tau, float) and c.ndim == 2:  # one time (np.float64 too), every joint
+        return _evaluate_rows(c, float(tau))
     c0, c1, c2, c3, c4, c5 = (c[..., k] for k in range(6))
     q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
     v = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
     a = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
     return q, v, a
+
+
+def _evaluate_rows(c: np.ndarray, t: float) -> Sample:
+    """:func:`_evaluate` of every row of ``c`` (one per joint) at one time ``t``, in Python
+    floats: the same operations in the same order, so the same values to the bit, at a
+    fifth of the cost (the master's every task tick; numpy's dispatch on five-element
+    arrays took ~50 µs of it)."""
+    q, v, a = [], [], []
+    for c0, c1, c2, c3, c4, c5 in c.tolist():
+        q.append(c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5)))))
+        v.append(c1 + t * (2 * c2 + t * (3 * c3 + t * (4 * c4 + t * 5 * c5))))
+        a.append(2 * c2 + t * (6 * c3 + t * (12 * c4 + t * 20 * c5)))
+    return np.array(q), np.array(v), np.array(a)
 
 
 @dataclass(frozen=True)

@@ -155,3 +155,25 @@ def test_from_waypoints_validation_of_optional_arrays_and_names():
         tj.JointSpaceTrajectory.from_waypoints(['a', 'a'], [0.0], [[0.0, 0.0]])
     with pytest.raises(InvalidInputError):
         tj.QuinticSegment(1.0, 1.0, 0.0, 1.0)
+
+
+def test_every_joint_at_one_time_in_floats_is_the_numpy_evaluation_to_the_bit():
+    """The master samples all joints at one time every task tick through plain floats
+    (_evaluate_rows); the values must be numpy's elementwise Horner evaluation's exactly,
+    at segment ends, inside and at tiny times, over coefficient magnitudes from 1e-6 to 1e4."""
+    rng = np.random.default_rng(12)
+    for _ in range(500):
+        c = rng.normal(0.0, 10.0, (int(rng.integers(1, 12)), 6)) * rng.choice([1e-6, 1.0, 1e3],
+                                                                            6)
+        t = float(rng.choice([0.0, 1e-9, rng.uniform(0.0, 5.0), 5.0]))
+        fast = tj._evaluate(c, t)                 # a float: the rows in Python floats
+        reference = tj._evaluate(c, np.array(t))  # an array: numpy
+        for x, y in zip(fast, reference, strict=True):
+            assert x.shape == y.shape and x.tobytes() == y.tobytes()
+    traj = tj.paper_experiment()
+    q, v, a = traj.sample(2.5)  # the master's call goes this way, and is the quintic's
+    for k, name in enumerate(traj.joint_names):
+        q0, q1 = tj.PAPER_EXPERIMENT_RANGES_RAD[name.split('_', 1)[1]]
+        assert q[k] == pytest.approx((q0 + q1) / 2, abs=1e-12)  # rest-to-rest: midpoint
+        assert v[k] == pytest.approx(15 * (q1 - q0) / (8 * 5.0), rel=1e-12)
+        assert a[k] == pytest.approx(0.0, abs=1e-9)

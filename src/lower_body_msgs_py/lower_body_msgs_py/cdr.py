@@ -73,6 +73,21 @@ class _Writer:
         return at
 
 
+def _packer(template: bytes, fields: Sequence[tuple[int, str]]) -> tuple[struct.Struct,
+                                                                          tuple[bytes, ...]]:
+    """One ``struct.Struct`` that writes a whole message: ``fields`` ((offset, format), in
+    order) packed in, the template's bytes around them as its fixed ``s`` fields (returned
+    too, for ``pack``: fixed, field values, fixed, ..., fixed). One ``pack`` of a message
+    costs ~2 µs here, patching a copy of the template field by field 2-3 times that."""
+    fmt, pos, fixed = '<', 0, []
+    for at, kind in fields:
+        fmt += f'{at - pos}s{kind}'
+        fixed.append(template[pos:at])
+        pos = at + struct.calcsize('<' + kind)
+    fixed.append(template[pos:])
+    return struct.Struct(f'{fmt}{len(template) - pos}s'), tuple(fixed)
+
+
 def _stamp_fields(stamp_ns: int) -> tuple[int, int]:
     return stamp_ns // NS_PER_S, stamp_ns % NS_PER_S
 
@@ -81,8 +96,8 @@ class JointStateWriter:
     """``sensor_msgs/JointState`` with fixed names and fixed sequence lengths, serialized.
 
     The bytes around the values (frame id, names, counts, padding) are laid out once;
-    :meth:`serialize` packs them, the stamp and the values in one ``struct.pack`` (2 µs for
-    the sim's 10-joint message here, 7 µs patching a copy of the template).
+    :meth:`serialize` packs them, the stamp and the values in one ``struct.pack``
+    (:func:`_packer`: 2.1 µs for the sim's 10-joint message here, 7.1 µs patching a copy).
     """
 
     def __init__(self, names: Sequence[str], n_position: int, n_velocity: int,
@@ -98,17 +113,9 @@ class JointStateWriter:
         self.value_offsets = tuple(w.float64s(n) for n in self.lengths)
         self._template = bytes(w.buf)
         self.padding = tuple(w.padding)  # free bytes (rmw leaves them uninitialised)
-        # One struct.pack writes the whole message: the template's bytes between the stamp
-        # and the three sequences' values are fixed fields of it ('s').
-        fields = [(self._stamp_at, 8, 'iI')] + [(a, 8 * n, f'{n}d') for a, n
-                                                in zip(self.value_offsets, self.lengths)]
-        fmt, pos, self._fixed = '<', 0, []
-        for start, size, kind in fields:
-            fmt += f'{start - pos}s{kind}'
-            self._fixed.append(self._template[pos:start])
-            pos = start + size
-        self._fixed.append(self._template[pos:])
-        self._struct = struct.Struct(f'{fmt}{len(self._template) - pos}s')
+        self._struct, self._fixed = _packer(
+            self._template, [(self._stamp_at, 'iI')]
+            + [(a, f'{n}d') for a, n in zip(self.value_offsets, self.lengths)])
 
     def serialize(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The message's CDR bytes; each value sequence must have its declared length."""
@@ -181,7 +188,7 @@ class SetpointWriter:
     """One joint's set-point as the one-joint, one-point ``trajectory_msgs/JointTrajectory``
     of ``conversions.setpoint_msg``, serialized: the stamp, the four values (position,
     velocity, acceleration, feed-forward effort) and ``time_from_start`` (the validity)
-    are written into a copy of a template; :meth:`fields` reads them back from a message of
+    are packed into a template's layout; :meth:`fields` reads them back from a message of
     exactly this layout."""
 
     def __init__(self, joint: str):
@@ -203,16 +210,19 @@ class SetpointWriter:
                              (self._duration_at, self._duration_at + 8)]
             + [(at, at + 8) for at in self._values_at] + [(i, i + 1) for i in self.padding])
         self._length = len(self._template)
+        self._struct, self._fixed = _packer(
+            self._template, [(self._stamp_at, 'iI')] + [(at, 'd') for at in self._values_at]
+            + [(self._duration_at, 'iI')])
 
     def serialize(self, sp: Setpoint) -> bytes:
-        """The CDR bytes of ``conversions.setpoint_msg(joint, sp)``."""
-        buf = bytearray(self._template)
-        _STAMP_LE.pack_into(buf, self._stamp_at, *_stamp_fields(sp.stamp_ns))
-        for at, value in zip(self._values_at, (sp.position_rad, sp.velocity_rad_s,
-                                               sp.acceleration_rad_s2, sp.feedforward_nm)):
-            _F64_LE.pack_into(buf, at, value)
-        _STAMP_LE.pack_into(buf, self._duration_at, *_stamp_fields(sp.valid_for_ns))
-        return bytes(buf)
+        """The CDR bytes of ``conversions.setpoint_msg(joint, sp)`` (one ``struct.pack``:
+        :func:`_packer`)."""
+        f0, f1, f2, f3, f4, f5, f6 = self._fixed
+        t, valid = sp.stamp_ns, sp.valid_for_ns
+        return self._struct.pack(f0, t // NS_PER_S, t % NS_PER_S, f1, sp.position_rad, f2,
+                                 sp.velocity_rad_s, f3, sp.acceleration_rad_s2, f4,
+                                 sp.feedforward_nm, f5, valid // NS_PER_S, valid % NS_PER_S,
+                                 f6)
 
     def fields(self, raw: bytes) -> tuple[int, tuple[float, float, float, float], int] | None:
         """(stamp [ns], the four values, validity [ns]) of a message with exactly this
