@@ -65,7 +65,8 @@ def test_the_c_extensions_are_built_and_installed(workspace):
         pytest.skip('no C compiler here')
     for pkg, module in (('lower_body_msgs_py', '_rclhot'), ('lower_body_msgs_py', '_deadline'),
                         ('lower_body_msgs_py', '_rxcalls'), ('joint_slave', '_fasttick'),
-                        ('lower_body_sim', '_effortgate'), ('lower_body_sim', '_shaping')):
+                        ('lower_body_sim', '_effortgate'), ('lower_body_sim', '_shaping'),
+                        ('lower_body_sim', '_nominalstep')):
         built = list((workspace / 'install' / pkg).glob(f'lib/python3*/site-packages/{pkg}/'
                                                         f'{module}*.so'))
         assert built, f'{pkg}.{module} was not built by colcon'

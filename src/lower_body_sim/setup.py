@@ -23,9 +23,16 @@ _effort_gate = Extension(f'{package_name}._effortgate',
 _shaping = Extension(f'{package_name}._shaping', sources=[f'{package_name}/_shaping.c'],
                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
+# The sim's nominal step in C (lower_body_sim/_nominalstep.c, see nominal_step.py): Python's
+# C API only. Optional: without it the sim steps in Python.
+_nominal_step = Extension(f'{package_name}._nominalstep',
+                          sources=[f'{package_name}/_nominalstep.c'],
+                          extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
+                          optional=True)
+
 setup(
     name=package_name,
-    ext_modules=[_effort_gate, _shaping],
+    ext_modules=[_effort_gate, _shaping, _nominal_step],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

@@ -39,6 +39,7 @@ from std_msgs.msg import Empty
 
 from .effort_gate import in_c, make_effort_gate
 from .lockstep import ResendBackoff, StepBarrier
+from .nominal_step import make_nominal_step
 from .physics import PybulletLowerBody
 from .probe import StepProbe
 from .sensor import Sensor, SensorModel
@@ -219,6 +220,7 @@ class SimNode(Node):
                              and receive_thread_available()
                              and os.environ.get(RECEIVE_THREAD_ENV, '1') != '0')
         self._command_subs = dict(zip(self.driven, command_subs, strict=True))
+        self._nominal_step = make_nominal_step(self)  # the nominal step in C, or None
         self.receive_thread_ticks = ((ReceiveThreadCallbacks(self, command_subs),)
                                      if in_receive_thread else ())
         # Shutting the context down deletes DDS entities, which Fast DDS cannot do from
@@ -319,6 +321,8 @@ class SimNode(Node):
                 - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
 
     def _advance(self, efforts: np.ndarray) -> None:
+        if self._nominal_step is not None and self._nominal_step(efforts):
+            return  # the nominal case, this method's path in C (nominal_step.py)
         if self.braked.any():
             self._brake_at[~self.braked] = np.nan  # a brake released forgets where it engaged
             for i in np.flatnonzero(self.braked):
@@ -439,6 +443,10 @@ class SimNode(Node):
         q_m, v_m = self.sensor.read(q, v)
         states = self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied)
         self._publish_states(states)  # the lockstep's critical path first
+        self._publish_tail(states)
+
+    def _publish_tail(self, states: bytes) -> None:
+        """After /joint_states: its task-rate copy and /clock when due, the probe's time."""
         if self.pub_task_states is not None and self.step % self.task_state_period == 0:
             self.pub_task_states.publish(states)
         if self.step % self.clock_period_steps == 0:
