@@ -238,7 +238,8 @@ class SimNode(Node):
                  and executor_kind() == 'lean' else '')
         self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
                                f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}, '
-                               f'effort commands in {gate}{where}')
+                               f'effort commands in {gate}{where}, step in '
+                               f'{"C" if self._nominal_step is not None else "Python"}')
         self.barrier.open(0)
         if self._started:
             self._publish_state()
