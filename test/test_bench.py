@@ -84,3 +84,24 @@ def test_the_cpu_ceiling_is_the_cores_over_the_cpu_spent_per_step():
     assert cpu_us_per_step(cpu, 2000.0) == pytest.approx(550.0)  # same CPU, twice the steps
     assert math.isnan(cpu_us_per_step(cpu, 0.0))   # a stack that made no step: no figure
     assert math.isnan(cpu_ceiling_steps_per_s(math.nan, 2))
+
+
+def test_the_stack_configurations_take_turns_so_a_slow_minute_hits_each_alike(monkeypatch):
+    """bench_stack runs every configuration once per repeat, in turn (not each three times
+    in a row), and summarises each from its own runs."""
+    import lower_body_master.bench.distributed as distributed
+    from lower_body_master.bench.__main__ import bench_stack
+    order = []
+
+    def fake_run(legs, mode, clock_mode, dt, window_s):
+        order.append((legs, mode))
+        return distributed.StackRun(legs, mode, clock_mode, dt, window_s, 100,
+                                    100.0 * len(order), {}, 0.0,
+                                    cpu_percent={'sim': 50.0}, peak_rss_mb={'sim': 1.0})
+
+    monkeypatch.setattr(distributed, 'run_stack', fake_run)
+    configs = [('right', 'ppd', 'lockstep', 1e-3), ('both', 'ctc', 'lockstep', 1e-3)]
+    out = bench_stack(configs, repeat=3, window_s=1.0)
+    assert order == [('right', 'ppd'), ('both', 'ctc')] * 3
+    assert out['N5-ppd']['steps_per_s']['samples'] == [100.0, 300.0, 500.0]
+    assert out['N10-ctc']['steps_per_s']['samples'] == [200.0, 400.0, 600.0]

@@ -99,18 +99,20 @@ def cpu_ceiling_steps_per_s(us_per_step: float, cores: int) -> float:
 
 
 def bench_stack(configs, repeat: int, window_s: float) -> dict[str, dict]:
-    """The distributed stack for each (legs, mode, clock_mode, dt_s)."""
+    """The distributed stack for each (legs, mode, clock_mode, dt_s): every configuration in
+    turn, ``repeat`` times, so that the host's drifting speed hits each alike (run three
+    times in a row, one configuration once took a slow minute alone: N5-ctc 1017 steps/s
+    while N5-ppd, before it, made 1799)."""
     from .distributed import run_stack
-    out = {}
-    for legs, mode, clock_mode, dt in configs:
-        n = 5 if legs == 'right' else 10
-        key = f'N{n}-{mode}' if clock_mode == 'lockstep' else f'N{n}-{mode}-{round(1 / dt)}Hz'
-        runs = []
-        for _ in range(repeat):
+    keys = [f'N{5 if legs == "right" else 10}-{mode}' if clock_mode == 'lockstep'
+            else f'N{5 if legs == "right" else 10}-{mode}-{round(1 / dt)}Hz'
+            for legs, mode, clock_mode, dt in configs]
+    runs: dict[str, list] = {key: [] for key in keys}
+    for _ in range(repeat):
+        for key, (legs, mode, clock_mode, dt) in zip(keys, configs, strict=True):
             _log(f'{clock_mode} {key} ...')
-            runs.append(run_stack(legs, mode, clock_mode, dt, window_s=window_s))
-        out[key] = _stack_summary(runs)
-    return out
+            runs[key].append(run_stack(legs, mode, clock_mode, dt, window_s=window_s))
+    return {key: _stack_summary(runs[key]) for key in keys}
 
 
 def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
