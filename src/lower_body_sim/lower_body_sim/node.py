@@ -236,7 +236,8 @@ class SimNode(Node):
         gate = 'C' if all(map(in_c, self._command_callbacks.values())) else 'Python'
         where = (', in the receive thread' if self.receive_thread_ticks
                  and executor_kind() == 'lean' else '')
-        self.get_logger().info(f'sim: {len(self.driven)} driven joints, {self.clock_mode}, '
+        self.get_logger().info(f'sim: {len(self.driven)} driven '
+                               f'joint{"s" if len(self.driven) != 1 else ""}, {self.clock_mode}, '
                                f'dt={dt * 1e3:.1f} ms, rotor model {"on" if rotor else "off"}, '
                                f'effort commands in {gate}{where}, step in '
                                f'{"C" if self._nominal_step is not None else "Python"}')
@@ -371,9 +372,9 @@ class SimNode(Node):
     def _report_stall(self, now: float) -> None:
         stalled_s = self.resend.since_progress_s(now)
         if stalled_s < self.stall_reported_after_s:
-            if self.stalled_on:
-                self.get_logger().info(f'sim: lockstep going again after {self.stalled_on} '
-                                       'answered')
+            if self.stalled_on:  # answered, or no longer waited for (lost: see its error)
+                self.get_logger().info(f'sim: lockstep going again at step {self.step} (it '
+                                       f'had waited for {self.stalled_on})')
                 self.stalled_on = []
             return
         missing = list(self.barrier.missing)
@@ -395,7 +396,10 @@ class SimNode(Node):
             f'sim: lockstep step {self.step} unanswered for {stalled_s:.1f} s by the slaves '
             f'of {missing} (re-sent {self.resend.resent} times in all): ' + '; '.join(why)
             + '.')
-        self.get_logger().error(self.stall_message)
+        if deaf:  # up and silent: something is wrong
+            self.get_logger().error(self.stall_message)
+        else:  # not started yet (as when a user starts the nodes by hand): sim time waits
+            self.get_logger().warning(self.stall_message)
 
     def _missing_subscribers(self) -> list[str]:
         """The nodes of ``wait_for_nodes`` with no joint-states reader on the graph yet."""
