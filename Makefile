@@ -7,9 +7,9 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PKGS   := lower_body_msgs_py lower_body_description joint_slave lower_body_sim lower_body_master
-# Every C extension's source too: a changed one is rebuilt by the next make.
+# Every C extension's source and header too: a changed one is rebuilt by the next make.
 PKG_FILES := $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml) \
-	$(wildcard $(foreach p,$(PKGS),src/$(p)/$(p)/*.c))
+	$(wildcard $(foreach p,$(PKGS),src/$(p)/$(p)/*.c src/$(p)/$(p)/*.h))
 RUNS   ?= runs
 
 SHELL := bash

@@ -21,12 +21,14 @@ _effort_gate = Extension(f'{package_name}._effortgate',
 # The per-step small-matrix arithmetic of the rotor shaping in C (lower_body_sim/_shaping.c,
 # see physics.py): Python's C API only. Optional: without it numpy does it.
 _shaping = Extension(f'{package_name}._shaping', sources=[f'{package_name}/_shaping.c'],
+                     depends=[f'{package_name}/_step_math.h'],
                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
 # The sim's nominal step in C (lower_body_sim/_nominalstep.c, see nominal_step.py): Python's
 # C API only. Optional: without it the sim steps in Python.
 _nominal_step = Extension(f'{package_name}._nominalstep',
                           sources=[f'{package_name}/_nominalstep.c'],
+                          depends=[f'{package_name}/_step_math.h'],
                           extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
                           optional=True)
 

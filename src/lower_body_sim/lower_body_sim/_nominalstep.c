@@ -24,6 +24,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "_step_math.h"
+
 #define MAX_N 64
 
 typedef struct {
@@ -76,20 +78,8 @@ static int intern_all(void)
     return 0;
 }
 
-/* --- small helpers ------------------------------------------------------------------------ */
+/* --- small helpers (Buf, release, limit_one: _step_math.h) -------------------------------- */
 
-typedef struct {
-    Py_buffer view;
-    int held;
-} Buf;
-
-static void release(Buf *b)
-{
-    if (b->held) {
-        PyBuffer_Release(&b->view);
-        b->held = 0;
-    }
-}
 
 /* obj as a 1-d buffer of format fmt ("d", "?", or "q" for int64), writable if asked;
  * 0 if it is not one (no exception), -1 on an error. */
@@ -401,9 +391,7 @@ static int take_step(NominalStep *self, Ctx *x)
     /* PybulletLowerBody.step: _limit, then apply's K tau[d] + c, then pybullet */
     if ((limited = new_array(self, n, &lim)) == NULL) { goto done; }
     for (Py_ssize_t i = 0; i < n; i++) {
-        double t = *d_at(&x->efforts, i), lo = *d_at(&x->neg_peak, i), hi = *d_at(&x->peak, i);
-        double l = t < lo ? lo : t;
-        l = l > hi ? hi : l;
+        double l = limit_one(*d_at(&x->efforts, i), *d_at(&x->neg_peak, i), *d_at(&x->peak, i));
         *d_at(&lim, i) = *c_at(&x->driven, i) ? l : 0.0;
     }
     if ((forces = PyList_New(m)) == NULL) { goto done; }

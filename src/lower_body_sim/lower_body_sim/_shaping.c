@@ -17,20 +17,10 @@
 #include <math.h>
 #include <string.h>
 
+#include "_step_math.h"
+
 #define MAX_N 32
 
-typedef struct {
-    Py_buffer view;
-    int held;
-} Buf;
-
-static void release(Buf *b)
-{
-    if (b->held) {
-        PyBuffer_Release(&b->view);
-        b->held = 0;
-    }
-}
 
 /* A float64 (or, with is_index, int64) array of ndim dimensions, writable if asked. */
 static int get(PyObject *obj, Buf *b, int ndim, int writable, int is_index, const char *what)
@@ -263,8 +253,7 @@ static PyObject *limit(PyObject *self, PyObject *args)
         }
     }
     for (Py_ssize_t i = 0; i < n; i++) {
-        double t = at1(&tau, i), l = t < at1(&lo, i) ? at1(&lo, i) : t;
-        l = l > at1(&hi, i) ? at1(&hi, i) : l;
+        double t = at1(&tau, i), l = limit_one(t, at1(&lo, i), at1(&hi, i));
         int is_driven = *bool1(&driven, i) != 0;
         *bool1(&clamped, i) = is_driven && l != t;
         *ref1(&out, i) = is_driven ? l : 0.0;
