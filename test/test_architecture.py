@@ -93,3 +93,21 @@ def test_package_xml_declares_every_package_of_ours_it_imports(package):
     assert root.findtext('name') == package
     assert used <= declared, sorted(used - declared)
     assert (declared & OURS) <= ALLOWED[package], sorted((declared & OURS) - ALLOWED[package])
+
+
+# Compiled code is a kernel or generic runtime: it takes what it needs as arguments and
+# typed objects, and reads or writes no Python object's attribute by name.
+BY_NAME = ('PyObject_GetAttr', 'PyObject_SetAttr', 'PyObject_DelAttr', 'PyObject_HasAttr',
+           'PyObject_CallMethod', 'PyObject_VectorcallMethod', 'PyUnicode_InternFromString',
+           '_PyObject_GetAttrId', 'PyObject_GenericGetAttr')
+#: Packages whose compiled code is held to it (the sim's joins once its step is typed).
+TYPED_COMPILED = ('lower_body_msgs_py', 'lower_body_control', 'lower_body_runtime',
+                  'joint_slave', 'lower_body_master')
+
+
+@pytest.mark.parametrize('package', TYPED_COMPILED)
+def test_compiled_code_reads_no_attribute_by_name(package):
+    sources = sorted((SRC / package / package).glob('*.[ch]'))
+    wrong = {str(p.relative_to(SRC)): found for p in sources
+             if (found := [name for name in BY_NAME if name in p.read_text()])}
+    assert not wrong, wrong

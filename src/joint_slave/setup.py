@@ -26,12 +26,14 @@ def _ros_prefix() -> Path:
     return Path(sys.prefix)
 
 
-# The slave's nominal servo tick in C (joint_slave/_fasttick.c, see fast_tick.py), against
+# The slave's nominal servo tick in C (joint_slave/_fasttick.c, see fast_tick.py) and its
+# typed loop state (_loopstate.c, the twin of loop_state.py), against
 # rcl's headers and libraries from the ROS wheels (the environment's include/ and lib/), as
 # lower_body_msgs_py's _rclhot. Optional: without it the slave ticks in Python.
 _prefix = _ros_prefix()
 _fast_tick = Extension(
-    f'{package_name}._fasttick', sources=[f'{package_name}/_fasttick.c'],
+    f'{package_name}._fasttick',
+    sources=[f'{package_name}/_fasttick.c', f'{package_name}/_loopstate.c'],
     include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
     library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
     libraries=['rcl', 'rmw', 'rcutils'],

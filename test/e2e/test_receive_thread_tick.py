@@ -93,7 +93,7 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
                     time.sleep(0.0002)  # filed, or kept for Python (the step then is too)
             raw = serialize_message(joint_states(k * STEP_NS, 0.2 * (k % 50) / 50))
             reference._on_joint_states_raw(raw)
-            expected.append(reference._last_command)
+            expected.append(reference.loop.last_command)
             states.publish(raw)
             end = time.monotonic() + 2
             while len(answers) < len(expected) and time.monotonic() < end:

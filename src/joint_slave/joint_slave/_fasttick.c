@@ -11,12 +11,14 @@
  * set-point or one that is due in lockstep, a stale one, an absurd or over-speed reading,
  * a non-finite value anywhere, a latched or de-energised servo, a lost sensor or master,
  * a listener on the state topic) goes to the Python callback untouched, before anything is
- * changed. The node's state is the node's: this reads it and, after a tick, writes what the
- * Python tick writes, through the same attributes, except the reading and the output,
- * which the node builds from here when it needs them (SlaveNode._take_c_tick).
+ * changed. The loop's state is one typed object the node and its servo use too
+ * (_loopstate.h, the twin of loop_state.LoopState): this reads its fields and, after a
+ * tick, writes what the Python tick writes, except the reading and the output, which the
+ * node builds from here when it needs them (SlaveNode._take_c_tick). Everything else it
+ * needs is handed to it: the servo's constants, the message layouts, the functions that
+ * give the publishers' handles.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "_loopstate.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -43,17 +45,11 @@ typedef struct {
     int saturated;
 } Tick;
 
-/* What a tick needs to know of the node, read by read_snap() from its attributes (with the
+/* What a tick needs to know of the loop, read by read_snap() from the LoopState (with the
  * GIL): the GIL-held callback reads it at each message, resume() once for the receive
- * thread. MAX_* bound what is kept; a node beyond them is not nominal (Python ticks). */
+ * thread. MAX_* bound what is kept; a layout beyond them is not nominal (Python ticks). */
 #define MAX_SEGMENTS 32
 #define MAX_SKELETON 4096
-#define MAX_SETPOINTS 16
-
-typedef struct {
-    long long stamp, valid_for;
-    double position, velocity, acceleration, feedforward;
-} Sp;
 
 /* A message layout as cdr.py's _skeleton() describes it: its length and every byte but
  * the stamps, values and padding. Two messages of one length and skeleton have one layout. */
@@ -64,10 +60,15 @@ typedef struct {
     unsigned char skeleton[MAX_SKELETON];
 } Layout;
 
+/* The /joint_states reader's known layout, and its joint's offsets (set_layout). */
 typedef struct {
-    int nominal;         /* no flag of the node sends this message to Python */
-    Layout js;           /* the /joint_states reader's known layout, and its offsets */
-    Py_ssize_t at[3];
+    Layout layout;
+    Py_ssize_t at[3];    /* position, velocity, effort; -1: none */
+} EntryLayout;
+
+typedef struct {
+    int nominal;         /* no flag of the loop sends this message to Python */
+    const EntryLayout *js; /* the FastTick's (changed only by set_layout, paused) */
     long long last_stamp;
     int lockstep, state_readers;
     int n_sp, keep;
@@ -89,15 +90,15 @@ typedef struct {
 
 typedef struct {
     PyObject_HEAD
-    PyObject *node;         /* the SlaveNode */
-    PyObject *fallback;     /* its Python callback, bytes -> None */
-    PyObject *constants_fn; /* servo -> tuple of K_COUNT floats */
+    LoopStateObject *loop;  /* the loop's state, shared with the node and its servo */
+    PyObject *fallback;     /* the node's Python callback, bytes -> None */
     PyObject *make_reading; /* JointReading */
     PyObject *make_output;  /* (t, q, v, effort, error, current, voltage, saturated) ->
                                ServoOutput of a TRACK tick */
     PyObject *error_type;   /* rclpy's RCLError */
-    PyObject *servo_key;    /* (servo, servo.config) the constants were read for */
-    double k[K_COUNT];
+    PyObject *effort_pointer, *state_pointer; /* () -> the rcl publisher's address */
+    double k[K_COUNT];      /* the servo's constants */
+    EntryLayout js;         /* the /joint_states layout (set_layout); length -1: none */
     unsigned char *effort_template; /* the effort message, stamp and value to patch */
     Py_ssize_t effort_len, effort_stamp_at, effort_value_at;
     unsigned char *state_template;  /* the servo-state message (set_state_template), its */
@@ -133,111 +134,20 @@ typedef struct {
     /* --- set-points filed in the receive thread (attach() with their reader) --- */
     const rcl_subscription_t *sp_sub;
     rcl_serialized_message_t sp_msg;
-    Layout sp_layout;                         /* the master's (SlaveNode._setpoint_layout), */
+    Layout sp_layout;                         /* the master's set-point layout, */
     Py_ssize_t sp_stamp_at, sp_values_at[4], sp_duration_at; /* and its offsets */
-    PyObject *make_setpoint;                  /* Setpoint */
     int sp_filed;                             /* armed_snap->sp changed since resume() */
     Queue sp_queue;                           /* for Python (take_setpoints) */
     long long rx_filed, rx_duplicates, sp_handoffs, sp_dropped;
 } FastTick;
 
-static PyObject *s_last_stamp, *s_last_command, *s_sensor_lost, *s_master_lost,
-    *s_state_readers, *s_woken, *s_lockstep, *s_servo, *s_setpoints, *s_reader, *s_items,
-    *s_length, *s_segments, *s_known, *s_energised, *s_latched, *s_config, *s_stamp_ns,
-    *s_position, *s_velocity, *s_acceleration, *s_feedforward, *s_valid_for, *s_pub_effort,
-    *s_handle_attr, *s_pointer, *s_waiting, *s_hold, *s_ticks,
-    *s_saturated_ticks, *s_last_wall, *s_tick_in_c, *s_pub_state, *s_keep, *s_sp_layout,
-    *s_stamp_at, *s_values_at, *s_duration_at;
-
 /* ServoMode.TRACK (servo.py): the only mode a tick taken here is in. */
 #define MODE_TRACK 1
-
-static int intern_all(void)
-{
-#define I(var, text) if (!(var = PyUnicode_InternFromString(text))) return -1
-    I(s_last_stamp, "_last_stamp"); I(s_last_command, "_last_command");
-    I(s_sensor_lost, "sensor_lost"); I(s_master_lost, "_master_lost");
-    I(s_state_readers, "_state_readers"); I(s_woken, "_woken_by_setpoints");
-    I(s_lockstep, "lockstep"); I(s_servo, "servo"); I(s_setpoints, "_setpoints");
-    I(s_reader, "_joint_states_reader"); I(s_items, "items"); I(s_length, "_length");
-    I(s_segments, "_segments"); I(s_known, "_known"); I(s_energised, "energised");
-    I(s_latched, "latched"); I(s_config, "config"); I(s_stamp_ns, "stamp_ns");
-    I(s_position, "position_rad"); I(s_velocity, "velocity_rad_s");
-    I(s_acceleration, "acceleration_rad_s2"); I(s_feedforward, "feedforward_nm");
-    I(s_valid_for, "valid_for_ns"); I(s_pub_effort, "pub_effort");
-    I(s_handle_attr, "handle"); I(s_pointer, "pointer");
-    I(s_waiting, "_waiting_since"); I(s_hold, "_hold_position"); I(s_ticks, "ticks");
-    I(s_saturated_ticks, "saturated_ticks"); I(s_last_wall, "_last_reading_wall");
-    I(s_tick_in_c, "_tick_in_c"); I(s_pub_state, "pub_state"); I(s_keep, "keep");
-    I(s_sp_layout, "_setpoint_layout"); I(s_stamp_at, "_stamp_at");
-    I(s_values_at, "_values_at"); I(s_duration_at, "_duration_at");
-#undef I
-    return 0;
-}
 
 /* Python's max(x, y) and min(x, y) for two floats: the first unless the second is
  * strictly greater (smaller). Not fmax/fmin, which may differ on signed zeros. */
 static inline double py_max(double x, double y) { return y > x ? y : x; }
 static inline double py_min(double x, double y) { return y < x ? y : x; }
-
-static double get_double(PyObject *obj, PyObject *name, int *ok)
-{
-    PyObject *v = PyObject_GetAttr(obj, name);
-    if (v == NULL) { *ok = 0; return 0.0; }
-    double d = PyFloat_AsDouble(v);
-    Py_DECREF(v);
-    if (d == -1.0 && PyErr_Occurred()) { *ok = 0; }
-    return d;
-}
-
-static long long get_ll(PyObject *obj, PyObject *name, int *ok)
-{
-    PyObject *v = PyObject_GetAttr(obj, name);
-    if (v == NULL) { *ok = 0; return 0; }
-    long long x = PyLong_AsLongLong(v);
-    Py_DECREF(v);
-    if (x == -1 && PyErr_Occurred()) { *ok = 0; }
-    return x;
-}
-
-/* 1 true, 0 false, -1 error */
-static int get_truth(PyObject *obj, PyObject *name)
-{
-    PyObject *v = PyObject_GetAttr(obj, name);
-    if (v == NULL) { return -1; }
-    int t = PyObject_IsTrue(v);
-    Py_DECREF(v);
-    return t;
-}
-
-static int refresh_constants(FastTick *self, PyObject *servo)
-{
-    PyObject *config = PyObject_GetAttr(servo, s_config);
-    if (config == NULL) { return -1; }
-    if (self->servo_key != NULL && PyTuple_GET_ITEM(self->servo_key, 0) == servo
-            && PyTuple_GET_ITEM(self->servo_key, 1) == config) {
-        Py_DECREF(config);
-        return 0;
-    }
-    PyObject *values = PyObject_CallOneArg(self->constants_fn, servo);
-    if (values == NULL) { Py_DECREF(config); return -1; }
-    if (!PyTuple_Check(values) || PyTuple_GET_SIZE(values) != K_COUNT) {
-        PyErr_SetString(PyExc_ValueError, "constants(servo) must return the tuple of K_COUNT");
-        Py_DECREF(values); Py_DECREF(config);
-        return -1;
-    }
-    for (int i = 0; i < K_COUNT; ++i) {
-        double d = PyFloat_AsDouble(PyTuple_GET_ITEM(values, i));
-        if (d == -1.0 && PyErr_Occurred()) { Py_DECREF(values); Py_DECREF(config); return -1; }
-        self->k[i] = d;
-    }
-    Py_DECREF(values);
-    PyObject *key = PyTuple_Pack(2, servo, config);
-    Py_DECREF(config);
-    if (key == NULL) { return -1; }
-    Py_XSETREF(self->servo_key, key);
-    return 0;
-}
 
 static double read_f64(const unsigned char *p, int little)
 {
@@ -317,23 +227,12 @@ static PyObject *hand_over(FastTick *self, PyObject *raw)
     return PyObject_CallOneArg(self->fallback, raw);
 }
 
-static int set_attr_steal(PyObject *obj, PyObject *name, PyObject *value)
-{
-    if (value == NULL) { return -1; }
-    int r = PyObject_SetAttr(obj, name, value);
-    Py_DECREF(value);
-    return r;
-}
-
-/* The rcl publisher of node.<attr> (rclpy's Publisher), or NULL with an exception. */
-static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *node, PyObject *attr,
+/* The rcl publisher whose address pointer_fn() gives (rclpy's handle: it raises once the
+ * publisher is destroyed), or NULL with an exception. */
+static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *pointer_fn,
                                            const char *what)
 {
-    PyObject *pub = PyObject_GetAttr(node, attr);
-    PyObject *inner = pub ? PyObject_GetAttr(pub, s_handle_attr) : NULL;
-    PyObject *ptr = inner ? PyObject_GetAttr(inner, s_pointer) : NULL; /* raises if destroyed */
-    Py_XDECREF(pub);
-    Py_XDECREF(inner);
+    PyObject *ptr = PyObject_CallNoArgs(pointer_fn);
     if (ptr == NULL) { return NULL; }
     const rcl_publisher_t *publisher = PyLong_AsVoidPtr(ptr);
     Py_DECREF(ptr);
@@ -347,17 +246,14 @@ static const rcl_publisher_t *publisher_of(FastTick *self, PyObject *node, PyObj
     return publisher;
 }
 
-/* obj.<_length> and obj.<_segments> (cdr.py's _skeleton: (start, end, bytes) each) into
- * l; 0 if obj has none this can keep (then no message is of it here). */
-static int read_segments(PyObject *obj, Layout *l)
+/* A layout as cdr.py's layout() gives it: its length and segments ((start, end, bytes)
+ * each) into l; 0 if it is none this can keep (then no message is of it here). */
+static int read_segments(PyObject *length_obj, PyObject *segments, Layout *l)
 {
-    int ok = 1;
     l->length = -1;
     l->n_segments = 0;
-    long long length = get_ll(obj, s_length, &ok);
-    if (!ok) { PyErr_Clear(); return 0; }
-    PyObject *segments = PyObject_GetAttr(obj, s_segments);
-    if (segments == NULL) { PyErr_Clear(); return 0; }
+    long long length = PyLong_AsLongLong(length_obj);
+    if (length == -1 && PyErr_Occurred()) { PyErr_Clear(); return 0; }
     int fits = PyTuple_Check(segments) && PyTuple_GET_SIZE(segments) <= MAX_SEGMENTS;
     Py_ssize_t used = 0;
     for (Py_ssize_t i = 0; fits && i < PyTuple_GET_SIZE(segments); ++i) {
@@ -375,7 +271,6 @@ static int read_segments(PyObject *obj, Layout *l)
         used += PyBytes_GET_SIZE(b);
         l->n_segments = (int)i + 1;
     }
-    Py_DECREF(segments);
     if (!fits || length < 12) { l->n_segments = 0; return 0; } /* 12: CDR header, a stamp */
     l->length = (Py_ssize_t)length;
     return 1;
@@ -393,94 +288,57 @@ static int same_layout(const Layout *l, const unsigned char *buf, Py_ssize_t len
     return 1;
 }
 
-/* The /joint_states reader's known layout into s (its length, skeleton and the offsets of
- * this joint's entry); 0 if it has none this can keep. */
-static int read_layout(PyObject *reader, Snap *s)
+/* JointEntryReader.layout() into e: None, or (length, segments, (at_p, at_v, at_e)); 0
+ * if it is none this can keep. */
+static int parse_entry_layout(PyObject *layout, EntryLayout *e)
 {
-    if (!read_segments(reader, &s->js)) { return 0; }
-    Py_ssize_t length = s->js.length;
-    s->js.length = -1;
-    PyObject *known = PyObject_GetAttr(reader, s_known);
-    if (known == NULL) { PyErr_Clear(); return 0; }
-    /* (stamp struct, f64 struct, names, counts, index, (at_p, at_v, at_e)) */
-    if (!PyTuple_Check(known) || PyTuple_GET_SIZE(known) != 6
-            || !PyTuple_Check(PyTuple_GET_ITEM(known, 5))
-            || PyTuple_GET_SIZE(PyTuple_GET_ITEM(known, 5)) != 3) {
-        Py_DECREF(known);
+    e->layout.length = -1;
+    if (!PyTuple_Check(layout) || PyTuple_GET_SIZE(layout) != 3
+            || !PyTuple_Check(PyTuple_GET_ITEM(layout, 2))
+            || PyTuple_GET_SIZE(PyTuple_GET_ITEM(layout, 2)) != 3
+            || !read_segments(PyTuple_GET_ITEM(layout, 0), PyTuple_GET_ITEM(layout, 1),
+                              &e->layout)) {
+        e->layout.length = -1;
         return 0;
     }
-    PyObject *offsets = PyTuple_GET_ITEM(known, 5);
+    Py_ssize_t length = e->layout.length;
+    PyObject *offsets = PyTuple_GET_ITEM(layout, 2);
     for (int i = 0; i < 3; ++i) {
         PyObject *o = PyTuple_GET_ITEM(offsets, i);
-        s->at[i] = o == Py_None ? -1 : PyLong_AsSsize_t(o);
-        if (s->at[i] == -1 && PyErr_Occurred()) { PyErr_Clear(); Py_DECREF(known); return 0; }
-        if (s->at[i] + 8 > length) { Py_DECREF(known); return 0; }
+        e->at[i] = o == Py_None ? -1 : PyLong_AsSsize_t(o);
+        if ((e->at[i] == -1 && PyErr_Occurred()) || e->at[i] + 8 > length) {
+            PyErr_Clear();
+            e->layout.length = -1;
+            return 0;
+        }
     }
-    Py_DECREF(known);
-    s->js.length = length;
     return 1;
 }
 
-/* What a tick needs of the node, into s (the GIL held): 0, or -1 with an exception.
- * s->nominal is 0 where a flag of the node sends every new step to Python: a lost sensor
- * or master, a state listener without the state template, a lockstep wait (or its first
- * tick), a de-energised or latched servo, more set-points than this keeps. */
-static int read_snap(FastTick *self, PyObject *node, Snap *s)
+/* What a tick needs of the loop, into s (the GIL held). s->nominal is 0 where a flag of
+ * the loop sends every new step to Python: a lost sensor or master, a state listener
+ * without the state template, a lockstep wait (or its first tick), a de-energised or
+ * latched servo, no layout known. */
+static void read_snap(FastTick *self, Snap *s)
 {
-    int ok = 1, flag;
+    const LoopStateObject *loop = self->loop;
+    const SetpointBufferObject *buffer = loop->setpoints;
     s->nominal = 0;
-    s->n_sp = 0;
+    s->js = &self->js;
     s->effort_pub = s->state_pub = NULL;
-    s->last_stamp = get_ll(node, s_last_stamp, &ok);
-    if (!ok) { return -1; }
-    PyObject *reader = PyObject_GetAttr(node, s_reader);
-    if (reader == NULL) { return -1; }
-    int layout = read_layout(reader, s);
-    Py_DECREF(reader);
-    if ((flag = get_truth(node, s_sensor_lost)) != 0) { return flag < 0 ? -1 : 0; }
-    if ((flag = get_truth(node, s_master_lost)) != 0) { return flag < 0 ? -1 : 0; }
-    s->state_readers = get_truth(node, s_state_readers);
-    if (s->state_readers < 0) { return -1; }
-    if (s->state_readers && self->state_template == NULL) { return 0; } /* Python's */
-    if ((flag = get_truth(node, s_woken)) != 0) { return flag < 0 ? -1 : 0; }
-    s->lockstep = get_truth(node, s_lockstep);
-    if (s->lockstep < 0) { return -1; }
-    PyObject *servo = PyObject_GetAttr(node, s_servo);
-    if (servo == NULL) { return -1; }
-    int energised = refresh_constants(self, servo) < 0 ? -1 : get_truth(servo, s_energised);
-    int latched = energised < 0 ? -1 : get_truth(servo, s_latched);
-    Py_DECREF(servo);
-    if (energised < 0 || latched < 0) { return -1; }
+    s->last_stamp = loop->last_stamp;
+    s->state_readers = loop->state_readers != 0;
+    s->lockstep = loop->lockstep;
+    s->keep = buffer->keep;
+    s->n_sp = buffer->n;
+    memcpy(s->sp, buffer->sp, (size_t)buffer->n * sizeof(Sp));
     memcpy(s->k, self->k, sizeof s->k);
-    if (!energised || latched) { return 0; }
-    PyObject *buffer = PyObject_GetAttr(node, s_setpoints);
-    if (buffer == NULL) { return -1; }
-    long long keep = get_ll(buffer, s_keep, &ok);
-    PyObject *items = ok ? PyObject_GetAttr(buffer, s_items) : NULL;
-    Py_DECREF(buffer);
-    if (items == NULL) { return -1; }
-    /* one more than kept fits: filed, before the oldest goes (file_setpoint) */
-    if (!PyList_Check(items) || keep < 1 || keep >= MAX_SETPOINTS
-            || PyList_GET_SIZE(items) > keep) {
-        Py_DECREF(items);
-        return 0;
+    if (loop->sensor_lost || loop->master_lost || loop->woken_by_setpoints
+            || (s->state_readers && self->state_template == NULL)
+            || !loop->energised || loop->latched) {
+        return;
     }
-    s->keep = (int)keep;
-    for (Py_ssize_t i = 0; i < PyList_GET_SIZE(items); ++i) {
-        PyObject *sp = PyList_GET_ITEM(items, i);
-        Sp *c = &s->sp[i];
-        c->stamp = get_ll(sp, s_stamp_ns, &ok);
-        c->valid_for = get_ll(sp, s_valid_for, &ok);
-        c->position = get_double(sp, s_position, &ok);
-        c->velocity = get_double(sp, s_velocity, &ok);
-        c->acceleration = get_double(sp, s_acceleration, &ok);
-        c->feedforward = get_double(sp, s_feedforward, &ok);
-        if (!ok) { Py_DECREF(items); return -1; }
-    }
-    s->n_sp = (int)PyList_GET_SIZE(items);
-    Py_DECREF(items);
-    s->nominal = layout;
-    return 0;
+    s->nominal = self->js.layout.length >= 0;
 }
 
 typedef struct {
@@ -499,8 +357,8 @@ enum { D_PYTHON, D_TICK, D_OLDER, D_RESENT };
 static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decision *d)
 {
     /* --- _on_joint_states_raw: this joint's entry at the reader's known offsets --- */
-    if (!same_layout(&s->js, buf, len)) { return D_PYTHON; }
-    const Py_ssize_t *at = s->at;
+    if (!same_layout(&s->js->layout, buf, len)) { return D_PYTHON; }
+    const Py_ssize_t *at = s->js->at;
     if (at[0] < 0 || at[1] < 0) { return D_PYTHON; } /* rejected there */
     int little = buf[1] == 1;
     int32_t sec = (int32_t)read_u32(buf + 4, little);
@@ -604,50 +462,40 @@ static double monotonic_s(void)
     return (double)now.tv_sec + now.tv_nsec * 1e-9;
 }
 
-/* What n ticks taken here, the last at last_t with command, leave on the node: what the
- * Python tick leaves behind (the GIL held; 0, or -1 with an exception). _reading and
- * _last_output are kept here, built by reading() / output() when the node asks
- * (SlaveNode._take_c_tick). */
-static int write_ticks(PyObject *node, long long n, long long saturated, long long last_t,
-                       PyObject *command)
+/* What n ticks taken here, the last at last_t with command, leave in the loop state:
+ * what the Python tick leaves behind (the GIL held). The reading and the output are kept
+ * here, built by reading() / output() when the node asks (SlaveNode._take_c_tick). */
+static void write_ticks(FastTick *self, long long n, long long saturated, long long last_t,
+                        PyObject *command)
 {
-    int r = 0, ok = 1;
-    r |= PyObject_SetAttr(node, s_tick_in_c, Py_True);
-    r |= PyObject_SetAttr(node, s_waiting, Py_None);
-    PyObject *servo = PyObject_GetAttr(node, s_servo);
-    r |= servo == NULL ? -1 : PyObject_SetAttr(servo, s_hold, Py_None);
-    Py_XDECREF(servo);
-    r |= set_attr_steal(node, s_last_stamp, PyLong_FromLongLong(last_t));
-    r |= PyObject_SetAttr(node, s_last_command, command);
-    long long ticks = get_ll(node, s_ticks, &ok);
-    long long sat = get_ll(node, s_saturated_ticks, &ok);
-    if (r || !ok) { return -1; }
-    if (set_attr_steal(node, s_ticks, PyLong_FromLongLong(ticks + n)) < 0
-            || set_attr_steal(node, s_saturated_ticks,
-                              PyLong_FromLongLong(sat + saturated)) < 0) {
-        return -1;
-    }
-    return 0;
+    LoopStateObject *loop = self->loop;
+    loop->tick_in_c = 1;
+    Py_CLEAR(loop->waiting_since);
+    Py_CLEAR(loop->hold_position);
+    loop->last_stamp = last_t;
+    Py_INCREF(command);
+    Py_XSETREF(loop->last_command, command);
+    loop->ticks += n;
+    loop->saturated_ticks += saturated;
 }
 
 static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
 {
     PyObject *raw;
     if (!PyArg_ParseTuple(args, "O", &raw)) { return NULL; }
-    if (!PyBytes_Check(raw)) { return hand_over(self, raw); }
-    PyObject *node = self->node;
+    if (!PyBytes_Check(raw) || self->loop == NULL) { return hand_over(self, raw); }
     Snap *s = self->call_snap;
-    if (read_snap(self, node, s) < 0) { return NULL; }
+    read_snap(self, s);
     Decision d;
     if (decide(s, (const unsigned char *)PyBytes_AS_STRING(raw), PyBytes_GET_SIZE(raw), &d)
             != D_TICK) {
         return hand_over(self, raw); /* older and re-sent steps too: Python's */
     }
-    const rcl_publisher_t *effort_pub = publisher_of(self, node, s_pub_effort, "effort");
+    const rcl_publisher_t *effort_pub = publisher_of(self, self->effort_pointer, "effort");
     if (effort_pub == NULL) { return NULL; }
     const rcl_publisher_t *state_pub = NULL;
-    if (s->state_readers
-            && (state_pub = publisher_of(self, node, s_pub_state, "servo state")) == NULL) {
+    if (s->state_readers && (state_pub = publisher_of(self, self->state_pointer,
+                                                      "servo state")) == NULL) {
         return NULL;
     }
     pthread_mutex_lock(&self->lock);
@@ -664,11 +512,9 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
         return NULL;
     }
     if (command == NULL) { return NULL; }
-
-    int r = set_attr_steal(node, s_last_wall, PyFloat_FromDouble(monotonic_s()));
-    if (r == 0) { r = write_ticks(node, 1, d.out.saturated, d.t, command); }
+    self->loop->last_reading_wall = monotonic_s();
+    write_ticks(self, 1, d.out.saturated, d.t, command);
     Py_DECREF(command);
-    if (r < 0) { return NULL; }
     Py_RETURN_NONE;
 }
 
@@ -676,15 +522,15 @@ static PyObject *FastTick_call(FastTick *self, PyObject *args, PyObject *kwargs)
  *
  * attach() registers rx_on_message as the /joint_states reader's on-new-message callback
  * (rmw's listener, run in Fast DDS's receive thread). It takes each message and, while
- * armed, decides and ticks on armed_snap, the node's state as resume() read it; a tick,
+ * armed, decides and ticks on armed_snap, the loop state as resume() read it; a tick,
  * an older step and a re-sent one are done there without Python. Anything else, or any
  * message while disarmed, is kept for Python (take_handoff, keep last: the reader's
  * depth is 1), disarms, and triggers rx_guard so the executor wakes. The executor calls
  * pause() before Python runs any callback of the node (the ticks taken here are then
- * written to the node's attributes) and resume() after (armed again if the node is
+ * written to the loop state) and resume() after (armed again if the loop is
  * nominal and nothing waits for Python). With the set-point reader too, rx_on_setpoint
  * files each set-point of the master's layout into armed_snap (file_setpoint: what
- * SetpointBuffer.offer does), written to node._setpoints at pause(); any other, and every
+ * SetpointBuffer.offer does), written to the loop's set-points at pause(); any other, and every
  * one while disarmed, is queued for Python (take_setpoints, in arrival order) and wakes
  * the executor the same way. This thread never takes the GIL; the Python thread holds
  * self->lock only around C code. */
@@ -876,29 +722,30 @@ static void rx_on_setpoint(const void *user_data, size_t number_of_events)
     rx_take(self, &self->sp_sub, &self->sp_msg, rx_handle_setpoint);
 }
 
-/* The master's set-point layout (node._setpoint_layout, a SetpointWriter) into self; where
- * it cannot be read every set-point goes to Python. */
-static void read_setpoint_layout(FastTick *self)
+/* SetpointWriter.layout(): (length, segments, stamp_at, values_at, duration_at), into
+ * self; where it cannot be read every set-point goes to Python. */
+static void read_setpoint_layout(FastTick *self, PyObject *layout)
 {
     Layout *l = &self->sp_layout;
-    PyObject *writer = PyObject_GetAttr(self->node, s_sp_layout);
-    int ok = writer != NULL && read_segments(writer, l);
-    PyObject *values_at = ok ? PyObject_GetAttr(writer, s_values_at) : NULL;
-    PyObject *seq = values_at ? PySequence_Fast(values_at, "_values_at") : NULL;
-    ok = seq != NULL && PySequence_Fast_GET_SIZE(seq) == 4;
+    l->length = -1;
+    if (layout == NULL || !PyTuple_Check(layout) || PyTuple_GET_SIZE(layout) != 5
+            || !read_segments(PyTuple_GET_ITEM(layout, 0), PyTuple_GET_ITEM(layout, 1), l)) {
+        l->length = -1;
+        return;
+    }
     Py_ssize_t at[6] = {-1, -1, -1, -1, -1, -1}; /* stamp, four values, duration */
+    PyObject *seq = PySequence_Fast(PyTuple_GET_ITEM(layout, 3), "values_at");
+    int ok = seq != NULL && PySequence_Fast_GET_SIZE(seq) == 4;
     for (int i = 0; ok && i < 4; ++i) {
         at[1 + i] = PyLong_AsSsize_t(PySequence_Fast_GET_ITEM(seq, i));
     }
+    Py_XDECREF(seq);
     if (ok) {
-        at[0] = get_ll(writer, s_stamp_at, &ok);
-        at[5] = get_ll(writer, s_duration_at, &ok);
+        at[0] = PyLong_AsSsize_t(PyTuple_GET_ITEM(layout, 2));
+        at[5] = PyLong_AsSsize_t(PyTuple_GET_ITEM(layout, 4));
     }
     for (int i = 0; ok && i < 6; ++i) { ok = at[i] >= 0 && at[i] + 8 <= l->length; }
     if (PyErr_Occurred()) { PyErr_Clear(); ok = 0; }
-    Py_XDECREF(seq);
-    Py_XDECREF(values_at);
-    Py_XDECREF(writer);
     if (!ok) { l->length = -1; return; }
     self->sp_stamp_at = at[0];
     memcpy(self->sp_values_at, at + 1, sizeof self->sp_values_at);
@@ -916,10 +763,10 @@ static PyObject *FastTick_attach(FastTick *self, PyObject *args)
     if (PyErr_Occurred()) { return NULL; }
     if (sub == NULL || guard == NULL || !rcl_subscription_is_valid(sub)
             || (sp_ptr != Py_None && (sp_sub == NULL || !rcl_subscription_is_valid(sp_sub)))
-            || (sp_sub != NULL && self->make_setpoint == NULL)) {
+            || self->loop == NULL) {
         rcl_reset_error();
-        PyErr_SetString(PyExc_ValueError, "attach() needs valid subscriptions and guard (and "
-                        "the Setpoint type, given to FastTick(), with the set-point reader)");
+        PyErr_SetString(PyExc_ValueError, "attach() needs valid subscriptions and guard, "
+                        "after FastTick()");
         return NULL;
     }
     rcutils_allocator_t alloc = rcutils_get_default_allocator();
@@ -994,49 +841,9 @@ static PyObject *FastTick_detach(FastTick *self, PyObject *unused)
     Py_RETURN_NONE;
 }
 
-/* The set-points filed in the receive thread as node._setpoints.items: the Setpoint
- * objects the list held where a stamp is still kept (a stamp is filed once), new ones
- * for the others. */
-static int write_setpoints(FastTick *self, const Sp *sps, int n)
-{
-    PyObject *buffer = PyObject_GetAttr(self->node, s_setpoints);
-    PyObject *old = buffer ? PyObject_GetAttr(buffer, s_items) : NULL;
-    PyObject *items = NULL;
-    if (old != NULL && !PyList_Check(old)) {
-        PyErr_SetString(PyExc_TypeError, "SetpointBuffer.items must be a list");
-    } else if (old != NULL) {
-        items = PyList_New(n);
-    }
-    int r = items == NULL ? -1 : 0;
-    for (int i = 0; r == 0 && i < n; ++i) {
-        PyObject *sp = NULL;
-        for (Py_ssize_t j = 0; sp == NULL && j < PyList_GET_SIZE(old); ++j) {
-            int ok = 1;
-            PyObject *kept = PyList_GET_ITEM(old, j);
-            if (get_ll(kept, s_stamp_ns, &ok) == sps[i].stamp && ok) {
-                Py_INCREF(kept);
-                sp = kept;
-            }
-            if (!ok) { r = -1; break; }
-        }
-        if (sp == NULL && r == 0) {
-            sp = PyObject_CallFunction(self->make_setpoint, "LddddL", sps[i].stamp,
-                                       sps[i].position, sps[i].velocity,
-                                       sps[i].acceleration, sps[i].feedforward,
-                                       sps[i].valid_for);
-        }
-        if (sp == NULL) { r = -1; break; }
-        PyList_SET_ITEM(items, i, sp);
-    }
-    if (r == 0) { r = PyObject_SetAttr(buffer, s_items, items); }
-    Py_XDECREF(items);
-    Py_XDECREF(old);
-    Py_XDECREF(buffer);
-    return r;
-}
-
 static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
 {
+    if (self->loop == NULL) { return PyLong_FromLong(0); }
     pthread_mutex_lock(&self->lock);
     self->armed = 0;
     long long n = self->pending_ticks, sat = self->pending_sat, last_t = self->last_t;
@@ -1052,35 +859,32 @@ static PyObject *FastTick_pause(FastTick *self, PyObject *unused)
     self->sp_filed = 0;
     pthread_mutex_unlock(&self->lock);
     /* --- the ticks taken in the receive thread, as FastTick_call leaves them --- */
-    PyObject *node = self->node;
-    int r = 0;
-    if (wall_changed) { r |= set_attr_steal(node, s_last_wall, PyFloat_FromDouble(wall)); }
+    if (wall_changed) { self->loop->last_reading_wall = wall; }
     if (n) {
         if (command == NULL) { return NULL; }
-        r |= write_ticks(node, n, sat, last_t, command);
+        write_ticks(self, n, sat, last_t, command);
         Py_DECREF(command);
     }
-    if (r) { return NULL; }
-    if (filed && write_setpoints(self, sps, n_sp) < 0) { return NULL; }
+    if (filed) { setpoint_buffer_replace(self->loop->setpoints, sps, n_sp); }
     return PyLong_FromLongLong(n);
 }
 
 static PyObject *FastTick_resume(FastTick *self, PyObject *unused)
 {
-    PyObject *node = self->node;
+    if (self->loop == NULL) { Py_RETURN_FALSE; }
     Snap *s = self->next_snap;
-    if (read_snap(self, node, s) < 0) { return NULL; }
+    read_snap(self, s);
     if (!s->nominal) { Py_RETURN_FALSE; }
-    s->effort_pub = publisher_of(self, node, s_pub_effort, "effort");
+    s->effort_pub = publisher_of(self, self->effort_pointer, "effort");
     if (s->effort_pub != NULL && s->state_readers) {
-        s->state_pub = publisher_of(self, node, s_pub_state, "servo state");
+        s->state_pub = publisher_of(self, self->state_pointer, "servo state");
     }
     if (s->effort_pub == NULL || (s->state_readers && s->state_pub == NULL)) {
         PyErr_Clear(); /* the Python callback will say so at the next message */
         Py_RETURN_FALSE;
     }
-    PyObject *command = PyObject_GetAttr(node, s_last_command);
-    if (command == NULL) { return NULL; }
+    PyObject *command = self->loop->last_command ? self->loop->last_command : Py_None;
+    Py_INCREF(command);
     int has_cmd = PyBytes_Check(command) && PyBytes_GET_SIZE(command) == self->effort_len;
     pthread_mutex_lock(&self->lock);
     /* sp_filed: resumed again without a pause, the set-points filed are not the node's yet */
@@ -1164,13 +968,18 @@ static PyObject *FastTick_offer(FastTick *self, PyObject *arg)
 
 static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
 {
-    PyObject *node, *fallback, *constants_fn, *make_reading, *make_output, *error_type;
-    PyObject *make_setpoint = NULL;
+    static char *names[] = {"loop", "fallback", "constants", "make_reading", "make_output",
+                            "error_type", "effort_template", "stamp_at", "value_at",
+                            "effort_pointer", "state_pointer", "setpoint_layout", NULL};
+    PyObject *loop, *fallback, *constants, *make_reading, *make_output, *error_type;
+    PyObject *effort_pointer, *state_pointer, *setpoint_layout;
     Py_buffer tmpl;
     Py_ssize_t stamp_at, value_at;
-    if (!PyArg_ParseTuple(args, "OOOOOOy*nn|O", &node, &fallback, &constants_fn,
-                          &make_reading, &make_output, &error_type, &tmpl, &stamp_at,
-                          &value_at, &make_setpoint)) {
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!OO!OOOy*nnOOO", names, &LoopStateType,
+                                     &loop, &fallback, &PyTuple_Type, &constants,
+                                     &make_reading, &make_output, &error_type, &tmpl,
+                                     &stamp_at, &value_at, &effort_pointer, &state_pointer,
+                                     &setpoint_layout)) {
         return -1;
     }
     if (self->attached) {
@@ -1183,6 +992,17 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
         PyErr_SetString(PyExc_ValueError, "offsets outside the effort template");
         return -1;
     }
+    if (PyTuple_GET_SIZE(constants) != K_COUNT) {
+        PyBuffer_Release(&tmpl);
+        PyErr_Format(PyExc_ValueError, "the servo's constants are %d floats", K_COUNT);
+        return -1;
+    }
+    double k[K_COUNT];
+    for (int i = 0; i < K_COUNT; ++i) {
+        k[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(constants, i));
+        if (k[i] == -1.0 && PyErr_Occurred()) { PyBuffer_Release(&tmpl); return -1; }
+    }
+    memcpy(self->k, k, sizeof k);
     PyMem_Free(self->effort_template); /* __init__ called again */
     self->effort_template = PyMem_Malloc((size_t)tmpl.len);
     if (self->effort_template == NULL) { PyBuffer_Release(&tmpl); PyErr_NoMemory(); return -1; }
@@ -1193,20 +1013,32 @@ static int FastTick_init(FastTick *self, PyObject *args, PyObject *kwargs)
     PyMem_Free(self->cmd);
     self->cmd = cmd;
     self->has_cmd = 0;
+    self->js.layout.length = -1;
     pthread_mutex_unlock(&self->lock);
     self->effort_len = tmpl.len;
     self->effort_stamp_at = stamp_at;
     self->effort_value_at = value_at;
     PyBuffer_Release(&tmpl);
 #define KEEP(field, value) Py_INCREF(value); Py_XSETREF(self->field, value)
-    KEEP(node, node); KEEP(fallback, fallback); KEEP(constants_fn, constants_fn);
-    KEEP(make_reading, make_reading); KEEP(make_output, make_output);
-    KEEP(error_type, error_type);
+    KEEP(fallback, fallback); KEEP(make_reading, make_reading); KEEP(make_output, make_output);
+    KEEP(error_type, error_type); KEEP(effort_pointer, effort_pointer);
+    KEEP(state_pointer, state_pointer);
 #undef KEEP
-    Py_XINCREF(make_setpoint);
-    Py_XSETREF(self->make_setpoint, make_setpoint);
-    read_setpoint_layout(self);
+    Py_INCREF(loop);
+    Py_XSETREF(self->loop, (LoopStateObject *)loop);
+    read_setpoint_layout(self, setpoint_layout);
     return 0;
+}
+
+static PyObject *FastTick_set_layout(FastTick *self, PyObject *layout)
+{
+    EntryLayout e;
+    parse_entry_layout(layout, &e);
+    pthread_mutex_lock(&self->lock);
+    self->armed = 0; /* the receive thread reads it: it is paused while Python runs */
+    self->js = e;
+    pthread_mutex_unlock(&self->lock);
+    Py_RETURN_NONE;
 }
 
 static PyObject *FastTick_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
@@ -1219,6 +1051,7 @@ static PyObject *FastTick_new(PyTypeObject *type, PyObject *args, PyObject *kwar
     self->next_snap = PyMem_Calloc(1, sizeof(Snap));
     self->call_snap = PyMem_Calloc(1, sizeof(Snap));
     self->sp_layout.length = -1;
+    self->js.layout.length = -1;
     self->sp_msg = rmw_get_zero_initialized_serialized_message();
     if (!self->armed_snap || !self->next_snap || !self->call_snap) {
         Py_DECREF(self);
@@ -1226,6 +1059,8 @@ static PyObject *FastTick_new(PyTypeObject *type, PyObject *args, PyObject *kwar
     }
     return (PyObject *)self;
 }
+
+static int FastTick_clear(FastTick *self);
 
 static void FastTick_dealloc(FastTick *self)
 {
@@ -1237,9 +1072,7 @@ static void FastTick_dealloc(FastTick *self)
     free(self->handoff);
     queue_free(&self->sp_queue);
     pthread_mutex_destroy(&self->lock);
-    Py_CLEAR(self->node); Py_CLEAR(self->fallback); Py_CLEAR(self->constants_fn);
-    Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
-    Py_CLEAR(self->servo_key); Py_CLEAR(self->make_setpoint);
+    FastTick_clear(self);
     PyMem_Free(self->effort_template);
     PyMem_Free(self->state_template);
     PyMem_Free(self->state_buf);
@@ -1248,17 +1081,17 @@ static void FastTick_dealloc(FastTick *self)
 
 static int FastTick_traverse(FastTick *self, visitproc visit, void *arg)
 {
-    Py_VISIT(self->node); Py_VISIT(self->fallback); Py_VISIT(self->constants_fn);
-    Py_VISIT(self->make_reading); Py_VISIT(self->make_output); Py_VISIT(self->error_type);
-    Py_VISIT(self->servo_key); Py_VISIT(self->make_setpoint);
+    Py_VISIT(self->loop); Py_VISIT(self->fallback); Py_VISIT(self->make_reading);
+    Py_VISIT(self->make_output); Py_VISIT(self->error_type); Py_VISIT(self->effort_pointer);
+    Py_VISIT(self->state_pointer);
     return 0;
 }
 
 static int FastTick_clear(FastTick *self)
 {
-    Py_CLEAR(self->node); Py_CLEAR(self->fallback); Py_CLEAR(self->constants_fn);
-    Py_CLEAR(self->make_reading); Py_CLEAR(self->make_output); Py_CLEAR(self->error_type);
-    Py_CLEAR(self->servo_key); Py_CLEAR(self->make_setpoint);
+    Py_CLEAR(self->loop); Py_CLEAR(self->fallback); Py_CLEAR(self->make_reading);
+    Py_CLEAR(self->make_output); Py_CLEAR(self->error_type); Py_CLEAR(self->effort_pointer);
+    Py_CLEAR(self->state_pointer);
     return 0;
 }
 
@@ -1367,6 +1200,9 @@ static PyObject *FastTick_get_attached(FastTick *self, void *closure)
 }
 
 static PyMethodDef FastTick_methods[] = {
+    {"set_layout", (PyCFunction)FastTick_set_layout, METH_O,
+     "set_layout(layout): the /joint_states layout JointEntryReader.layout() gives (None: "
+     "none known, every message goes to Python)."},
     {"set_state_template", (PyCFunction)FastTick_set_state_template, METH_VARARGS,
      "set_state_template(template, data_at): publish the servo state here too (the "
      "Float64MultiArrayWriter's bytes, its nine values at data_at); "
@@ -1416,9 +1252,9 @@ static PyTypeObject FastTickType = {
     .tp_name = "joint_slave._fasttick.FastTick",
     .tp_basicsize = sizeof(FastTick),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_BASETYPE,
-    .tp_doc = "FastTick(node, fallback, constants, JointReading, make_output, RCLError, "
-              "effort_template, stamp_at, value_at): a slave's /joint_states callback "
-              "(fast_tick.py).",
+    .tp_doc = "FastTick(loop, fallback, constants, make_reading, make_output, error_type, "
+              "effort_template, stamp_at, value_at, effort_pointer, state_pointer, "
+              "setpoint_layout): a slave's /joint_states callback (fast_tick.py).",
     .tp_new = FastTick_new,
     .tp_init = (initproc)FastTick_init,
     .tp_dealloc = (destructor)FastTick_dealloc,
@@ -1436,12 +1272,15 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__fasttick(void)
 {
-    if (intern_all() < 0 || PyType_Ready(&FastTickType) < 0) { return NULL; }
+    if (PyType_Ready(&FastTickType) < 0 || PyType_Ready(&LoopStateType) < 0
+            || PyType_Ready(&SetpointBufferType) < 0) {
+        return NULL;
+    }
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) { return NULL; }
-    Py_INCREF(&FastTickType);
-    if (PyModule_AddObject(m, "FastTick", (PyObject *)&FastTickType) < 0) {
-        Py_DECREF(&FastTickType);
+    if (PyModule_AddObjectRef(m, "FastTick", (PyObject *)&FastTickType) < 0
+            || PyModule_AddObjectRef(m, "LoopState", (PyObject *)&LoopStateType) < 0
+            || PyModule_AddObjectRef(m, "SetpointBuffer", (PyObject *)&SetpointBufferType) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -18,8 +18,12 @@ nothing else:
   tick after a wait. Every safety behaviour therefore stays the Python code's.
 - Where anyone listens to the servo state (the recorder), the C tick publishes it too, the
   bytes of ``Float64MultiArrayWriter.serialize(ServoState.as_tuple())`` (tested).
-- The node's state stays the node's attributes: C reads them at each message and writes
-  what the Python tick writes.
+- The loop's state is one object, :func:`make_loop_state`'s: the compiled
+  ``_fasttick.LoopState`` (with a ``_fasttick.SetpointBuffer``), the typed twin of
+  ``loop_state.LoopState``, which the node and its servo use as well. C reads its fields
+  at each message and writes what the Python tick writes; it reads no Python attribute.
+  Everything else is handed to it: the servo's constants, the message layouts (the
+  /joint_states one each time the reader learns one), the publishers' handles.
 
 ``LOWER_BODY_ACCELERATION=python`` turns it off (the Python tick, with every other compiled
 part); where the extension was not built the slave ticks in Python.
@@ -27,7 +31,10 @@ part); where the extension was not built the slave ticks in Python.
 from __future__ import annotations
 
 import inspect
+from operator import attrgetter
 
+from joint_slave.loop_state import LoopState
+from joint_slave.setpoints import KEEP, SetpointBuffer
 from lower_body_control.servo import (
     SANE_POSITION_RAD,
     SANE_VELOCITY_RAD_S,
@@ -37,7 +44,7 @@ from lower_body_control.servo import (
 )
 from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState, Setpoint
 from lower_body_runtime import acceleration
-from lower_body_runtime.executor import RCLError
+from lower_body_runtime.executor import RCLError, publisher_pointer
 
 try:
     from joint_slave import _fasttick
@@ -53,6 +60,20 @@ else:
 def available() -> bool:
     """The C tick is built and the process runs compiled (``acceleration``)."""
     return _fasttick is not None and acceleration.compiled()
+
+
+#: A set-point's fields in the order ``_fasttick.SetpointBuffer`` keeps them.
+setpoint_fields = attrgetter('stamp_ns', 'position_rad', 'velocity_rad_s',
+                             'acceleration_rad_s2', 'feedforward_nm', 'valid_for_ns')
+
+
+def make_loop_state(lockstep: bool, now: float, compiled: bool | None = None):
+    """A slave's loop state: the compiled twin where the C tick runs (``compiled``: by
+    default where it is :func:`available`), :class:`LoopState` otherwise."""
+    if available() if compiled is None else compiled:
+        setpoints = _fasttick.SetpointBuffer(KEEP, Setpoint, setpoint_fields)
+        return _fasttick.LoopState(setpoints, lockstep, now)
+    return LoopState(SetpointBuffer(KEEP), lockstep, now)
 
 
 def constants(servo: JointServo) -> tuple[float, ...]:
@@ -75,10 +96,27 @@ def _track_output(t: int, q: float, v: float, effort: float, error: float, curre
     return ServoOutput(EffortCommand(t, effort), state, ServoMode.TRACK)
 
 
+class _Fallback:
+    """The node's Python callback, for the C tick to hand a message to; tells the C tick
+    each layout the node's reader learns there."""
+
+    def __init__(self, callback, reader):
+        self.callback, self.reader = callback, reader
+        self.tick = None
+        self._learned = reader.learned
+
+    def __call__(self, raw) -> None:
+        self.callback(raw)
+        if self.reader.learned != self._learned:
+            self._learned = self.reader.learned
+            self.tick.set_layout(self.reader.layout())
+
+
 def make_fast_tick(node, fallback):
-    """The C callback for ``node`` (a ``SlaveNode``), handing every other case to
-    ``fallback``; ``fallback`` itself where the C tick is not available."""
-    if not available():
+    """The C callback for ``node`` (a ``SlaveNode`` whose ``loop`` is the compiled
+    :func:`make_loop_state`), handing every other case to ``fallback``; ``fallback``
+    itself where the C tick is not available."""
+    if not (available() and isinstance(node.loop, _fasttick.LoopState)):
         return fallback
     writer = node._effort_cdr  # the effort command: one joint, one effort value
     stamp_at = writer._stamp_at
@@ -86,10 +124,16 @@ def make_fast_tick(node, fallback):
         return fallback
     value_at = writer.value_offsets[2]
     template = writer.serialize(0, effort=(0.0,))
-    tick = _FastTick(node, fallback, constants, JointReading, _track_output, RCLError,
-                     template, stamp_at, value_at, Setpoint)
-    state = node._state_cdr  # the servo state, for its listeners (the recorder)
-    tick.set_state_template(state._template, state._data_at)
+    handoff = _Fallback(fallback, node._joint_states_reader)
+    effort, state = node.pub_effort, node.pub_state
+    tick = _FastTick(node.loop, handoff, constants(node.servo), JointReading, _track_output,
+                     RCLError, template, stamp_at, value_at,
+                     lambda: publisher_pointer(effort), lambda: publisher_pointer(state),
+                     node._setpoint_layout.layout())
+    handoff.tick = tick
+    tick.set_layout(node._joint_states_reader.layout())
+    state_cdr = node._state_cdr  # the servo state, for its listeners (the recorder)
+    tick.set_state_template(state_cdr._template, state_cdr._data_at)
     return tick
 
 
@@ -106,23 +150,23 @@ class ReceiveThreadTick:
     call the C tick, a wake-up costing several times what the Fast DDS receive thread,
     which had already received the message, spends on it. Attached, the C tick is rmw's
     on-new-message callback of the reader: it takes every message there and ticks it
-    without the GIL, on a copy of the node's state (``resume()`` reads it, as the GIL-held
+    without the GIL, on a copy of the loop state (``resume()`` reads it, as the GIL-held
     C tick reads it at every message). A message that is not the nominal tick (the same
     cases as there) is kept for Python, disarms the receive thread and wakes the executor
     through a guard condition;
     ``_hand_over`` then runs the node's usual callback on it. The executor pauses the
     receive thread before it runs any callback of the node (the ticks taken there are
-    written to the node's attributes first, so every Python callback sees the node's real
-    state) and resumes it before it waits again.
+    written to the loop state first, so every Python callback sees the real state) and
+    resumes it before it waits again.
 
     The set-points are taken there too: one of the master's layout with values Python
     accepts is filed into that copy as ``SetpointBuffer.offer`` files it (a re-sent stamp
-    ignored), and written to ``node._setpoints`` at the pause. Any other set-point (another
-    layout, a value Python rejects, a stale one), and every set-point while disarmed, is
-    queued for Python in arrival order and wakes the executor; ``_hand_over`` runs the
-    node's set-point callback on each, then its tick callback on a kept /joint_states (the
-    set-points first: the tick then has them). Before, each set-point woke the executor
-    only to be filed: a wake per task period and slave.
+    ignored), and written to the loop state's set-points at the pause. Any other set-point
+    (another layout, a value Python rejects, a stale one), and every set-point while
+    disarmed, is queued for Python in arrival order and wakes the executor; ``_hand_over``
+    runs the node's set-point callback on each, then its tick callback on a kept
+    /joint_states (the set-points first: the tick then has them), so that no set-point
+    wakes the executor only to be filed.
     """
 
     def __init__(self, node, tick, subscription, setpoint_subscription):

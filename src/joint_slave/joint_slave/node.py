@@ -23,8 +23,12 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from joint_slave.config import declare_and_load
 from joint_slave.diagnostics import slave_status
-from joint_slave.fast_tick import ReceiveThreadTick, make_fast_tick, receive_thread_available
-from joint_slave.setpoints import SetpointBuffer
+from joint_slave.fast_tick import (
+    ReceiveThreadTick,
+    make_fast_tick,
+    make_loop_state,
+    receive_thread_available,
+)
 from lower_body_control.servo import JointServo
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.cdr import (
@@ -56,23 +60,15 @@ class SlaveNode(LifecycleNode):
         super().__init__(name, **kwargs)
         self.settings = declare_and_load(self)
         self.joint = self.settings.servo.joint
-        self.servo = JointServo(self.settings.servo)
-        self.servo.energised = False  # until the lifecycle activates it
         self._active = False
         self.lockstep = self.settings.clock_mode == 'lockstep'
-        self._tick_in_c = False  # the C tick ran last: _reading, _last_output are its
-        self._reading_value: JointReading | None = None
-        self._setpoints = SetpointBuffer()
-        self._last_stamp = -1
-        self._last_command = None
+        # What the loop remembers, in one object its servo and the C tick use too.
+        self.loop = make_loop_state(self.lockstep, time.monotonic())
+        self.servo = JointServo(self.settings.servo, flags=self.loop)
+        self.servo.energised = False  # until the lifecycle activates it
+        self._reading_value: JointReading | None = None  # the C tick's: loop.tick_in_c
         self._last_output_value = None
-        self._waiting_since: float | None = None
-        self._master_lost = False
-        self._last_reading_wall = time.monotonic()
-        self.sensor_lost = False
         self.rejected = 0
-        self.ticks = 0
-        self.saturated_ticks = 0
         self._last_reject_log = 0.0
 
         supervised = qos.supervised(self.settings.lease_s)
@@ -81,7 +77,6 @@ class SlaveNode(LifecycleNode):
         # The servo state is for the recorder and tools: published only while one listens.
         # Asking rmw for the reader count every tick is too costly; the count is kept from
         # the matched event instead, and refreshed by the 50 ms watchdog.
-        self._state_readers = 0
         self.pub_state = self.create_publisher(
             Float64MultiArray, topics.state(self.joint), qos.CONTROL,
             event_callbacks=PublisherEventCallbacks(matched=self._on_state_matched))
@@ -114,8 +109,7 @@ class SlaveNode(LifecycleNode):
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         # Set-points come periods ahead of their tick: filed when the next /joint_states
         # wakes the slave, not by a wake-up of their own, except while a lockstep tick
-        # waits for one (runtime.set_lazy).
-        self._woken_by_setpoints = True
+        # waits for one (runtime.set_lazy; loop.woken_by_setpoints).
         # Under LeanExecutor the C tick and the set-points' filing run in Fast DDS's receive
         # thread (fast_tick.py): the executor then takes neither reader.
         self.receive_thread_ticks = (
@@ -139,36 +133,50 @@ class SlaveNode(LifecycleNode):
             f'rad/s, ζ={g.damping_ratio:.2f}, {self.settings.clock_mode}, tick in {tick} '
             f'({spun})')
 
+    # --- what tools and tests read -----------------------------------------------------
+
+    @property
+    def ticks(self) -> int:
+        return self.loop.ticks
+
+    @property
+    def saturated_ticks(self) -> int:
+        return self.loop.saturated_ticks
+
+    @property
+    def sensor_lost(self) -> bool:
+        return self.loop.sensor_lost
+
     # --- the last tick's reading and output (the C tick keeps its own until asked) --------
 
     @property
     def _reading(self) -> JointReading | None:
-        if self._tick_in_c:
+        if self.loop.tick_in_c:
             self._take_c_tick()
         return self._reading_value
 
     @_reading.setter
     def _reading(self, value: JointReading | None) -> None:
-        if self._tick_in_c:
+        if self.loop.tick_in_c:
             self._take_c_tick()
         self._reading_value = value
 
     @property
     def _last_output(self):
-        if self._tick_in_c:
+        if self.loop.tick_in_c:
             self._take_c_tick()
         return self._last_output_value
 
     @_last_output.setter
     def _last_output(self, value) -> None:
-        if self._tick_in_c:
+        if self.loop.tick_in_c:
             self._take_c_tick()
         self._last_output_value = value
 
     def _take_c_tick(self) -> None:
         """The reading and the output of the C tick that ran last, as the Python tick's
         objects (built only when asked: five objects per tick are a cost in Python)."""
-        self._tick_in_c = False
+        self.loop.tick_in_c = False
         self._reading_value = self._tick_callback.reading()
         self._last_output_value = self._tick_callback.output()
 
@@ -182,7 +190,7 @@ class SlaveNode(LifecycleNode):
         """Energise the joint and clear a latched brake."""
         self._active = True
         self.servo.enable()
-        self._master_lost = False
+        self.loop.master_lost = False
         self.get_logger().info(f'{self.joint}: active (energised)')
         return super().on_activate(state)
 
@@ -225,8 +233,8 @@ class SlaveNode(LifecycleNode):
         # acting on a lapsed lease there would make runs on a loaded machine differ.
         if self.lockstep:
             return
-        if info.alive_count == 0 and self._setpoints:
-            self._master_lost = True
+        if info.alive_count == 0 and self.loop.setpoints:
+            self.loop.master_lost = True
             if writer_left(info):  # the master ended (a run's planned end): the same stop
                 self.get_logger().info(f'{self.joint}: master left: hold, then brake')
             else:  # its lease lapsed: hung, killed, cut off
@@ -248,17 +256,17 @@ class SlaveNode(LifecycleNode):
         if entry.position is None or entry.velocity is None:
             self._reject(f'/joint_states without a usable entry for {self.joint}')
             return
-        t = entry.stamp_ns
-        if t < self._last_stamp:
+        loop, t = self.loop, entry.stamp_ns
+        if t < loop.last_stamp:
             return  # stale or duplicated older sample
         # A re-sent step is sensor data too: the sim is there, waiting for a slower peer
         # (under heavy loss a slave would otherwise latch 'sensor data lost').
-        self._last_reading_wall = time.monotonic()
-        if t == self._last_stamp and self._last_command is not None:
-            self._publish_effort(self._last_command)  # the sim asked again: same answer
+        loop.last_reading_wall = time.monotonic()
+        if t == loop.last_stamp and loop.last_command is not None:
+            self._publish_effort(loop.last_command)  # the sim asked again: same answer
             return
-        if self.sensor_lost:
-            self.sensor_lost = False
+        if loop.sensor_lost:
+            loop.sensor_lost = False
             self.get_logger().warning(f'{self.joint}: sensor data is back (brake stays latched '
                                       'until the master re-enables)')
         effort = 0.0 if entry.effort is None else entry.effort
@@ -283,49 +291,50 @@ class SlaveNode(LifecycleNode):
         self._on_valid_setpoint(sp)
 
     def _on_valid_setpoint(self, sp) -> None:
-        if not self._setpoints.offer(sp, self._last_stamp):
-            if self._setpoints.is_stale(sp, self._last_stamp):
+        loop = self.loop
+        if not loop.setpoints.offer(sp, loop.last_stamp):
+            if loop.setpoints.is_stale(sp, loop.last_stamp):
                 self._reject('stale set-point (older than the newest, its interval is over) '
                              'ignored')
             return
-        self._master_lost = False
+        self.loop.master_lost = False
         self._try_tick()
 
     # --- the tick --------------------------------------------------------------------------
 
     def _try_tick(self) -> None:
-        reading = self._reading
-        if reading is None or reading.stamp_ns == self._last_stamp:
+        loop, reading = self.loop, self._reading
+        if reading is None or reading.stamp_ns == loop.last_stamp:
             return
-        sp = self._setpoints.at(reading.stamp_ns)
+        sp = loop.setpoints.at(reading.stamp_ns)
         due = sp is None or reading.stamp_ns >= sp.expires_ns
-        if self.lockstep and due and not self._master_lost:
-            if self._waiting_since is None and self._setpoints:  # not before the first one
-                self._waiting_since = time.monotonic()
+        if self.lockstep and due and not loop.master_lost:
+            if loop.waiting_since is None and loop.setpoints:  # not before the first one
+                loop.waiting_since = time.monotonic()
             self._wake_on_setpoints(True)
             return  # lockstep: the master's set-point for this step is on its way
-        self._waiting_since = None
-        if self._woken_by_setpoints:
+        loop.waiting_since = None
+        if loop.woken_by_setpoints:
             self._wake_on_setpoints(False)
         out = self.servo.update(reading, sp)
         if self.servo.latched and self._active:
             self._deactivate_self()
-        self._last_stamp = reading.stamp_ns
+        loop.last_stamp = reading.stamp_ns
         self._last_output = out
-        self._last_command = self._effort_cdr.serialize(out.command.stamp_ns,
-                                                        effort=(out.command.effort_nm,))
-        self._publish_effort(self._last_command)
-        if self._state_readers:
+        loop.last_command = self._effort_cdr.serialize(out.command.stamp_ns,
+                                                       effort=(out.command.effort_nm,))
+        self._publish_effort(loop.last_command)
+        if loop.state_readers:
             self.pub_state.publish(self._state_cdr.serialize(out.state.as_tuple()))
-        self.ticks += 1
-        self.saturated_ticks += out.state.saturated
+        loop.ticks += 1
+        loop.saturated_ticks += out.state.saturated
 
     def _on_state_matched(self, info) -> None:
-        self._state_readers = info.current_count
+        self.loop.state_readers = info.current_count
 
     def _wake_on_setpoints(self, wake: bool) -> None:
-        if wake != self._woken_by_setpoints:
-            self._woken_by_setpoints = wake
+        if wake != self.loop.woken_by_setpoints:
+            self.loop.woken_by_setpoints = wake
             set_lazy(self, self._setpoint_sub, not wake)
 
     def destroy_node(self):
@@ -336,24 +345,24 @@ class SlaveNode(LifecycleNode):
     def _on_watchdog(self) -> None:
         """No sensor data (the hardware is gone) -> report and latch the brake; lockstep: a
         set-point that never comes must not freeze the robot."""
-        self._state_readers = self.pub_state.get_subscription_count()
-        now = time.monotonic()
+        self.loop.state_readers = self.pub_state.get_subscription_count()
+        loop, now = self.loop, time.monotonic()
         timeout = (self.settings.lockstep_wait_timeout_s if self.lockstep
                    else self.settings.sensor_timeout_s)
-        if not self.sensor_lost and self.ticks and now - self._last_reading_wall > timeout:
-            self.sensor_lost = True
+        if not loop.sensor_lost and loop.ticks and now - loop.last_reading_wall > timeout:
+            loop.sensor_lost = True
             self.servo.brake('sensor data lost')
             self._deactivate_self()
             self.get_logger().error(f'{self.joint}: no /joint_states for {timeout:.2f} s: the '
                                     'actuator side is gone; no commands, brake latched')
             self._publish_diagnostics()
-        if self._waiting_since is None:
+        if self.loop.waiting_since is None:
             return
-        if time.monotonic() - self._waiting_since > self.settings.lockstep_wait_timeout_s:
+        if time.monotonic() - self.loop.waiting_since > self.settings.lockstep_wait_timeout_s:
             self.get_logger().error(
                 f'{self.joint}: no set-point from the master for '
                 f'{self.settings.lockstep_wait_timeout_s:.2f} s wall: hold, then brake')
-            self._master_lost = True
+            self.loop.master_lost = True
             self._try_tick()
 
     # --- reporting -------------------------------------------------------------------------
@@ -369,11 +378,11 @@ class SlaveNode(LifecycleNode):
         status = slave_status(
             self.joint, self._last_output, latched=self.servo.latched,
             latched_reason=self.servo.latch_reason, ticks=self.ticks, rejected=self.rejected,
-            saturated_ticks=self.saturated_ticks, master_lost=self._master_lost,
+            saturated_ticks=self.saturated_ticks, master_lost=self.loop.master_lost,
             sensor_lost=self.sensor_lost,
             receive_thread_ticks=sum(t.tick.rx_counts[0] for t in self.receive_thread_ticks))
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = (time_msg(max(self._last_stamp, 0)) if self.lockstep
+        arr.header.stamp = (time_msg(max(self.loop.last_stamp, 0)) if self.lockstep
                             else self.get_clock().now().to_msg())  # the sensor's time
         self.pub_diag.publish(arr)
 

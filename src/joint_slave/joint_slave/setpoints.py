@@ -3,6 +3,9 @@ from __future__ import annotations
 
 from lower_body_msgs_py.values import Setpoint
 
+#: Set-points kept: the master's look-ahead and a lost one re-sent fit in it.
+KEEP = 8
+
 
 class SetpointBuffer:
     """The newest set-points received, sorted by stamp; a tick uses the newest one stamped at
@@ -15,14 +18,16 @@ class SetpointBuffer:
     before the last tick): nothing will use it. A late set-point that is the newest is kept
     (real time on a loaded machine: it is still the best the slave has). A stamp already kept
     is a re-send.
+
+    The reference of its compiled twin, ``_fasttick.SetpointBuffer`` (the same API).
     """
 
-    def __init__(self, keep: int = 8):
+    def __init__(self, keep: int = KEEP):
         self.keep = keep
         self.items: list[Setpoint] = []
 
-    def __bool__(self) -> bool:
-        return bool(self.items)
+    def __len__(self) -> int:
+        return len(self.items)
 
     def offer(self, sp: Setpoint, last_tick_ns: int) -> bool:
         """File ``sp``; False if it is stale or already kept."""

@@ -1,7 +1,8 @@
 """The slave's C tick (``_fasttick.c``) against its reference, the Python tick.
 
-Two slaves of the same joint take the same messages: one through the C callback, one
-through ``SlaveNode._on_joint_states_raw``. After every message both must be in the same
+Two slaves of the same joint take the same messages: one through the C callback, with
+the compiled loop state, one on the pure-Python path (``LoopState``, ``SetpointBuffer``,
+``SlaveNode._on_joint_states_raw``). After every message both must be in the same
 state, to the bit: the effort command's bytes, the servo output, the reading, the stamp,
 the tick and saturation counts. The inputs cover the nominal tick and every case the C
 tick hands to Python (re-sent and older steps, due and stale set-points, limits, over-speed,
@@ -21,6 +22,7 @@ import pytest
 import rclpy
 import rclpy.executors
 from joint_slave import fast_tick
+from joint_slave.loop_state import LoopState
 from joint_slave.node import SlaveNode
 from lower_body_msgs_py.cdr import SetpointWriter
 from lower_body_msgs_py.conversions import setpoint_msg
@@ -38,12 +40,19 @@ STEP_NS = 1_000_000
 
 
 def _twins(context, mode: str, clock_mode: str):
-    def slave(name):
+    """A slave on the compiled path and one on the pure-Python path (the reference)."""
+    def slave():
         return SlaveNode(context=context, parameter_overrides=[
             Parameter('joint', value=JOINT), Parameter('mode', value=mode),
             Parameter('clock_mode', value=clock_mode)])
-    fast, reference = slave('fast'), slave('reference')
+    fast = slave()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(acceleration.ENV, 'python')
+        reference = slave()
     assert isinstance(fast._tick_callback, fast_tick._fasttick.FastTick)
+    assert isinstance(fast.loop, fast_tick._fasttick.LoopState)
+    assert isinstance(reference.loop, LoopState)
+    assert reference._tick_callback == reference._on_joint_states_raw
     return fast, reference
 
 
@@ -59,11 +68,12 @@ def _states(t_ns: int, q: float, v: float, names=ALL_JOINTS, effort: bool = True
 
 
 def _state_of(node: SlaveNode):
-    out = node._last_output
-    return (node._last_command, node._last_stamp, node.ticks, node.saturated_ticks,
+    out, loop = node._last_output, node.loop
+    return (loop.last_command, loop.last_stamp, loop.ticks, loop.saturated_ticks,
             node._reading, None if out is None else (out.command, out.state, out.mode),
-            node.servo.latched, node.servo._hold_position, node._waiting_since is None,
-            node.rejected, tuple(node._setpoints.items))
+            loop.latched, loop.latch_reason, loop.hold_position, loop.brake_position,
+            loop.energised, loop.waiting_since is None, loop.master_lost, loop.sensor_lost,
+            loop.woken_by_setpoints, node.rejected, tuple(loop.setpoints.items))
 
 
 def _reading(rng: random.Random, lower: float, upper: float) -> tuple[float, float]:
@@ -238,7 +248,7 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
     published: dict[str, list[bytes]] = {'fast': [], 'reference': []}
     try:
         for name, node in (('fast', fast), ('reference', reference)):
-            node._state_readers = 1  # as the matched event would set it
+            node.loop.state_readers = 1  # as the matched event would set it
             node.pub_state.publish = published[name].append  # Python's publishes, captured
         end = time.monotonic() + 10
         while fast.pub_state.get_subscription_count() == 0 and time.monotonic() < end:
@@ -266,7 +276,7 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
                 published['fast'].append(from_c.pop(0))
             assert published['fast'] == published['reference'], f'message {k} differs'
             for node in (fast, reference):
-                node._state_readers = 1  # the watchdog would refresh it from the graph
+                node.loop.state_readers = 1  # the watchdog would refresh it from the graph
         assert in_c > 300, f'only {in_c} states published in C: the test is moot'
     finally:
         executor.shutdown()
@@ -305,11 +315,11 @@ def test_a_resume_without_a_pause_keeps_the_set_points_filed_since(context):
         assert tick.resume() and tick.armed
         second = Setpoint(5 * STEP_NS, 0.2, 0.0, 0.0, 0.0, 5 * STEP_NS)
         tick.offer_setpoint(writer.serialize(second))
-        assert tick.rx_setpoint_counts[0] == 1 and fast._setpoints.items == [first]
+        assert tick.rx_setpoint_counts[0] == 1 and fast.loop.setpoints.items == [first]
         assert not tick.resume() and tick.armed
         tick.pause()
-        assert fast._setpoints.items == [first, second]
-        assert fast._setpoints.items[0] is first  # the objects kept where a stamp stays
+        assert fast.loop.setpoints.items == [first, second]
+        assert fast.loop.setpoints.items[0] is first  # the objects kept where a stamp stays
     finally:
         fast.destroy_node()
         reference.destroy_node()

@@ -99,10 +99,31 @@ class ServoOutput:
     mode: ServoMode
 
 
-class JointServo:
-    """The servo of one joint. Call :meth:`update` once per servo cycle."""
+class ServoFlags:
+    """What a servo remembers between ticks besides its configuration: energised, latched
+    (and why), the position it holds and the one its brake engaged at.
 
-    def __init__(self, config: ServoConfig):
+    A plain object by default; a slave hands :class:`JointServo` its own object with these
+    fields instead (its compiled tick reads them there, typed), so that they live in one
+    place."""
+
+    __slots__ = ('energised', 'latched', 'latch_reason', 'hold_position', 'brake_position')
+
+    def __init__(self):
+        self.energised = True
+        self.latched = False
+        self.latch_reason = ''
+        self.hold_position: float | None = None
+        self.brake_position: float | None = None
+
+
+class JointServo:
+    """The servo of one joint. Call :meth:`update` once per servo cycle.
+
+    ``flags`` holds its state between ticks (:class:`ServoFlags`, or any object with those
+    fields); a new :class:`ServoFlags` by default."""
+
+    def __init__(self, config: ServoConfig, flags=None):
         self.config = config
         self._eta = config.actuator.gear_ratio
         self._i_eff = config.inertia_actuator_kg_m2
@@ -111,24 +132,38 @@ class JointServo:
         self._q_min = lim.lower_rad + config.position_margin_rad
         self._q_max = lim.upper_rad - config.position_margin_rad
         self._v_max = lim.velocity_rad_s
-        self._hold_position: float | None = None
-        self.energised = True
-        self.latched = False
-        self.latch_reason = ''
-        self._brake_position: float | None = None
+        self.flags = ServoFlags() if flags is None else flags
+
+    @property
+    def energised(self) -> bool:
+        return self.flags.energised
+
+    @energised.setter
+    def energised(self, value: bool) -> None:
+        self.flags.energised = value
+
+    @property
+    def latched(self) -> bool:
+        return self.flags.latched
+
+    @property
+    def latch_reason(self) -> str:
+        return self.flags.latch_reason
 
     # --- lifecycle -------------------------------------------------------------------------
 
     def enable(self) -> None:
         """Energise and clear a latched brake (lifecycle activate)."""
-        self.energised, self.latched, self.latch_reason = True, False, ''
-        self._hold_position = None
-        self._brake_position = None
+        f = self.flags
+        f.energised, f.latched, f.latch_reason = True, False, ''
+        f.hold_position = None
+        f.brake_position = None
 
     def brake(self, reason: str) -> None:
         """Latch the damped brake until :meth:`enable` (lifecycle deactivate, watchdog)."""
-        if not self.latched:
-            self.latched, self.latch_reason = True, reason
+        f = self.flags
+        if not f.latched:
+            f.latched, f.latch_reason = True, reason
 
     # --- the tick --------------------------------------------------------------------------
 
@@ -142,6 +177,7 @@ class JointServo:
         if not (abs(q) <= SANE_POSITION_RAD and abs(v) <= SANE_VELOCITY_RAD_S):
             return self._sensor_fault(t, q, v)
         mode = self._mode_for(t, setpoint, v)
+        flags = self.flags
         if mode is ServoMode.OFF:
             return self._output(t, q, v, 0.0, 0.0, mode)
         if mode in (ServoMode.BRAKE, ServoMode.LATCHED):
@@ -149,16 +185,16 @@ class JointServo:
         if mode is ServoMode.TRACK:
             q_d, v_d, a_d = setpoint.desired_at(t)
             ff = setpoint.feedforward_nm if self.config.use_feedforward else 0.0
-            self._hold_position = None
+            flags.hold_position = None
         else:  # HOLD
-            if self._hold_position is None:
-                self._hold_position = q if setpoint is None else setpoint.desired_at(t)[0]
-            q_d, v_d, a_d, ff = self._hold_position, 0.0, 0.0, 0.0
+            if flags.hold_position is None:
+                flags.hold_position = q if setpoint is None else setpoint.desired_at(t)[0]
+            q_d, v_d, a_d, ff = flags.hold_position, 0.0, 0.0, 0.0
         if not (math.isfinite(q_d) and math.isfinite(v_d) and math.isfinite(a_d)
                 and math.isfinite(ff)):  # e.g. a set-point extrapolated far beyond its validity
-            q_d, v_d, a_d, ff = self._hold_position if self._hold_position is not None else q, \
-                0.0, 0.0, 0.0
-            self._hold_position, mode = q_d, ServoMode.HOLD
+            hold = flags.hold_position
+            q_d, v_d, a_d, ff = hold if hold is not None else q, 0.0, 0.0, 0.0
+            flags.hold_position, mode = q_d, ServoMode.HOLD
         q_d, v_d, a_d = self._limit_desired(q_d, v_d, a_d)
         peak = self.config.actuator.peak_torque_nm
         ff = min(max(ff, -peak), peak)
@@ -176,9 +212,10 @@ class JointServo:
     # --- pieces ----------------------------------------------------------------------------
 
     def _mode_for(self, t_ns: int, setpoint: Setpoint | None, v: float) -> ServoMode:
-        if not self.energised:
+        flags = self.flags
+        if not flags.energised:
             return ServoMode.OFF
-        if self.latched:
+        if flags.latched:
             return ServoMode.LATCHED
         if abs(v) > self._v_max:
             return ServoMode.BRAKE
@@ -211,11 +248,12 @@ class JointServo:
         """
         c = self.config
         tau = -c.brake_damping_nm_s_rad * v
+        flags = self.flags
         if mode is ServoMode.LATCHED:
-            if self._brake_position is None:
-                self._brake_position = q
-            tau -= c.brake_stiffness_nm_rad * (q - self._brake_position)
-        self._hold_position = None
+            if flags.brake_position is None:
+                flags.brake_position = q
+            tau -= c.brake_stiffness_nm_rad * (q - flags.brake_position)
+        flags.hold_position = None
         return self._output(t, q, v, tau / self._eta, 0.0, mode)
 
     def _output(self, t: int, q: float, v: float, tau_a_request: float, error: float,

@@ -234,6 +234,12 @@ class SetpointWriter:
         values = tuple(_F64_LE.unpack_from(raw, at)[0] for at in self._values_at)
         return sec * NS_PER_S + nanosec, values, d_sec * NS_PER_S + d_nanosec
 
+    def layout(self) -> tuple:
+        """(length, skeleton segments, stamp offset, the four values' offsets, validity
+        offset): what a compiled reader of this layout needs."""
+        return (self._length, self._segments, self._stamp_at, tuple(self._values_at),
+                self._duration_at)
+
 
 # --- readers -------------------------------------------------------------------------------
 
@@ -402,6 +408,15 @@ class JointEntryReader:
         self._length = -1
         self._segments: tuple[tuple[int, int, bytes], ...] = ()
         self._known: tuple = ()
+        #: Layouts learned so far (a new one changes :meth:`layout`).
+        self.learned = 0
+
+    def layout(self) -> tuple | None:
+        """(length, skeleton segments, the joint's (position, velocity, effort) offsets,
+        None where absent) of the known layout, or None: what a compiled reader needs."""
+        if self._length < 0:
+            return None
+        return self._length, self._segments, self._known[5]
 
     def read(self, raw: bytes) -> JointEntry:
         if not _same_skeleton(raw, self._length, self._segments):
@@ -421,6 +436,7 @@ class JointEntryReader:
         offsets = tuple(None if index is None or index >= s._n else s._off + 8 * index
                         for s in seqs)
         little = raw[1] == 1
+        self.learned += 1
         self._length = len(raw)  # skeleton: all but the stamp (4..12) and the values
         self._segments = _skeleton(raw, [(4, 12)] + [(s._off, s._off + 8 * s._n) for s in seqs])
         self._known = (_CDR_LE if little else _CDR_BE, _F64_LE if little else _F64_BE,

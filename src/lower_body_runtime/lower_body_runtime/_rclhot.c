@@ -18,6 +18,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 
 #include <rcl/error_handling.h>
 #include <rcl/publisher.h>
@@ -285,23 +286,34 @@ static PyObject *take_serialized(PyObject *self, PyObject *arg)
     return take_bytes(sub);
 }
 
-static PyObject *str_is_shutdown, *str_stop_serving;
+/* What ends serve(), set from Python: the executor's ServeFlags (executor.py, whose
+ * pure-Python ServeFlags is the same two fields). */
+typedef struct {
+    PyObject_HEAD
+    char shutdown; /* the executor shut down */
+    char stop;     /* the hot wait's entities or lazy readers changed */
+} ServeFlags;
 
-/* 1 if the executor's attribute is true, 0 if not, -1 on error */
-static int executor_flag(PyObject *executor, PyObject *name)
-{
-    PyObject *v = PyObject_GetAttr(executor, name);
-    if (v == NULL) {
-        return -1;
-    }
-    int t = PyObject_IsTrue(v);
-    Py_DECREF(v);
-    return t;
-}
+static PyMemberDef ServeFlags_members[] = {
+    {"shutdown", T_BOOL, offsetof(ServeFlags, shutdown), 0, "the executor shut down"},
+    {"stop", T_BOOL, offsetof(ServeFlags, stop), 0,
+     "the hot wait's entities changed: serve() returns to Python"},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject ServeFlagsType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "lower_body_runtime._rclhot.ServeFlags",
+    .tp_basicsize = sizeof(ServeFlags),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "ServeFlags(): what ends serve() (shutdown, stop), both False at first.",
+    .tp_new = PyType_GenericNew,
+    .tp_members = ServeFlags_members,
+};
 
 /* Take one message (or all, if drain) of sub and call back; 1 go on, 0 stop (the entities
  * changed), -1 error. */
-static int take_and_call(PyObject *executor, rcl_subscription_t *sub, PyObject *callback,
+static int take_and_call(const ServeFlags *flags, rcl_subscription_t *sub, PyObject *callback,
                          int drain)
 {
     do {
@@ -319,23 +331,22 @@ static int take_and_call(PyObject *executor, rcl_subscription_t *sub, PyObject *
             return -1;
         }
         Py_DECREF(r);
-        int changed = executor_flag(executor, str_stop_serving);
-        if (changed != 0) {
-            return changed < 0 ? -1 : 0;
+        if (flags->stop) {
+            return 0;
         }
     } while (drain);
     return 1;
 }
 
 /* take_and_call() on the subscription whose rcl pointer is item. */
-static int serve_reader(PyObject *executor, PyObject *item, PyObject *callback, int drain)
+static int serve_reader(const ServeFlags *flags, PyObject *item, PyObject *callback, int drain)
 {
     rcl_subscription_t *sub = as_pointer(item);
-    return sub == NULL ? -1 : take_and_call(executor, sub, callback, drain);
+    return sub == NULL ? -1 : take_and_call(flags, sub, callback, drain);
 }
 
 PyDoc_STRVAR(serve_doc,
-"serve(executor, wait_set_ptr, subscriptions, timers, guards, deadline_ns, callbacks,\n"
+"serve(flags, wait_set_ptr, subscriptions, timers, guards, deadline_ns, callbacks,\n"
 "      lazy, lazy_callbacks) -> (subs, timers, guards) | None\n\n"
 "The hot wait of wait(), repeated until the executor has to act in Python. After each\n"
 "wait the lazy readers (rcl pointers) are drained into their callbacks, then each ready\n"
@@ -343,15 +354,16 @@ PyDoc_STRVAR(serve_doc,
 "None where Python takes). Returns the ready indices, as wait() does and with nothing\n"
 "served, when a timer or a guard condition is ready or a ready subscription has no\n"
 "callback here; None at deadline_ns (CLOCK_MONOTONIC, time.monotonic_ns), when\n"
-"executor._is_shutdown, or when a callback set executor._stop_serving (its entities or\n"
-"its lazy readers changed).");
+"flags.shutdown, or when a callback set flags.stop (the executor's entities or its lazy\n"
+"readers changed); flags is a ServeFlags.");
 
 static PyObject *serve(PyObject *self, PyObject *args)
 {
-    PyObject *executor, *subs, *timers, *guards, *callbacks, *lazy, *lazy_callbacks;
+    PyObject *flags_obj, *subs, *timers, *guards, *callbacks, *lazy, *lazy_callbacks;
     unsigned long long ws_ptr;
     long long deadline_ns;
-    if (!PyArg_ParseTuple(args, "OKO!O!O!LO!O!O!", &executor, &ws_ptr, &PyTuple_Type, &subs,
+    if (!PyArg_ParseTuple(args, "O!KO!O!O!LO!O!O!", &ServeFlagsType, &flags_obj, &ws_ptr,
+                          &PyTuple_Type, &subs,
                           &PyTuple_Type, &timers, &PyTuple_Type, &guards, &deadline_ns,
                           &PyTuple_Type, &callbacks, &PyTuple_Type, &lazy, &PyTuple_Type,
                           &lazy_callbacks)) {
@@ -362,6 +374,7 @@ static PyObject *serve(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "one callback per subscription");
         return NULL;
     }
+    const ServeFlags *flags = (const ServeFlags *)flags_obj;
     rcl_wait_set_t *ws = (rcl_wait_set_t *)(uintptr_t)ws_ptr;
     for (;;) {
         struct timespec now;
@@ -374,11 +387,7 @@ static PyObject *serve(PyObject *self, PyObject *args)
         if (!fill_and_wait(ws, subs, timers, guards, deadline_ns - now_ns, &timed_out)) {
             return NULL;
         }
-        int flag = executor_flag(executor, str_is_shutdown);
-        if (flag != 0) {
-            if (flag < 0) {
-                return NULL;
-            }
+        if (flags->shutdown) {
             Py_RETURN_NONE;
         }
         if (!timed_out) {
@@ -397,7 +406,7 @@ static PyObject *serve(PyObject *self, PyObject *args)
             }
         }
         for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(lazy); ++i) {
-            int r = serve_reader(executor, PyTuple_GET_ITEM(lazy, i),
+            int r = serve_reader(flags, PyTuple_GET_ITEM(lazy, i),
                                  PyTuple_GET_ITEM(lazy_callbacks, i), 1);
             if (r < 0) {
                 return NULL;
@@ -420,7 +429,7 @@ static PyObject *serve(PyObject *self, PyObject *args)
             }
         }
         for (Py_ssize_t k = 0; k < count; ++k) {
-            int r = serve_reader(executor, PyTuple_GET_ITEM(subs, ready[k]),
+            int r = serve_reader(flags, PyTuple_GET_ITEM(subs, ready[k]),
                                  PyTuple_GET_ITEM(callbacks, ready[k]), 0);
             if (r < 0) {
                 return NULL;
@@ -464,10 +473,12 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__rclhot(void)
 {
-    str_is_shutdown = PyUnicode_InternFromString("_is_shutdown");
-    str_stop_serving = PyUnicode_InternFromString("_stop_serving");
-    if (str_is_shutdown == NULL || str_stop_serving == NULL) {
+    if (PyType_Ready(&ServeFlagsType) < 0) {
         return NULL;
     }
-    return PyModule_Create(&module);
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && PyModule_AddObjectRef(m, "ServeFlags", (PyObject *)&ServeFlagsType) < 0) {
+        Py_CLEAR(m);
+    }
+    return m;
 }

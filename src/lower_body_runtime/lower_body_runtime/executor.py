@@ -48,6 +48,21 @@ class _EntitiesChanged(Exception):
     """A callback created or destroyed an entity: the wake-up ends (LeanExecutor)."""
 
 
+class ServeFlags:
+    """What ends ``_rclhot.serve``'s loop: the reference of its typed twin
+    ``_rclhot.ServeFlags``, which the executor holds where the extension was built."""
+
+    __slots__ = ('shutdown', 'stop')
+
+    def __init__(self):
+        self.shutdown = False
+        self.stop = False
+
+
+def _serve_flags():
+    return ServeFlags() if _rclhot is None else _rclhot.ServeFlags()
+
+
 class LeanExecutor(rclpy.executors.Executor):
     """A single-threaded executor with a short path per wake-up.
 
@@ -82,8 +97,33 @@ class LeanExecutor(rclpy.executors.Executor):
     #: Longest wait for rclpy's default QoS event handlers (warnings only) [s].
     slow_period_s = 1.0
 
+    # rclpy's Executor sets _is_shutdown; ours sets _stop_serving: both live in the flags
+    # that _rclhot.serve reads.
+    @property
+    def _is_shutdown(self) -> bool:
+        return self._flags().shutdown
+
+    @_is_shutdown.setter
+    def _is_shutdown(self, value: bool) -> None:
+        self._flags().shutdown = bool(value)
+
+    @property
+    def _stop_serving(self) -> bool:
+        return self._flags().stop
+
+    @_stop_serving.setter
+    def _stop_serving(self, value: bool) -> None:
+        self._flags().stop = bool(value)
+
+    def _flags(self):
+        flags = self.__dict__.get('_serve_flags')
+        if flags is None:  # rclpy's __init__ sets _is_shutdown before ours runs
+            flags = self.__dict__['_serve_flags'] = _serve_flags()
+        return flags
+
     def __init__(self, *, context=None):
         super().__init__(context=context)
+        self._serve_flags = self._flags()
         self._lists = None
         self._entities_changed = False
         self._next_cold_ns = 0
@@ -92,7 +132,7 @@ class LeanExecutor(rclpy.executors.Executor):
         self._lazy: set = set()  # subscriptions kept out of the blocking wait (set_lazy)
         self._serving = False  # in spin(): hot waits served in C (_wake_hot_rcl)
         # Set when the hot wait's entities change (wake(), set_lazy()): _rclhot.serve then
-        # returns to Python, which waits on the new ones.
+        # returns to Python, which waits on the new ones (its flags: _ServeFlags).
         self._stop_serving = False
         # Readers a node ticks in Fast DDS's receive thread (receive_thread_ticks): out of
         # every wait and take here; paused while Python runs callbacks (_pause_receivers).
@@ -360,7 +400,7 @@ class LeanExecutor(rclpy.executors.Executor):
         if self._serving and self._serve_lazy_args is not None and not self._receivers:
             try:
                 ready = _rclhot.serve(
-                    self, self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
+                    self._serve_flags, self._hot_ws_ptr, self._hot_wait_ptrs, self._hot_timer_ptrs,
                     self._hot_guard_ptrs, time.monotonic_ns() + timeout_ns,
                     self._serve_callbacks, *self._serve_lazy_args)
             except (InvalidHandle, RCLError) as err:  # from a callback, as below
@@ -667,6 +707,12 @@ def raw_publish(publisher):
     """
     inner = getattr(publisher, '_Publisher__publisher', None)
     return getattr(inner, 'publish_raw', None) or publisher.publish
+
+
+def publisher_pointer(publisher) -> int:
+    """The address of ``publisher``'s rcl publisher, for compiled code that publishes on it
+    (rclpy's handle; raises once the publisher is destroyed)."""
+    return publisher.handle.pointer
 
 
 def liveliness_alive_count(subscription) -> int | None:

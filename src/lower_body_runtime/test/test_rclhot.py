@@ -127,13 +127,6 @@ def test_a_callback_destroying_a_reader_ready_in_the_same_wake_is_no_crash(
     executor.shutdown()
 
 
-class _Flags:
-    """What serve() reads of the executor."""
-
-    _is_shutdown = False
-    _stop_serving = False
-
-
 @pytest.mark.skipif(runtime._rclhot is None, reason='extension not built')
 def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
     hot = runtime._rclhot
@@ -145,7 +138,8 @@ def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
                                     raw=True)
     guard = node.create_guard_condition(lambda: None)
     ws = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, node.context.handle)
-    flags = _Flags()
+    flags = hot.ServeFlags()
+    assert not flags.shutdown and not flags.stop
     end = time.monotonic() + 5
     while (pub.get_subscription_count() == 0 or lazy_pub.get_subscription_count() == 0) \
             and time.monotonic() < end:
@@ -174,13 +168,13 @@ def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
 
     def stop(msg):
         got.append(msg)
-        flags._stop_serving = True  # as set_lazy() or wake() would
+        flags.stop = True  # as set_lazy() or wake() would
     t0 = time.monotonic()
     pub.publish(Empty())
     pub.publish(Empty())
     assert serve(5.0, stop) is None and time.monotonic() - t0 < 2.5  # not at the deadline
     assert len(got) == 1  # it returned after the callback that asked it to
-    flags._stop_serving = False
+    flags.stop = False
 
     def fails(_msg):
         raise RuntimeError('a callback failed')
@@ -188,6 +182,22 @@ def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
         serve(2.0, fails)
     with pytest.raises(ValueError, match='one callback per'):
         hot.serve(flags, ws.pointer, (sub.handle.pointer,), (), (), 0, (), (), ())
+    flags.shutdown = True  # the executor shut down: back to Python at once
+    t0 = time.monotonic()
+    assert serve(5.0) is None and time.monotonic() - t0 < 2.5
+    with pytest.raises(TypeError):
+        hot.serve(runtime.ServeFlags(), ws.pointer, (sub.handle.pointer,), (), (), 0, (sub,),
+                  (), ())  # only the typed flags
+
+
+def test_the_executor_keeps_its_flags_where_serve_reads_them(node):
+    executor = runtime.LeanExecutor(context=node.context)
+    flags = executor._serve_flags
+    assert not flags.shutdown and not flags.stop
+    executor._stop_serving = True
+    assert flags.stop and executor._stop_serving
+    executor._is_shutdown = True
+    assert flags.shutdown and executor._is_shutdown
 
 
 def test_spin_serves_readers_timers_and_lazy_switches_and_stops_at_shutdown():
