@@ -58,6 +58,7 @@ from lower_body_description.limits import load_joint_limits
 from lower_body_msgs_py.conversions import NS_PER_S, setpoint_from_msg
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from lower_body_msgs_py.rates import MAX_SETPOINT_VALIDITY_S
 from lower_body_msgs_py.values import JointReading, Setpoint
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -231,7 +232,7 @@ def oracle(spec: MsgSpec, joint: str, msg: JointTrajectory) -> Setpoint | None:
     if not all(math.isfinite(x) for x in fields):
         return None
     validity = spec.validity[0] * NS_PER_S + spec.validity[1]
-    if validity <= 0:
+    if not 0 < validity <= MAX_SETPOINT_VALIDITY_S * NS_PER_S:  # at most 0.1 s
         return None
     return Setpoint(_stamp_ns(msg.header.stamp), *fields, validity)
 
@@ -639,12 +640,10 @@ def _servo(joint: str = 'right_knee_pitch') -> JointServo:
 
 
 def test_servo_survives_a_setpoint_whose_extrapolation_overflows():
-    """A set-point the validator accepts (all finite, validity 10 s) whose quadratic hold
-    q + v·τ + a·τ²/2 is inf − inf = NaN two seconds later: the servo must not raise."""
-    msg = _to_msg(MsgSpec(('right_knee_pitch',), ({
-        'positions': [0.5], 'velocities': [1.7e308], 'accelerations': [-1.7e308],
-        'effort': []},), 0, (10, 0)), T0_NS)
-    sp = setpoint_from_msg(msg, 'right_knee_pitch')
+    """A finite set-point valid for 10 s (longer than the validator accepts: the servo must
+    not rely on it) whose quadratic hold q + v·τ + a·τ²/2 is inf − inf = NaN two seconds
+    later: the servo must not raise."""
+    sp = Setpoint(T0_NS, 0.5, 1.7e308, -1.7e308, 0.0, 10 * NS_PER_S)
     out = _servo().update(JointReading(T0_NS + 2 * NS_PER_S, 0.5, 0.0), sp)
     assert math.isfinite(out.command.effort_nm)
 

@@ -37,7 +37,7 @@
 enum {
     K_ETA, K_I_EFF, K_B_EFF, K_Q_MIN, K_Q_MAX, K_V_MAX, K_A_MAX, K_PEAK, K_USE_FF, K_KP, K_KD,
     K_HOLD_TIMEOUT, K_BRAKE_TIMEOUT, K_KT, K_RA, K_I_MAX, K_V_LIM, K_KB, K_GEAR, K_SANE_Q,
-    K_SANE_V, K_COUNT
+    K_SANE_V, K_MAX_JUMP_NS, K_MAX_LEAD_NS, K_MAX_VALID_NS, K_COUNT
 };
 
 typedef struct {
@@ -70,7 +70,7 @@ typedef struct {
     int nominal;         /* no flag of the loop sends this message to Python */
     const EntryLayout *js; /* the FastTick's (changed only by set_layout, paused) */
     long long last_stamp;
-    int lockstep, state_readers;
+    int lockstep, state_readers, sensor_lost;
     int n_sp, keep;
     Sp sp[MAX_SETPOINTS]; /* SetpointBuffer.items, oldest first; keep: SetpointBuffer.keep */
     double k[K_COUNT];
@@ -327,6 +327,7 @@ static void read_snap(FastTick *self, Snap *s)
     s->js = &self->js;
     s->effort_pub = s->state_pub = NULL;
     s->last_stamp = loop->last_stamp;
+    s->sensor_lost = loop->sensor_lost;
     s->state_readers = loop->state_readers != 0;
     s->lockstep = loop->lockstep;
     s->keep = buffer->keep;
@@ -367,10 +368,14 @@ static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decis
     double q = read_f64(buf + at[0], little);
     double v = read_f64(buf + at[1], little);
     double e = at[2] < 0 ? 0.0 : read_f64(buf + at[2], little);
+    const double *k = s->k;
+    if (s->sensor_lost) { return D_PYTHON; } /* it takes the next reading whatever its stamp */
     if (t < s->last_stamp) { return D_OLDER; }
     if (t == s->last_stamp) { return D_RESENT; }
     if (t < 0 || !s->nominal) { return D_PYTHON; }
-    const double *k = s->k;
+    if (s->last_stamp >= 0 && t - s->last_stamp > (long long)k[K_MAX_JUMP_NS]) {
+        return D_PYTHON; /* stamped beyond any sim step: Python rejects it */
+    }
     if (!(fabs(q) <= k[K_SANE_Q] && fabs(v) <= k[K_SANE_V]) || fabs(v) > k[K_V_MAX]) {
         return D_PYTHON; /* a sensor fault, the over-speed brake */
     }
@@ -617,7 +622,11 @@ static int file_setpoint(FastTick *self, Snap *s, const unsigned char *buf, size
         memcpy(values[i], buf + self->sp_values_at[i], 8);
         if (!isfinite(*values[i])) { return 0; }
     }
-    if (sp.valid_for <= 0) { return 0; }
+    const double *k = s->k;
+    if (sp.valid_for <= 0 || sp.valid_for > (long long)k[K_MAX_VALID_NS]) { return 0; }
+    if (s->last_stamp >= 0 && sp.stamp - s->last_stamp > (long long)k[K_MAX_LEAD_NS]) {
+        return 0; /* stamped too far ahead: Python rejects it */
+    }
     int n = s->n_sp;
     if (n && sp.stamp < s->sp[n - 1].stamp && sp.stamp + sp.valid_for <= s->last_stamp) {
         return 0; /* SetpointBuffer.is_stale */

@@ -153,6 +153,23 @@ static PyObject *SetpointBuffer_at(SetpointBufferObject *self, PyObject *arg)
     Py_RETURN_NONE;
 }
 
+static PyObject *SetpointBuffer_drop_after(SetpointBufferObject *self, PyObject *arg)
+{
+    long long t = PyLong_AsLongLong(arg);
+    if (t == -1 && PyErr_Occurred()) { return NULL; }
+    int kept = 0;
+    for (int i = 0; i < self->n; ++i) {
+        if (self->sp[i].stamp <= t) {
+            self->sp[kept] = self->sp[i];
+            self->obj[kept++] = self->obj[i];
+        } else {
+            Py_CLEAR(self->obj[i]);
+        }
+    }
+    self->n = kept;
+    Py_RETURN_NONE;
+}
+
 static PyObject *SetpointBuffer_get_items(SetpointBufferObject *self, void *closure)
 {
     PyObject *list = PyList_New(self->n);
@@ -197,6 +214,8 @@ static PyMethodDef SetpointBuffer_methods[] = {
      "offer(sp, last_tick_ns): file sp; False if it is stale or already kept."},
     {"is_stale", (PyCFunction)SetpointBuffer_is_stale, METH_VARARGS,
      "is_stale(sp, last_tick_ns): sp is older than the newest kept and its interval is over."},
+    {"drop_after", (PyCFunction)SetpointBuffer_drop_after, METH_O,
+     "drop_after(t_ns): forget the set-points stamped after t_ns."},
     {"at", (PyCFunction)SetpointBuffer_at, METH_O,
      "at(t_ns): the newest set-point stamped at or before t_ns, or None."},
     {NULL, NULL, 0, NULL},

@@ -12,7 +12,8 @@ from lower_body_control.servo import ServoMode, ServoOutput
 
 def slave_status(joint: str, out: ServoOutput | None, *, latched: bool, latched_reason: str,
                  ticks: int, rejected: int, saturated_ticks: int, master_lost: bool,
-                 sensor_lost: bool, receive_thread_ticks: int) -> DiagnosticStatus:
+                 sensor_lost: bool, receive_thread_ticks: int,
+                 last_rejection: str = '') -> DiagnosticStatus:
     """The status of ``joint``'s slave after its last tick's output ``out`` (None before
     the first)."""
     mode = out.mode if out else ServoMode.HOLD
@@ -21,7 +22,8 @@ def slave_status(joint: str, out: ServoOutput | None, *, latched: bool, latched_
         level = DiagnosticStatus.ERROR
     values = {
         'mode': mode.name, 'latched_reason': latched_reason, 'ticks': ticks,
-        'rejected_inputs': rejected, 'saturated_ticks': saturated_ticks,
+        'rejected_inputs': rejected, 'last_rejection': last_rejection,
+        'saturated_ticks': saturated_ticks,
         'master_lost': master_lost, 'sensor_lost': sensor_lost,
         'receive_thread_ticks': receive_thread_ticks,
         'error_rad': out.state.error_rad if out else 0.0,

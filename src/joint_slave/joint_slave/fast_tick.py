@@ -33,7 +33,7 @@ from __future__ import annotations
 import inspect
 from operator import attrgetter
 
-from joint_slave.loop_state import LoopState
+from joint_slave.loop_state import MAX_SETPOINT_LEAD_NS, MAX_STAMP_JUMP_NS, LoopState
 from joint_slave.setpoints import KEEP, SetpointBuffer
 from lower_body_control.servo import (
     SANE_POSITION_RAD,
@@ -42,6 +42,7 @@ from lower_body_control.servo import (
     ServoMode,
     ServoOutput,
 )
+from lower_body_msgs_py.conversions import MAX_SETPOINT_VALIDITY_NS
 from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState, Setpoint
 from lower_body_runtime import acceleration
 from lower_body_runtime.executor import RCLError, publisher_pointer
@@ -85,7 +86,8 @@ def constants(servo: JointServo) -> tuple[float, ...]:
         c.max_acceleration_rad_s2, a.peak_torque_nm, c.use_feedforward, c.gains.kp,
         c.gains.kd, c.hold_timeout_s, c.brake_timeout_s, a.torque_constant_nm_a,
         a.armature_resistance_ohm, a.current_limit_a, a.voltage_limit_v, a.back_emf_v_s_rad,
-        a.gear_ratio, SANE_POSITION_RAD, SANE_VELOCITY_RAD_S))
+        a.gear_ratio, SANE_POSITION_RAD, SANE_VELOCITY_RAD_S, MAX_STAMP_JUMP_NS,
+        MAX_SETPOINT_LEAD_NS, MAX_SETPOINT_VALIDITY_NS))
 
 
 def _track_output(t: int, q: float, v: float, effort: float, error: float, current: float,

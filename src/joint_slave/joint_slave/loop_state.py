@@ -10,6 +10,11 @@ from __future__ import annotations
 
 from joint_slave.setpoints import SetpointBuffer
 from lower_body_control.servo import ServoFlags
+from lower_body_msgs_py.rates import MAX_SETPOINT_LEAD_S, MAX_STAMP_JUMP_S
+
+#: The stamp checks of a slave's inputs, in ns (rates.py says why these bounds).
+MAX_STAMP_JUMP_NS = round(MAX_STAMP_JUMP_S * 1e9)
+MAX_SETPOINT_LEAD_NS = round(MAX_SETPOINT_LEAD_S * 1e9)
 
 
 class LoopState(ServoFlags):

@@ -29,6 +29,7 @@ from joint_slave.fast_tick import (
     make_loop_state,
     receive_thread_available,
 )
+from joint_slave.loop_state import MAX_SETPOINT_LEAD_NS, MAX_STAMP_JUMP_NS
 from lower_body_control.servo import JointServo
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.cdr import (
@@ -39,6 +40,7 @@ from lower_body_msgs_py.cdr import (
 )
 from lower_body_msgs_py.conversions import setpoint_from_fields, setpoint_from_msg, time_msg
 from lower_body_msgs_py.errors import InvalidInputError
+from lower_body_msgs_py.rates import MAX_SETPOINT_LEAD_S, MAX_STAMP_JUMP_S
 from lower_body_msgs_py.values import SERVO_STATE_FIELDS, JointReading
 from lower_body_runtime import qos, scheduling
 from lower_body_runtime.executor import RCLError, executor_kind, hot_path, raw_publish, set_lazy
@@ -69,6 +71,7 @@ class SlaveNode(LifecycleNode):
         self._reading_value: JointReading | None = None  # the C tick's: loop.tick_in_c
         self._last_output_value = None
         self.rejected = 0
+        self.last_rejection = ''
         self._last_reject_log = 0.0
 
         supervised = qos.supervised(self.settings.lease_s)
@@ -257,8 +260,18 @@ class SlaveNode(LifecycleNode):
             self._reject(f'/joint_states without a usable entry for {self.joint}')
             return
         loop, t = self.loop, entry.stamp_ns
-        if t < loop.last_stamp:
-            return  # stale or duplicated older sample
+        # Stamps are sim time. Older than the last step: a late sample, dropped. Far ahead of
+        # it: no sim steps like that, never latched. A slave that lost its sensor takes the
+        # next reading whatever its stamp (the sim may have restarted; its brake stays on).
+        if not loop.sensor_lost:
+            if t < loop.last_stamp:
+                return  # stale or duplicated older sample
+            if loop.last_stamp >= 0 and t - loop.last_stamp > MAX_STAMP_JUMP_NS:
+                self._reject(f'/joint_states stamped {(t - loop.last_stamp) * 1e-9:.3g} s '
+                             f'after the last step (over {MAX_STAMP_JUMP_S:g} s) ignored')
+                return
+        if loop.last_stamp < 0 or loop.sensor_lost:  # set-points are judged from here on
+            loop.setpoints.drop_after(t + MAX_SETPOINT_LEAD_NS)
         # A re-sent step is sensor data too: the sim is there, waiting for a slower peer
         # (under heavy loss a slave would otherwise latch 'sensor data lost').
         loop.last_reading_wall = time.monotonic()
@@ -292,6 +305,10 @@ class SlaveNode(LifecycleNode):
 
     def _on_valid_setpoint(self, sp) -> None:
         loop = self.loop
+        if loop.last_stamp >= 0 and sp.stamp_ns - loop.last_stamp > MAX_SETPOINT_LEAD_NS:
+            self._reject(f'set-point stamped {(sp.stamp_ns - loop.last_stamp) * 1e-9:.3g} s '
+                         f'ahead of the last step (over {MAX_SETPOINT_LEAD_S:g} s) ignored')
+            return
         if not loop.setpoints.offer(sp, loop.last_stamp):
             if loop.setpoints.is_stale(sp, loop.last_stamp):
                 self._reject('stale set-point (older than the newest, its interval is over) '
@@ -369,6 +386,7 @@ class SlaveNode(LifecycleNode):
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
+        self.last_rejection = why
         now = time.monotonic()
         if now - self._last_reject_log > 1.0:
             self._last_reject_log = now
@@ -380,7 +398,8 @@ class SlaveNode(LifecycleNode):
             latched_reason=self.servo.latch_reason, ticks=self.ticks, rejected=self.rejected,
             saturated_ticks=self.saturated_ticks, master_lost=self.loop.master_lost,
             sensor_lost=self.sensor_lost,
-            receive_thread_ticks=sum(t.tick.rx_counts[0] for t in self.receive_thread_ticks))
+            receive_thread_ticks=sum(t.tick.rx_counts[0] for t in self.receive_thread_ticks),
+            last_rejection=self.last_rejection)
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = (time_msg(max(self.loop.last_stamp, 0)) if self.lockstep
                             else self.get_clock().now().to_msg())  # the sensor's time

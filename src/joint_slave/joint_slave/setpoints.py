@@ -46,6 +46,10 @@ class SetpointBuffer:
         return (bool(self.items) and sp.stamp_ns < self.items[-1].stamp_ns
                 and sp.expires_ns <= last_tick_ns)
 
+    def drop_after(self, t_ns: int) -> None:
+        """Forget the set-points stamped after ``t_ns``."""
+        self.items = [sp for sp in self.items if sp.stamp_ns <= t_ns]
+
     def at(self, t_ns: int) -> Setpoint | None:
         """The set-point a tick at ``t_ns`` uses: the newest stamped at or before it."""
         for sp in reversed(self.items):

@@ -158,6 +158,9 @@ def _raw_setpoint(rng: random.Random, sp: Setpoint, sent: list[Setpoint]) -> byt
         sp = Setpoint(sp.stamp_ns, sp.position_rad, valid_for_ns=rng.choice([0, -STEP_NS]))
     elif r < 0.18:
         return serialize_message(setpoint_msg('left_knee_pitch', sp))
+    elif r < 0.2:  # stamped beyond the lead a slave accepts, or valid for too long
+        sp = rng.choice([Setpoint(sp.stamp_ns + 2 * 10**9, sp.position_rad),
+                         Setpoint(sp.stamp_ns, sp.position_rad, valid_for_ns=10**9)])
     return SetpointWriter(JOINT).serialize(sp)
 
 
@@ -173,7 +176,7 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
         delivery = _Delivery(fast, path, random.Random(path))
         other_order = tuple(reversed(ALL_JOINTS))
         t, sent = 0, []
-        for k in range(3000):
+        for k in range(3300):
             r = rng.random()
             if r < 0.25 or k == 0:  # the master's next set-point (sometimes late or missing)
                 sp = _setpoint(rng, t + rng.choice([0, 0, STEP_NS, -3 * STEP_NS]),
@@ -202,7 +205,10 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
                 t += STEP_NS
             q, v = _reading(rng, lim.lower_rad, lim.upper_rad)
             names = other_order if rng.random() < 0.02 else ALL_JOINTS
-            raw = _states(max(t, 0), q, v, names, effort=rng.random() < 0.9)
+            stamp = max(t, 0)
+            if rng.random() < 0.01:  # a reading stamped beyond any sim step: rejected
+                stamp += rng.choice([1001, 5000, 2**31 * 1000 - 1]) * STEP_NS
+            raw = _states(stamp, q, v, names, effort=rng.random() < 0.9)
             settled = delivery.message(raw)
             reference._on_joint_states_raw(raw)
             if settled:  # repr: every float to the bit (repr round-trips exactly), NaN too

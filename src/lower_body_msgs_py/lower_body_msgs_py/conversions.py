@@ -11,6 +11,7 @@ from typing import Sequence
 from builtin_interfaces.msg import Duration, Time
 from lower_body_msgs_py.cdr import JointStateView, header_stamp_ns_from_cdr  # noqa: F401 (re-export)
 from lower_body_msgs_py.errors import InvalidInputError
+from lower_body_msgs_py.rates import MAX_SETPOINT_VALIDITY_S
 from lower_body_msgs_py.values import (
     SERVO_STATE_FIELDS,
     EffortCommand,
@@ -23,6 +24,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NS_PER_S = 1_000_000_000
+MAX_SETPOINT_VALIDITY_NS = round(MAX_SETPOINT_VALIDITY_S * NS_PER_S)
 
 
 def time_msg(stamp_ns: int) -> Time:
@@ -113,6 +115,9 @@ def setpoint_from_fields(stamp: int, values: Sequence[float], valid_for_ns: int)
     _finite(values, 'set-point')
     if valid_for_ns <= 0:
         raise InvalidInputError('set-point time_from_start (validity) must be > 0')
+    if valid_for_ns > MAX_SETPOINT_VALIDITY_NS:
+        raise InvalidInputError(f'set-point time_from_start (validity) {valid_for_ns * 1e-9:g} s '
+                                f'is over the {MAX_SETPOINT_VALIDITY_S:g} s limit')
     return Setpoint(stamp, values[0], values[1], values[2], values[3], valid_for_ns)
 
 

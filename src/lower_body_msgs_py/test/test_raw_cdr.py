@@ -15,6 +15,7 @@ from lower_body_msgs_py.cdr import (
     header_stamp_ns_from_cdr,
 )
 from lower_body_msgs_py.conversions import (
+    MAX_SETPOINT_VALIDITY_NS,
     effort_command_from_entry,
     effort_command_from_msg,
     joint_state_msg,
@@ -216,7 +217,7 @@ def test_float64_multi_array_writer_equals_serialize_message():
 
 @pytest.mark.parametrize('sp', [Setpoint(0, 0.0), Setpoint(1_234_567_890, 0.1, -0.2, 3.0, 4.5),
                                 Setpoint(2**31 * 10**9 - 1, -1e300, 5e-324, -0.0, 7.0,
-                                         3 * 10**9 + 7)])
+                                         MAX_SETPOINT_VALIDITY_NS)])
 def test_setpoint_writer_equals_serialize_message_and_reads_back(sp):
     joint = 'right_knee_pitch'
     writer = SetpointWriter(joint)
@@ -226,6 +227,17 @@ def test_setpoint_writer_equals_serialize_message_and_reads_back(sp):
     assert setpoint_from_msg(deserialize_message(ours, JointTrajectory), joint) == sp
     for raw in (ours, theirs):  # rmw's padding bytes are not ours: read all the same
         assert setpoint_from_fields(*writer.fields(raw)) == sp
+
+
+def test_a_set_point_valid_for_longer_than_the_limit_is_rejected_by_both_readers():
+    joint = 'right_knee_pitch'
+    writer = SetpointWriter(joint)
+    raw = writer.serialize(Setpoint(0, 0.1, valid_for_ns=MAX_SETPOINT_VALIDITY_NS + 1))
+    assert writer.fields(raw)[2] == MAX_SETPOINT_VALIDITY_NS + 1  # the bytes carry it
+    with pytest.raises(InvalidInputError, match='validity'):
+        setpoint_from_fields(*writer.fields(raw))
+    with pytest.raises(InvalidInputError, match='validity'):
+        setpoint_from_msg(deserialize_message(raw, JointTrajectory), joint)
 
 
 def test_setpoint_fields_refuse_every_other_layout():
