@@ -115,7 +115,7 @@ def test_in_lockstep_the_diagnostics_carry_the_sensor_time_without_clock():
         end = time.monotonic() + 10
         while slave.ticks == 0 and time.monotonic() < end:
             peer.setpoints.publish(setpoint_msg(JOINT, Setpoint(t, 0.0, 0.0, 0.0, 0.0,
-                                                                t + 100 * STEP_NS)))
+                                                                100 * STEP_NS)))
             peer.states.publish(joint_states(t))
             for _ in range(4):
                 executor.spin_once(timeout_sec=0.0005)
