@@ -50,8 +50,8 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
     rclpy.init(context=context)
     slave = _slave(context, 'receive_thread', clock_mode)
     reference = _slave(context, 'reference', clock_mode)  # not spun: fed by hand
-    reference._tick_callback = reference._on_joint_states_raw
-    reference._publish_effort = lambda raw: None  # its answers are not the peer's to hear
+    reference._tick_callback = reference.loop.on_joint_states_raw
+    reference.loop.publish_effort = lambda raw: None  # its answers are not the peer's to hear
     tick = slave.receive_thread_ticks[0].tick
     peer = rclpy.create_node('peer', context=context)
     states = peer.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
@@ -87,13 +87,13 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
                 sp = Setpoint(k * STEP_NS, 0.2 + 0.001 * k, 0.5, 0.0, 0.0, 20 * STEP_NS)
                 taken = sum(tick.rx_setpoint_counts[:3])
                 setpoints.publish(setpoint_msg(JOINT, sp))
-                reference._on_valid_setpoint(sp)
+                reference.loop.on_valid_setpoint(sp)
                 end = time.monotonic() + 2  # taken before the step (real time does not wait):
                 while sum(tick.rx_setpoint_counts[:3]) == taken and time.monotonic() < end:
                     time.sleep(0.0002)  # filed, or kept for Python (the step then is too)
             raw = serialize_message(joint_states(k * STEP_NS, 0.2 * (k % 50) / 50))
-            reference._on_joint_states_raw(raw)
-            expected.append(reference.loop.last_command)
+            reference.loop.on_joint_states_raw(raw)
+            expected.append(reference.loop.state.last_command)
             states.publish(raw)
             end = time.monotonic() + 2
             while len(answers) < len(expected) and time.monotonic() < end:

@@ -48,21 +48,21 @@ def test_a_waiting_lockstep_tick_is_woken_by_its_set_point_and_later_ones_are_fi
 
         # Step 0 arrives before any set-point: the tick waits, and the reader is eager.
         states.publish(joint_states(0))
-        assert spin_until(lambda: slave._reading is not None, 5.0)
-        assert not answers and slave.loop.woken_by_setpoints
+        assert spin_until(lambda: slave.loop.reading is not None, 5.0)
+        assert not answers and slave.loop.state.woken_by_setpoints
         assert setpoints.get_subscription_count() == 1
         t0 = time.monotonic()
         setpoints.publish(setpoint_msg(JOINT, Setpoint(0, 0.0, 0.0, 0.0, 0.0, 50 * STEP_NS)))
         assert spin_until(lambda: answers, 5.0), 'the set-point did not wake the waiting tick'
         assert time.monotonic() - t0 < 1.5
         # Ticking: set-points no longer wake the slave, the next step's states file them.
-        assert not slave.loop.woken_by_setpoints
+        assert not slave.loop.state.woken_by_setpoints
         assert slave._setpoint_sub.handle.pointer not in executor._hot_wait_ptrs
         setpoints.publish(setpoint_msg(JOINT, Setpoint(STEP_NS, 0.1, 0.0, 0.0, 0.0,
                                                        50 * STEP_NS)))
         states.publish(joint_states(STEP_NS))
         assert spin_until(lambda: len(answers) == 2, 1.0)
-        assert [sp.stamp_ns for sp in slave.loop.setpoints.items] == [0, STEP_NS]
+        assert [sp.stamp_ns for sp in slave.loop.state.setpoints.items] == [0, STEP_NS]
     finally:
         executor.shutdown()
         slave.destroy_node()

@@ -70,7 +70,7 @@ def test_state_goes_out_only_while_a_reader_listens():
             return done
 
         assert spin_until(lambda: len(answers) > 20, 10.0), 'the slave never answered'
-        assert slave.loop.state_readers == 0
+        assert slave.loop.state.state_readers == 0
         ticks_before = slave.ticks
 
         received: list[Float64MultiArray] = []
@@ -78,7 +78,7 @@ def test_state_goes_out_only_while_a_reader_listens():
                                           received.append, qos.CONTROL)
         assert spin_until(lambda: len(received) >= 20, 10.0), \
             f'only {len(received)} states after a reader joined'
-        assert slave.loop.state_readers == 1
+        assert slave.loop.state.state_readers == 1
         # Once it matched, every tick's state went out: the count came with the match. (A
         # state still in flight here only moves matched_at later, i.e. makes the check
         # below laxer, never fail.)
@@ -90,7 +90,7 @@ def test_state_goes_out_only_while_a_reader_listens():
             f'{slave.ticks - matched_at - len(received)} ticks sent no state'
 
         peer.node.destroy_subscription(reader)
-        assert spin_until(lambda: slave.loop.state_readers == 0, 5.0), \
+        assert spin_until(lambda: slave.loop.state.state_readers == 0, 5.0), \
             'the slave still counts a reader that left'
     finally:
         executor.shutdown()

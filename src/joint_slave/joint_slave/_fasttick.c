@@ -2,7 +2,7 @@
  * A slave's nominal servo tick in C: the /joint_states callback for the one case that runs
  * at 1 kHz. See fast_tick.py for what it is, when it applies and how it is tested.
  *
- * The reference is Python: SlaveNode._on_joint_states_raw -> _try_tick ->
+ * The reference is Python: SlaveLoop.on_joint_states_raw -> try_tick ->
  * JointServo.update (TRACK) -> ppd_torque (Eq. 26, 30) -> motor_output (Eq. 21-24). This
  * file repeats exactly that arithmetic, operation by operation and in the same order (IEEE
  * doubles, no contraction into FMA: -ffp-contract=off), so that its effort is bit-identical
@@ -11,12 +11,12 @@
  * set-point or one that is due in lockstep, a stale one, an absurd or over-speed reading,
  * a non-finite value anywhere, a latched or de-energised servo, a lost sensor or master,
  * a listener on the state topic) goes to the Python callback untouched, before anything is
- * changed. The loop's state is one typed object the node and its servo use too
+ * changed. The loop's state is one typed object the loop and its servo use too
  * (_loopstate.h, the twin of loop_state.LoopState): this reads its fields and, after a
  * tick, writes what the Python tick writes, except the reading and the output, which the
- * node builds from here when it needs them (SlaveNode._take_c_tick). Everything else it
- * needs is handed to it: the servo's constants, the message layouts, the functions that
- * give the publishers' handles.
+ * loop builds from here when it needs them (SlaveLoop._take_compiled_tick). Everything
+ * else it needs is handed to it: the servo's constants, the message layouts, the
+ * functions that give the publishers' handles.
  */
 #include "_loopstate.h"
 
@@ -357,7 +357,7 @@ enum { D_PYTHON, D_TICK, D_OLDER, D_RESENT };
  * same command); D_PYTHON, everything else. */
 static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decision *d)
 {
-    /* --- _on_joint_states_raw: this joint's entry at the reader's known offsets --- */
+    /* --- on_joint_states_raw: this joint's entry at the reader's known offsets --- */
     if (!same_layout(&s->js->layout, buf, len)) { return D_PYTHON; }
     const Py_ssize_t *at = s->js->at;
     if (at[0] < 0 || at[1] < 0) { return D_PYTHON; } /* rejected there */
@@ -379,7 +379,7 @@ static int decide(const Snap *s, const unsigned char *buf, Py_ssize_t len, Decis
     if (!(fabs(q) <= k[K_SANE_Q] && fabs(v) <= k[K_SANE_V]) || fabs(v) > k[K_V_MAX]) {
         return D_PYTHON; /* a sensor fault, the over-speed brake */
     }
-    /* --- _try_tick: the set-point of this step (SetpointBuffer.at) --- */
+    /* --- try_tick: the set-point of this step (SetpointBuffer.at) --- */
     const Sp *sp = NULL;
     for (int i = s->n_sp - 1; i >= 0; --i) {
         if (s->sp[i].stamp <= t) { sp = &s->sp[i]; break; }
@@ -469,7 +469,7 @@ static double monotonic_s(void)
 
 /* What n ticks taken here, the last at last_t with command, leave in the loop state:
  * what the Python tick leaves behind (the GIL held). The reading and the output are kept
- * here, built by reading() / output() when the node asks (SlaveNode._take_c_tick). */
+ * here, built by reading() / output() when the loop asks (SlaveLoop._take_compiled_tick). */
 static void write_ticks(FastTick *self, long long n, long long saturated, long long last_t,
                         PyObject *command)
 {
@@ -597,13 +597,13 @@ static void sp_hand_over(FastTick *self, const unsigned char *buf, size_t len)
     wake_python(self);
 }
 
-/* SlaveNode._on_setpoint_raw for a set-point of the master's layout, filed into s as
+/* SlaveLoop.on_setpoint_raw for a set-point of the master's layout, filed into s as
  * SetpointBuffer.offer(sp, s->last_stamp) files it (self->lock held): 1 if done (filed,
  * or a re-sent stamp ignored), 0 for Python: another layout, a value Python rejects
- * (conversions.setpoint_from_fields: non-finite, validity <= 0), a stale one (Python says
- * so). Python's _on_valid_setpoint then clears _master_lost (not set when armed) and tries
- * a tick: armed, every reading has been ticked (read_snap: no lockstep wait), so it would
- * find none. */
+ * (conversions.setpoint_from_fields: non-finite, validity <= 0 or over the bound), one
+ * stamped too far ahead or stale (Python says so). Python's on_valid_setpoint then clears
+ * master_lost (not set when armed) and tries a tick: armed, every reading has been ticked
+ * (read_snap: no lockstep wait), so it would find none. */
 static int file_setpoint(FastTick *self, Snap *s, const unsigned char *buf, size_t len)
 {
     if (!same_layout(&self->sp_layout, buf, (Py_ssize_t)len)) { return 0; }

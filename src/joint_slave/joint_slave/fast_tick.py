@@ -7,7 +7,7 @@ the effort. Seven processes share two cores, so each wake-up starts on cold cach
 Python costs several times what it does warm. ``FastTick`` does exactly this in C, and
 nothing else:
 
-- The Python tick (``SlaveNode._on_joint_states_raw`` and ``JointServo.update``) is the
+- The Python tick (``SlaveLoop.on_joint_states_raw`` and ``JointServo.update``) is the
   reference; the C code repeats its arithmetic operation by operation, in the same order,
   without FMA contraction, so the effort is bit-identical (test_fast_tick.py compares both
   on random and boundary inputs, and both in one stack).
@@ -20,7 +20,7 @@ nothing else:
   bytes of ``Float64MultiArrayWriter.serialize(ServoState.as_tuple())`` (tested).
 - The loop's state is one object, :func:`make_loop_state`'s: the compiled
   ``_fasttick.LoopState`` (with a ``_fasttick.SetpointBuffer``), the typed twin of
-  ``loop_state.LoopState``, which the node and its servo use as well. C reads its fields
+  ``loop_state.LoopState``, which the loop and its servo use as well. C reads its fields
   at each message and writes what the Python tick writes; it reads no Python attribute.
   Everything else is handed to it: the servo's constants, the message layouts (the
   /joint_states one each time the reader learns one), the publishers' handles.
@@ -99,8 +99,8 @@ def _track_output(t: int, q: float, v: float, effort: float, error: float, curre
 
 
 class _Fallback:
-    """The node's Python callback, for the C tick to hand a message to; tells the C tick
-    each layout the node's reader learns there."""
+    """The loop's Python callback, for the C tick to hand a message to; tells the C tick
+    each layout the loop's reader learns there."""
 
     def __init__(self, callback, reader):
         self.callback, self.reader = callback, reader
@@ -114,28 +114,29 @@ class _Fallback:
             self.tick.set_layout(self.reader.layout())
 
 
-def make_fast_tick(node, fallback):
-    """The C callback for ``node`` (a ``SlaveNode`` whose ``loop`` is the compiled
-    :func:`make_loop_state`), handing every other case to ``fallback``; ``fallback``
-    itself where the C tick is not available."""
-    if not (available() and isinstance(node.loop, _fasttick.LoopState)):
+def make_fast_tick(loop, effort_publisher, state_publisher):
+    """The compiled /joint_states callback for ``loop`` (a ``SlaveLoop`` whose state is the
+    compiled :func:`make_loop_state`), handing every other case to the loop's Python
+    callback; that callback itself where the C tick is not available."""
+    fallback = loop.on_joint_states_raw
+    if not (available() and isinstance(loop.state, _fasttick.LoopState)):
         return fallback
-    writer = node._effort_cdr  # the effort command: one joint, one effort value
+    writer = loop.effort_cdr  # the effort command: one joint, one effort value
     stamp_at = writer._stamp_at
     if writer.lengths != (0, 0, 1):
         return fallback
     value_at = writer.value_offsets[2]
     template = writer.serialize(0, effort=(0.0,))
-    handoff = _Fallback(fallback, node._joint_states_reader)
-    effort, state = node.pub_effort, node.pub_state
-    tick = _FastTick(node.loop, handoff, constants(node.servo), JointReading, _track_output,
+    handoff = _Fallback(fallback, loop.joint_states_reader)
+    tick = _FastTick(loop.state, handoff, constants(loop.servo), JointReading, _track_output,
                      RCLError, template, stamp_at, value_at,
-                     lambda: publisher_pointer(effort), lambda: publisher_pointer(state),
-                     node._setpoint_layout.layout())
+                     lambda: publisher_pointer(effort_publisher),
+                     lambda: publisher_pointer(state_publisher), loop.setpoint_layout.layout())
     handoff.tick = tick
-    tick.set_layout(node._joint_states_reader.layout())
-    state_cdr = node._state_cdr  # the servo state, for its listeners (the recorder)
+    tick.set_layout(loop.joint_states_reader.layout())
+    state_cdr = loop.state_cdr  # the servo state, for its listeners (the recorder)
     tick.set_state_template(state_cdr._template, state_cdr._data_at)
+    loop.compiled_tick = tick
     return tick
 
 
@@ -171,9 +172,9 @@ class ReceiveThreadTick:
     wakes the executor only to be filed.
     """
 
-    def __init__(self, node, tick, subscription, setpoint_subscription):
-        self.node = node
+    def __init__(self, node, tick, subscription, setpoint_subscription, on_setpoint):
         self.tick = tick
+        self._on_setpoint = on_setpoint  # the loop's Python set-point callback (bytes)
         #: The readers taken from in the receive thread (the executor leaves them alone).
         self.subscriptions = (subscription, setpoint_subscription)
         self._guard = node.create_guard_condition(self._hand_over)
@@ -207,7 +208,7 @@ class ReceiveThreadTick:
 
     def _hand_over(self) -> None:
         for raw in self.tick.take_setpoints():
-            self.node._on_setpoint_raw(raw)
+            self._on_setpoint(raw)
         raw = self.tick.take_handoff()
         if raw is not None:
-            self.node._tick_callback(raw)
+            self.tick(raw)

@@ -2,7 +2,7 @@
 
 Two slaves of the same joint take the same messages: one through the C callback, with
 the compiled loop state, one on the pure-Python path (``LoopState``, ``SetpointBuffer``,
-``SlaveNode._on_joint_states_raw``). After every message both must be in the same
+``SlaveLoop.on_joint_states_raw``). After every message both must be in the same
 state, to the bit: the effort command's bytes, the servo output, the reading, the stamp,
 the tick and saturation counts. The inputs cover the nominal tick and every case the C
 tick hands to Python (re-sent and older steps, due and stale set-points, limits, over-speed,
@@ -50,9 +50,9 @@ def _twins(context, mode: str, clock_mode: str):
         patch.setenv(acceleration.ENV, 'python')
         reference = slave()
     assert isinstance(fast._tick_callback, fast_tick._fasttick.FastTick)
-    assert isinstance(fast.loop, fast_tick._fasttick.LoopState)
-    assert isinstance(reference.loop, LoopState)
-    assert reference._tick_callback == reference._on_joint_states_raw
+    assert isinstance(fast.loop.state, fast_tick._fasttick.LoopState)
+    assert isinstance(reference.loop.state, LoopState)
+    assert reference._tick_callback == reference.loop.on_joint_states_raw
     return fast, reference
 
 
@@ -68,12 +68,13 @@ def _states(t_ns: int, q: float, v: float, names=ALL_JOINTS, effort: bool = True
 
 
 def _state_of(node: SlaveNode):
-    out, loop = node._last_output, node.loop
-    return (loop.last_command, loop.last_stamp, loop.ticks, loop.saturated_ticks,
-            node._reading, None if out is None else (out.command, out.state, out.mode),
-            loop.latched, loop.latch_reason, loop.hold_position, loop.brake_position,
-            loop.energised, loop.waiting_since is None, loop.master_lost, loop.sensor_lost,
-            loop.woken_by_setpoints, node.rejected, tuple(loop.setpoints.items))
+    out, state = node.loop.last_output, node.loop.state
+    return (state.last_command, state.last_stamp, state.ticks, state.saturated_ticks,
+            node.loop.reading, None if out is None else (out.command, out.state, out.mode),
+            state.latched, state.latch_reason, state.hold_position, state.brake_position,
+            state.energised, state.waiting_since is None, state.master_lost,
+            state.sensor_lost, state.woken_by_setpoints, node.loop.rejected,
+            tuple(state.setpoints.items))
 
 
 def _reading(rng: random.Random, lower: float, upper: float) -> tuple[float, float]:
@@ -118,7 +119,7 @@ class _Delivery:
 
     def setpoint(self, raw: bytes) -> bool:
         """Deliver the set-point ``raw``, as :meth:`message`."""
-        return self._deliver(raw, self.node._on_setpoint_raw, self.tick.offer_setpoint)
+        return self._deliver(raw, self.node.loop.on_setpoint_raw, self.tick.offer_setpoint)
 
     def _deliver(self, raw: bytes, callback, offer) -> bool:
         if self.path == 'executor':
@@ -140,7 +141,7 @@ class _Delivery:
         self.tick.pause()
         self.armed = False
         for raw in self.tick.take_setpoints():  # ReceiveThreadTick._hand_over's order
-            self.node._on_setpoint_raw(raw)
+            self.node.loop.on_setpoint_raw(raw)
         kept = self.tick.take_handoff()
         if kept is not None:
             self.tick(kept)
@@ -184,15 +185,15 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
                 if rng.random() < 0.5:  # off the wire (filed in C in the receive thread)
                     raw = _raw_setpoint(rng, sp, sent)
                     if delivery.setpoint(raw):
-                        reference._on_setpoint_raw(raw)
+                        reference.loop.on_setpoint_raw(raw)
                         assert repr(_state_of(fast)) == repr(_state_of(reference)), \
                             f'set-point before message {k} differs'
                     else:
-                        reference._on_setpoint_raw(raw)
+                        reference.loop.on_setpoint_raw(raw)
                 else:
                     delivery.settle()
                     for node in (fast, reference):
-                        node._on_valid_setpoint(sp)
+                        node.loop.on_valid_setpoint(sp)
                 sent.append(sp)
             step = rng.random()
             if step < 0.05:
@@ -210,7 +211,7 @@ def test_the_c_tick_leaves_the_state_the_python_tick_leaves_bit_for_bit(
                 stamp += rng.choice([1001, 5000, 2**31 * 1000 - 1]) * STEP_NS
             raw = _states(stamp, q, v, names, effort=rng.random() < 0.9)
             settled = delivery.message(raw)
-            reference._on_joint_states_raw(raw)
+            reference.loop.on_joint_states_raw(raw)
             if settled:  # repr: every float to the bit (repr round-trips exactly), NaN too
                 assert repr(_state_of(fast)) == repr(_state_of(reference)), f'message {k} differs'
             if reference.servo.latched and rng.random() < 0.05:  # the master re-enables
@@ -254,8 +255,8 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
     published: dict[str, list[bytes]] = {'fast': [], 'reference': []}
     try:
         for name, node in (('fast', fast), ('reference', reference)):
-            node.loop.state_readers = 1  # as the matched event would set it
-            node.pub_state.publish = published[name].append  # Python's publishes, captured
+            node.loop.state.state_readers = 1  # as the matched event would set it
+            node.loop.publish_state = published[name].append  # Python's publishes, captured
         end = time.monotonic() + 10
         while fast.pub_state.get_subscription_count() == 0 and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
@@ -266,13 +267,13 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
             if rng.random() < 0.25 or k == 0:
                 sp = _setpoint(rng, t, lim.lower_rad, lim.upper_rad)
                 for node in (fast, reference):
-                    node._on_valid_setpoint(sp)
+                    node.loop.on_valid_setpoint(sp)
             t += STEP_NS
             q, v = _reading(rng, lim.lower_rad, lim.upper_rad)
             raw = _states(t, q, v)
             before = (fast._tick_callback.states, len(published['fast']))
             fast._tick_callback(raw)
-            reference._on_joint_states_raw(raw)
+            reference.loop.on_joint_states_raw(raw)
             if fast._tick_callback.states > before[0]:  # published in C: wait for it
                 in_c += 1
                 end = time.monotonic() + 5
@@ -282,7 +283,7 @@ def test_with_a_state_listener_the_c_tick_publishes_the_state_python_would(conte
                 published['fast'].append(from_c.pop(0))
             assert published['fast'] == published['reference'], f'message {k} differs'
             for node in (fast, reference):
-                node.loop.state_readers = 1  # the watchdog would refresh it from the graph
+                node.loop.state.state_readers = 1  # as the watchdog refreshes it
         assert in_c > 300, f'only {in_c} states published in C: the test is moot'
     finally:
         executor.shutdown()
@@ -316,16 +317,16 @@ def test_a_resume_without_a_pause_keeps_the_set_points_filed_since(context):
     try:
         tick, writer = fast._tick_callback, SetpointWriter(JOINT)
         first = Setpoint(0, 0.1, 0.0, 0.0, 0.0, 5 * STEP_NS)
-        fast._on_valid_setpoint(first)
+        fast.loop.on_valid_setpoint(first)
         fast._tick_callback(_states(0, 0.1, 0.0))  # the first tick: Python's
         assert tick.resume() and tick.armed
         second = Setpoint(5 * STEP_NS, 0.2, 0.0, 0.0, 0.0, 5 * STEP_NS)
         tick.offer_setpoint(writer.serialize(second))
-        assert tick.rx_setpoint_counts[0] == 1 and fast.loop.setpoints.items == [first]
+        assert tick.rx_setpoint_counts[0] == 1 and fast.loop.state.setpoints.items == [first]
         assert not tick.resume() and tick.armed
         tick.pause()
-        assert fast.loop.setpoints.items == [first, second]
-        assert fast.loop.setpoints.items[0] is first  # the objects kept where a stamp stays
+        assert fast.loop.state.setpoints.items == [first, second]
+        assert fast.loop.state.setpoints.items[0] is first  # kept where its stamp stays
     finally:
         fast.destroy_node()
         reference.destroy_node()
@@ -335,7 +336,7 @@ def test_a_destroyed_effort_publisher_is_an_error_not_a_crash(context):
     fast, reference = _twins(context, 'ppd', 'realtime')
     reference.destroy_node()
     try:
-        fast._on_valid_setpoint(Setpoint(0, 0.0, 0.0, 0.0, 0.0, 5 * STEP_NS))
+        fast.loop.on_valid_setpoint(Setpoint(0, 0.0, 0.0, 0.0, 0.0, 5 * STEP_NS))
         fast._tick_callback(_states(0, 0.0, 0.0))  # the first tick: Python's
         fast._tick_callback(_states(STEP_NS, 0.0, 0.0))
         assert fast._tick_callback.ticks == 1
@@ -351,7 +352,7 @@ def test_the_python_tick_where_the_process_runs_python(context, monkeypatch):
     monkeypatch.setenv(acceleration.ENV, 'python')
     node = SlaveNode(context=context, parameter_overrides=[Parameter('joint', value=JOINT)])
     try:
-        assert node._tick_callback == node._on_joint_states_raw
+        assert node._tick_callback == node.loop.on_joint_states_raw
     finally:
         node.destroy_node()
 

@@ -44,63 +44,63 @@ def _run(slave: SlaveNode, first: int, last: int, every: int = 5) -> None:
     writer = SetpointWriter(JOINT)
     for k in range(first, last + 1):
         if k % every == 0:
-            slave._on_setpoint_raw(writer.serialize(Setpoint(k * MS, 0.1, 0.0, 0.0, 0.0,
+            slave.loop.on_setpoint_raw(writer.serialize(Setpoint(k * MS, 0.1, 0.0, 0.0, 0.0,
                                                              every * MS)))
         slave._tick_callback(_states(k * MS))
 
 
 def test_a_reading_stamped_beyond_any_sim_step_is_rejected_and_the_loop_goes_on(slave):
     _run(slave, 0, 20)
-    assert slave.loop.last_stamp == 20 * MS
+    assert slave.loop.state.last_stamp == 20 * MS
     for stamp in (FAR, 20 * MS + MAX_STAMP_JUMP_NS + 1):
-        rejected = slave.rejected
+        rejected = slave.loop.rejected
         slave._tick_callback(_states(stamp))
-        assert slave.rejected == rejected + 1 and slave.loop.last_stamp == 20 * MS
+        assert slave.loop.rejected == rejected + 1 and slave.loop.state.last_stamp == 20 * MS
     _run(slave, 21, 40)  # the real steps are ticked, not ignored as older
-    assert slave.loop.last_stamp == 40 * MS and slave.ticks == 41
+    assert slave.loop.state.last_stamp == 40 * MS and slave.ticks == 41
 
 
 def test_a_step_within_the_jump_limit_is_a_step(slave):
     _run(slave, 0, 5)
     slave._tick_callback(_states(5 * MS + MAX_STAMP_JUMP_NS))  # at the limit: accepted
-    assert slave.loop.last_stamp == 5 * MS + MAX_STAMP_JUMP_NS
+    assert slave.loop.state.last_stamp == 5 * MS + MAX_STAMP_JUMP_NS
 
 
 def test_set_points_stamped_too_far_ahead_cannot_evict_the_ones_in_use(slave):
     _run(slave, 0, 10)
-    writer, rejected = SetpointWriter(JOINT), slave.rejected
+    writer, rejected = SetpointWriter(JOINT), slave.loop.rejected
     for k in range(20):  # more than the buffer keeps
-        slave._on_setpoint_raw(writer.serialize(Setpoint(FAR - k, 9.0)))
-        slave._on_setpoint_raw(writer.serialize(
+        slave.loop.on_setpoint_raw(writer.serialize(Setpoint(FAR - k, 9.0)))
+        slave.loop.on_setpoint_raw(writer.serialize(
             Setpoint(10 * MS + MAX_SETPOINT_LEAD_NS + 1 + k, 9.0)))
-    assert slave.rejected == rejected + 40
-    assert [sp.stamp_ns for sp in slave.loop.setpoints.items] == [0, 5 * MS, 10 * MS]
+    assert slave.loop.rejected == rejected + 40
+    assert [sp.stamp_ns for sp in slave.loop.state.setpoints.items] == [0, 5 * MS, 10 * MS]
     _run(slave, 11, 12)
-    assert slave._last_output.state.error_rad != pytest.approx(9.0, abs=1.0)
+    assert slave.loop.last_output.state.error_rad != pytest.approx(9.0, abs=1.0)
 
 
 def test_set_points_filed_before_the_first_reading_are_judged_by_it(slave):
     writer = SetpointWriter(JOINT)
-    slave._on_setpoint_raw(writer.serialize(Setpoint(0, 0.1, valid_for_ns=5 * MS)))
-    slave._on_setpoint_raw(writer.serialize(Setpoint(FAR, 9.0)))  # nothing to judge by yet
-    assert len(slave.loop.setpoints) == 2
+    slave.loop.on_setpoint_raw(writer.serialize(Setpoint(0, 0.1, valid_for_ns=5 * MS)))
+    slave.loop.on_setpoint_raw(writer.serialize(Setpoint(FAR, 9.0)))  # nothing to judge by yet
+    assert len(slave.loop.state.setpoints) == 2
     slave._tick_callback(_states(0))
-    assert [sp.stamp_ns for sp in slave.loop.setpoints.items] == [0]
+    assert [sp.stamp_ns for sp in slave.loop.state.setpoints.items] == [0]
 
 
 def test_a_set_point_valid_for_longer_than_the_limit_is_rejected(slave):
-    writer, rejected = SetpointWriter(JOINT), slave.rejected
-    slave._on_setpoint_raw(writer.serialize(Setpoint(0, 0.1, valid_for_ns=68 * 365 * 86400
+    writer, rejected = SetpointWriter(JOINT), slave.loop.rejected
+    slave.loop.on_setpoint_raw(writer.serialize(Setpoint(0, 0.1, valid_for_ns=68 * 365 * 86400
                                                      * 10**9 // 100)))
-    assert slave.rejected == rejected + 1 and not slave.loop.setpoints
+    assert slave.loop.rejected == rejected + 1 and not slave.loop.state.setpoints
 
 
 def test_after_losing_its_sensor_a_slave_takes_the_next_reading_whatever_its_stamp(slave):
     """A sim restarted from step 0, or a bogus stamp held: the watchdog latched the brake;
     the next reading is taken (and the brake stays latched)."""
     _run(slave, 1000, 1010)
-    slave.loop.sensor_lost = True  # as the watchdog sets it, with the brake
+    slave.loop.state.sensor_lost = True  # as the watchdog sets it, with the brake
     slave.servo.brake('sensor data lost')
     slave._tick_callback(_states(3 * MS))
-    assert slave.loop.last_stamp == 3 * MS and not slave.sensor_lost
+    assert slave.loop.state.last_stamp == 3 * MS and not slave.sensor_lost
     assert slave.servo.latched
