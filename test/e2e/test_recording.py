@@ -55,7 +55,7 @@ def run(tmp_path_factory):
     def started(_context, nodes):
         for j in RIGHT:
             node = nodes[f'{j}_slave']
-            node.pub_state = _Tap(node.pub_state, live[j])
+            node.loop.publish_state = _Tap(node.pub_state, live[j]).publish
             if hasattr(node._tick_callback, 'set_state_template'):  # the C tick's own
                 node._tick_callback.set_state_template(None)  # publish would pass the tap
 
