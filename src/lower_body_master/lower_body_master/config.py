@@ -16,6 +16,25 @@ from rclpy.node import Node
 
 TASKS = ('paper', 'walk', 'turn', 'hold', 'none')
 
+# How far the master believes the joint states' stamps (lower_body_master.stamps,
+# lower_body_master.task_tick); see docs/supervision.md, "Inputs the master refuses".
+#: Lockstep: how far [s, sim time] a state may lie beyond the step in flight (the newest
+#: state accepted, or the end of the set-points already sent, whichever is later).
+LOCKSTEP_STAMP_TOLERANCE_S = 0.1
+#: Real time: how far [s] a state may lie beyond the node's clock (beyond the first state
+#: accepted plus the steady time elapsed since it; before it, beyond the ROS clock).
+REALTIME_STAMP_TOLERANCE_S = 0.5
+#: Consecutive states beyond that bound, each at or after the one before and within the
+#: tolerance of it, after which the stream is believed (it moved on while the master did
+#: not follow: no other state came in between).
+STREAM_CONFIRM_STATES = 10
+#: The largest gap [task periods] between two ticks that keeps the tick grid of the first
+#: tick; after a longer one the grid restarts at the state (lower_body_master.task_tick).
+MAX_CATCH_UP_PERIODS = 200
+#: A refused input of one kind is logged at most once per this period [s, wall time]; its
+#: count and last reason are on /diagnostics (lower_body_master.rejections).
+REJECTION_LOG_PERIOD_S = 1.0
+
 
 @dataclass(frozen=True)
 class MasterSettings:

@@ -14,7 +14,8 @@ holds the measured posture.
 
 This module is the wiring: the task tick is :mod:`.task_tick`, the supervision
 :mod:`.supervisor` (the graph it reads :mod:`.slave_graph`), the commands :mod:`.commands`,
-the run's end :mod:`.run_end`, the status :mod:`.diagnostics`.
+the run's end :mod:`.run_end`, the status :mod:`.diagnostics`, the joint-state stamps it
+believes :mod:`.stamps`, the inputs it refused :mod:`.rejections`.
 """
 from __future__ import annotations
 
@@ -24,11 +25,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from lower_body_control.planner import Planner
 from lower_body_control.tasks import make_task
+from lower_body_master import config, rejections
 from lower_body_master.commands import Commands, trigger_handler
 from lower_body_master.config import declare_and_load
 from lower_body_master.diagnostics import master_diagnostics, master_status
+from lower_body_master.rejections import Rejections
 from lower_body_master.run_end import RunEnd
 from lower_body_master.slave_graph import RosSlaveGraph
+from lower_body_master.stamps import StampGate, Verdict
 from lower_body_master.supervisor import SlaveSupervisor
 from lower_body_master.task_tick import TaskTicker, measured_state
 from lower_body_msgs_py import topics
@@ -54,15 +58,19 @@ class MasterNode(Node):
         super().__init__(name, **kwargs)
         self.settings = s = declare_and_load(self)
         self.planner = Planner(s.joints, s.mode, s.task_period_ns, s.servo_model, s.dynamics)
-        self.rejected = 0
         lockstep = s.clock_mode == 'lockstep'
+        self.rejections = Rejections(config.REJECTION_LOG_PERIOD_S)
+        tolerance_s = config.LOCKSTEP_STAMP_TOLERANCE_S if lockstep \
+            else config.REALTIME_STAMP_TOLERANCE_S
+        self.stamps = StampGate(lockstep, round(tolerance_s * 1e9), config.STREAM_CONFIRM_STATES)
         setpoints = qos.setpoint_writer(s.lease_s, lockstep)
         self.pubs = [self.create_publisher(JointTrajectory, topics.setpoint(j), setpoints)
                      for j in s.joints]
         self.alive = KeepAlive(self.pubs)
         serializers = [SetpointWriter(j).serialize for j in s.joints]  # CDR made here
         self.ticker = TaskTicker(self.planner, s.task_period_ns, s.setpoint_lookahead,
-                                 serializers, self.alive.publish)
+                                 serializers, self.alive.publish,
+                                 max_catch_up_periods=config.MAX_CATCH_UP_PERIODS)
         names = {j: s.slave_name_format.format(joint=j) for j in s.joints}
         self.slaves = RosSlaveGraph(self, names)  # their lifecycle clients; heartbeats below
         # Real time: the sim's clock runs whatever the graph does, so the task waits until
@@ -104,6 +112,7 @@ class MasterNode(Node):
 
     # The state the modules hold, read by tests and tools.
     ticks = property(lambda self: self.ticker.ticks)
+    rejected = property(lambda self: self.rejections.total)
     exit_code = property(lambda self: self.run_end.exit_code)
     _last_tick_ns = property(lambda self: self.ticker.last_tick_ns)
     _lost_at_ns = property(lambda self: self.supervisor.lost_at_ns)
@@ -123,7 +132,7 @@ class MasterNode(Node):
         try:  # read in place (cdr.JointStateView), not converted field by field by rclpy
             msg = JointStateView(raw, self._state_layout)
         except InvalidInputError as err:
-            self._reject(f'/joint_states: {err}')
+            self._reject(rejections.STATES, f'/joint_states: {err}')
             return
         self._on_joint_states(msg)
 
@@ -132,12 +141,12 @@ class MasterNode(Node):
         if t == self.ticker.last_tick_ns:
             self.ticker.resend()  # the sim re-sent this step: one set-point may be lost
             return
-        if self.ticker.skips(t):
+        if self.ticker.skips(t) or not self._believe(t):
             return
         try:
             q, v = measured_state(msg)
         except InvalidInputError as err:
-            self._reject(str(err))
+            self._reject(rejections.STATES, str(err))
             return
         if self.ticker.take(t, q, v) and self.settings.autostart \
                 and not self.supervisor.awaiting:
@@ -146,6 +155,26 @@ class MasterNode(Node):
             self.supervisor.set_active(False)
         self.ticker.tick(t)
         self.run_end.check(t, self.planner, self.supervisor)
+
+    def _believe(self, t: int) -> bool:
+        """Whether the state stamped ``t`` is plausible (:mod:`.stamps`); a state from
+        beyond the newest plausible time is refused, counted and logged."""
+        steady_ns = time.monotonic_ns()
+        verdict = self.stamps.check(t, horizon_ns=self.ticker.next_plan_ns, steady_ns=steady_ns,
+                                    clock_ns=self.get_clock().now().nanoseconds)
+        if verdict is Verdict.FUTURE:
+            bound = self.stamps.newest_plausible_ns(self.ticker.next_plan_ns, steady_ns,
+                                                    self.get_clock().now().nanoseconds)
+            self._reject(rejections.FUTURE_STAMPS,
+                         f'/joint_states stamped {t * 1e-9:.3f} s, beyond the newest '
+                         f'plausible time {bound * 1e-9:.3f} s: ignored')
+            return False
+        if verdict is Verdict.CONFIRMED:
+            self.get_logger().warning(
+                f'master: {config.STREAM_CONFIRM_STATES} consecutive joint states beyond the '
+                f'newest plausible time, none in between: the stream moved on, following it '
+                f'from {t * 1e-9:.3f} s')
+        return True
 
     def _start_task(self, t: int) -> None:
         task = make_task(self.settings.task, self.settings, self.ticker.q)
@@ -162,7 +191,7 @@ class MasterNode(Node):
         try:
             self.commands.trajectory(msg)
         except InvalidInputError as err:
-            self._reject(str(err))
+            self._reject(rejections.TRAJECTORIES, str(err))
             return
         self.run_end.restart()
         self.get_logger().info(f'master: trajectory of {len(msg.points)} points accepted')
@@ -209,14 +238,16 @@ class MasterNode(Node):
 
     # --- reporting -------------------------------------------------------------------------
 
-    def _reject(self, why: str) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f'master: {why} (rejected so far: {self.rejected})',
-                                  throttle_duration_sec=1.0)
+    def _reject(self, kind: str, why: str) -> None:
+        line = self.rejections.record(kind, why, time.monotonic())
+        if line:
+            self.get_logger().warning(line)
 
     def _publish_diagnostics(self) -> None:
         sup = self.supervisor
-        status = master_status(self.planner, ticks=self.ticker.ticks, rejected=self.rejected,
+        status = master_status(self.planner, ticks=self.ticker.ticks,
+                               rejections=self.rejections,
+                               grid_restarts=self.ticker.grid_restarts,
                                silent=sup.watch.silent, lost=sup.lost, braked=sup.braked)
         stamp = (time_msg(max(self.ticker.last_tick_ns, 0))  # the states' time
                  if self.settings.clock_mode == 'lockstep' else self.get_clock().now().to_msg())

@@ -7,6 +7,13 @@ tick at ``t`` the master plans, from the state measured at ``t``, the set-points
 only those not sent yet), so they reach the slaves before they are due. A state of the
 last tick that comes again (the sim re-sends a step) re-sends every set-point still
 covering that tick: one of them may have been lost.
+
+After a gap in the stream the next tick is the first period of the first tick's grid after
+the state, computed, not stepped period by period. A gap of more than
+``max_catch_up_periods`` (the stream jumped) restarts the grid at the state instead: the
+periods in between are past, no set-point for them could still be used (a slave takes the
+newest set-point stamped at or before its reading), and the set-points of the state's tick
+are planned from that state, as after any gap longer than the look-ahead.
 """
 from __future__ import annotations
 
@@ -41,10 +48,12 @@ class TaskTicker:
 
     def __init__(self, planner: Planner, period_ns: int, lookahead: int,
                  serializers: Sequence[Callable[[Setpoint], bytes]],
-                 send: Callable[[int, bytes], None]):
+                 send: Callable[[int, bytes], None], *, max_catch_up_periods: int):
         self.planner = planner
         self.period_ns = period_ns
         self.lookahead = lookahead
+        self.max_catch_up_periods = max_catch_up_periods
+        self.grid_restarts = 0  # jumps of the stream that restarted the tick grid
         self._serializers = list(serializers)
         self._send = send
         self.next_tick_ns: int | None = None
@@ -104,8 +113,13 @@ class TaskTicker:
         self.last_tick_ns = t_ns
         self.ticks += 1
         self.next_tick_ns += period
-        while self.next_tick_ns <= t_ns:
-            self.next_tick_ns += period
+        if self.next_tick_ns <= t_ns:  # the stream skipped ticks
+            behind = (t_ns - self.next_tick_ns) // period + 1
+            if behind > self.max_catch_up_periods:
+                self.next_tick_ns = t_ns + period
+                self.grid_restarts += 1
+            else:
+                self.next_tick_ns += behind * period
 
     def _plan_start(self, t_ns: int) -> int:
         """The stamp of the next set-point to send: the one after the last sent, or ``t_ns``

@@ -11,6 +11,7 @@ from lower_body_control.gait import GaitParams, GaitTask
 from lower_body_control.planner import Planner, ServoModel
 from lower_body_description.limits import load_joint_limits
 from lower_body_master.commands import Commands, trigger_handler
+from lower_body_master.config import MAX_CATCH_UP_PERIODS
 from lower_body_master.supervisor import SlaveSupervisor
 from lower_body_master.task_tick import TaskTicker
 from lower_body_msgs_py.errors import InvalidInputError
@@ -50,7 +51,8 @@ def master(task: str = 'paper'):
     """Commands over a real planner and ticker; ``started`` records start_task's stamps."""
     limits = load_joint_limits()
     planner = Planner(JOINTS, 'ppd', PERIOD_NS, ServoModel.of_slaves(JOINTS, 'ppd'), None)
-    ticker = TaskTicker(planner, PERIOD_NS, 1, [lambda sp: sp] * len(JOINTS), lambda k, m: None)
+    ticker = TaskTicker(planner, PERIOD_NS, 1, [lambda sp: sp] * len(JOINTS), lambda k, m: None,
+                        max_catch_up_periods=MAX_CATCH_UP_PERIODS)
     supervisor = SlaveSupervisor({j: f'{j}_slave' for j in JOINTS}, 0.1, 0.0, 0.5,
                                  awaiting=True, now_s=0.0, graph=Graph(), log=Log(),
                                  act=lambda j, what: None)

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from lower_body_control.planner import HoldTask, Planner, ServoModel
+from lower_body_master.config import MAX_CATCH_UP_PERIODS
 from lower_body_master.task_tick import TaskTicker, measured_state
 from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS
@@ -21,7 +22,8 @@ def ticker(lookahead: int = 1):
     planner = Planner(JOINTS, 'ppd', PERIOD_NS, ServoModel.of_slaves(JOINTS, 'ppd'), None)
     sent: list[tuple[int, int]] = []
     tk = TaskTicker(planner, PERIOD_NS, lookahead, [lambda sp: sp.stamp_ns // MS] * 2,
-                    lambda k, m: sent.append((k, m)))
+                    lambda k, m: sent.append((k, m)),
+                    max_catch_up_periods=MAX_CATCH_UP_PERIODS)
     return tk, sent
 
 
@@ -60,6 +62,28 @@ def test_each_tick_sends_the_setpoints_lookahead_periods_ahead_once():
     state(5 * MS, tk)
     assert stamps_ms(sent) == [0, 5, 10, 15]
     assert tk.next_change_ns == 20 * MS  # the first set-point not sent yet
+
+
+def test_a_gap_of_up_to_the_catch_up_bound_keeps_the_grid_of_the_first_tick():
+    bound = MAX_CATCH_UP_PERIODS
+    tk, _sent = ticker()
+    state(1 * MS, tk)
+    state(6 * MS, tk)  # the next tick is due at 11 ms
+    state(11 * MS + (bound - 1) * PERIOD_NS, tk)  # 'bound' periods behind it
+    assert tk.next_tick_ns == 11 * MS + bound * PERIOD_NS and tk.grid_restarts == 0
+    state(tk.next_tick_ns + (bound + 1) * PERIOD_NS + 1 * MS, tk)  # one more, off the grid
+    assert tk.grid_restarts == 1 and (tk.next_tick_ns - 1 * MS) % PERIOD_NS != 0
+
+
+def test_a_jump_beyond_the_catch_up_bound_restarts_the_grid_at_the_state_at_once():
+    tk, sent = ticker()
+    state(1 * MS, tk)
+    far = 2**31 * 1_000_000_000  # ~10^11 periods: stepping them would not end
+    state(far, tk)
+    assert tk.next_tick_ns == far + PERIOD_NS and tk.grid_restarts == 1
+    assert stamps_ms(sent)[-2:] == [far // MS, far // MS + 5]  # planned from the state
+    state(far + 7 * MS, tk)
+    assert tk.next_tick_ns == far + 2 * PERIOD_NS  # on the new grid
 
 
 def test_after_a_gap_longer_than_the_lookahead_planning_restarts_at_the_tick():
