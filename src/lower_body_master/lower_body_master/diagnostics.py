@@ -1,11 +1,12 @@
 """The master's ``/diagnostics`` status (no rclpy).
 
 One status, ``lower_body_master``: its message is the task's name; its level ERROR while
-a slave is lost, WARN while one's lease has lapsed but it is not declared lost yet, OK
-otherwise. Every value is a string. The refused inputs are counted by kind
-(:data:`~lower_body_master.rejections.KINDS`: ``rejected_<kind>``, and the last reason,
-``last_rejected_<kind>``) and in all (``rejected_inputs``); ``grid_restarts`` counts the
-jumps of the state stream that restarted the tick grid.
+a slave is lost or two nodes claim one name (``name_conflicts``), WARN while a slave's
+lease has lapsed but it is not declared lost yet, OK otherwise. Every value is a string.
+The refused inputs are counted by kind (:data:`~lower_body_master.rejections.KINDS`:
+``rejected_<kind>``, and the last reason, ``last_rejected_<kind>``) and in all
+(``rejected_inputs``); ``grid_restarts`` counts the jumps of the state stream that
+restarted the tick grid.
 """
 from __future__ import annotations
 
@@ -23,10 +24,11 @@ STATUS_NAME = 'lower_body_master'
 
 
 def master_status(planner: Planner, *, ticks: int, rejections: Rejections,
-                  grid_restarts: int, silent: set[str], lost: set[str],
-                  braked: bool) -> DiagnosticStatus:
+                  grid_restarts: int, silent: set[str], lost: set[str], braked: bool,
+                  conflicts: set[str] = frozenset()) -> DiagnosticStatus:
     """The status of the master: ``silent`` are the slaves whose lease lapsed (lost or
-    not), ``lost`` those declared lost, ``braked`` whether the slaves are deactivated."""
+    not), ``lost`` those declared lost, ``braked`` whether the slaves are deactivated,
+    ``conflicts`` the node names two nodes claimed together."""
     lapsed = sorted(silent - lost)  # lease lapsed, not yet declared lost
     start = planner.task_start_ns if planner.task is not None else None
     values = {'task': planner.task_name, 'task_start_ns': start, 'ticks': ticks,
@@ -35,10 +37,11 @@ def master_status(planner: Planner, *, ticks: int, rejections: Rejections,
         values[f'rejected_{kind}'] = rejections.counts[kind]
         values[f'last_rejected_{kind}'] = rejections.last[kind]
     values.update({'grid_restarts': grid_restarts, 'silent_slaves': ','.join(lapsed),
-                   'lost_slaves': ','.join(sorted(lost)), 'braked': braked})
+                   'lost_slaves': ','.join(sorted(lost)), 'braked': braked,
+                   'name_conflicts': ','.join(sorted(conflicts))})
     level = DiagnosticStatus.WARN if lapsed else DiagnosticStatus.OK
     return DiagnosticStatus(
-        level=DiagnosticStatus.ERROR if lost else level,
+        level=DiagnosticStatus.ERROR if lost or conflicts else level,
         name=STATUS_NAME, message=planner.task_name,
         values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])
 

@@ -177,6 +177,10 @@ class MasterNode(Node):
         return True
 
     def _start_task(self, t: int) -> None:
+        if self.supervisor.conflicts:  # not the stack supervised: no task
+            self.get_logger().error(f'master: task {self.settings.task!r} not started: two '
+                                    f'nodes named {sorted(self.supervisor.conflicts)}')
+            return
         task = make_task(self.settings.task, self.settings, self.ticker.q)
         if task is not None:
             self.planner.run(task, t, self.settings.task)
@@ -225,6 +229,13 @@ class MasterNode(Node):
                 and self.supervisor.all_up(now):
             self._start_task(self.ticker.next_change_ns)
 
+    def on_name_conflicts(self, names: frozenset[str]) -> None:
+        """The node names two nodes claim together, from the process's duplicate guard
+        (:mod:`lower_body_runtime.duplicates`): a new one stops the motion."""
+        if self.supervisor.name_conflicts(names, self.ticker.last_tick_ns, time.time()):
+            self.commands.hold()
+        self._publish_diagnostics()
+
     def _slaves_not_up(self) -> dict[str, str]:
         """Slaves not yet subscribed to their set-points or not yet seen alive, and why."""
         return self.supervisor.not_up()
@@ -248,7 +259,8 @@ class MasterNode(Node):
         status = master_status(self.planner, ticks=self.ticker.ticks,
                                rejections=self.rejections,
                                grid_restarts=self.ticker.grid_restarts,
-                               silent=sup.watch.silent, lost=sup.lost, braked=sup.braked)
+                               silent=sup.watch.silent, lost=sup.lost, braked=sup.braked,
+                               conflicts=sup.conflicts)
         stamp = (time_msg(max(self.ticker.last_tick_ns, 0))  # the states' time
                  if self.settings.clock_mode == 'lockstep' else self.get_clock().now().to_msg())
         self.pub_diag.publish(master_diagnostics(stamp, status))

@@ -1,4 +1,5 @@
-"""When a run ends (no rclpy): its task done, or stopped by a lost slave.
+"""When a run ends (no rclpy): its task done, or stopped by a lost slave (or by a node name
+claimed twice).
 
 A finished task is logged once. With ``exit_when_done`` the master then shuts down once the
 task has been done for ``settle_s`` (exit code 0). A lost slave stops the motion instead,
@@ -59,8 +60,10 @@ class RunEnd:
         if self.exit_code == 0:
             self.exit_code = 1
             lost = ', '.join(sorted(slaves.lost)) or 'none now'
+            cause = 'a lost slave' if not slaves.conflicts else \
+                f'two nodes named {", ".join(sorted(slaves.conflicts))} started together'
             self.log.error(
-                f'master: the task was stopped by a lost slave (still lost: {lost}) and the '
+                f'master: the task was stopped by {cause} (still lost: {lost}) and the '
                 'slaves are braked; ending the run (exit_when_done), exit code 1')
             self.shutdown()
         return True

@@ -6,7 +6,8 @@ loop. A lapse is acted on through :class:`~lower_body_runtime.supervision.Liveli
 (at once in real time, after a grace period in lockstep). A lapse seen while the master
 itself was stalled may be its own: it is only suspect, and decided once the master runs
 again. A lost slave stops the motion; ``brake_after_s`` of task time later every slave is
-deactivated (its damped brakes). Times: ``now_s`` monotonic wall time, ``*_ns`` task time.
+deactivated (its damped brakes); so does a node name that two nodes claimed together.
+Times: ``now_s`` monotonic wall time, ``*_ns`` task time.
 """
 from __future__ import annotations
 
@@ -64,6 +65,7 @@ class SlaveSupervisor:
         self.events: list[tuple[float, str, str]] = []  # (wall time, joint, what)
         self.lost_at_ns: int | None = None  # task time the motion was stopped at
         self.braked = False
+        self.conflicts: set[str] = set()  # node names two nodes claimed together
 
     @property
     def lost(self) -> set[str]:
@@ -119,6 +121,23 @@ class SlaveSupervisor:
             self.events.append((wall_s, joint, 'back'))
             self.log.info(f'master: slave {joint} is back (call enable to resume)')
         return False
+
+    def name_conflicts(self, names, tick_ns: int, wall_s: float) -> bool:
+        """The node names two nodes now claim together
+        (:mod:`lower_body_runtime.duplicates`) at the tick at ``tick_ns``; True if the motion
+        must stop (a name newly in conflict): the stack is not the one supervised, so it
+        stops as for a lost slave, whether or not the task has started."""
+        new = set(names) - self.conflicts
+        self.conflicts = set(names)
+        if not new:
+            return False
+        for name in sorted(new):
+            self.events.append((wall_s, name, 'claimed twice'))
+        self.log.error(f'master: two nodes named {", ".join(sorted(new))} started together: '
+                       f'stopping the motion (hold, then brake after {self.brake_after_s} s)')
+        if self.lost_at_ns is None:
+            self.lost_at_ns = max(tick_ns, 0)
+        return True
 
     # --- before the task -------------------------------------------------------------------
 
@@ -190,6 +209,8 @@ class SlaveSupervisor:
         not itself just resumed from a stall, every lifecycle service reachable)."""
         if self.lost:
             return f'slaves still lost: {sorted(self.lost)}'
+        if self.conflicts:
+            return f'two nodes still claim the name of {sorted(self.conflicts)}'
         unsure = sorted(self.watch.silent | set(self.suspect))
         if unsure:
             return f'liveliness of {unsure} not settled yet'

@@ -13,7 +13,7 @@ KEYS = ['task', 'task_start_ns', 'ticks', 'rejected_inputs',
         'rejected_joint_states', 'last_rejected_joint_states',
         'rejected_future_stamps', 'last_rejected_future_stamps',
         'rejected_trajectories', 'last_rejected_trajectories',
-        'grid_restarts', 'silent_slaves', 'lost_slaves', 'braked']
+        'grid_restarts', 'silent_slaves', 'lost_slaves', 'braked', 'name_conflicts']
 NONE = Rejections(1.0)
 
 
@@ -51,7 +51,7 @@ def test_every_value_is_reported_as_a_string_in_a_fixed_order():
                               'rejected_trajectories': '1',
                               'last_rejected_trajectories': 'trajectory rejected: too fast',
                               'grid_restarts': '1', 'silent_slaves': 'a,b',
-                              'lost_slaves': '', 'braked': 'False'}
+                              'lost_slaves': '', 'braked': 'False', 'name_conflicts': ''}
     assert (status.name, status.message) == ('lower_body_master', 'paper')
 
 
@@ -67,6 +67,12 @@ def test_the_level_is_ok_warn_while_a_lease_lapsed_and_error_while_a_slave_is_lo
     assert level({'knee'}, set()) == DiagnosticStatus.WARN
     assert level({'knee'}, {'knee'}) == DiagnosticStatus.ERROR  # lost: no longer "silent"
     assert level({'knee', 'hip'}, {'knee'}) == DiagnosticStatus.ERROR
+
+
+def test_two_nodes_claiming_one_name_are_an_error_naming_it():
+    status = status_of(conflicts={'/right_knee_pitch_slave', '/master'})
+    assert status.level == DiagnosticStatus.ERROR
+    assert values(status)['name_conflicts'] == '/master,/right_knee_pitch_slave'
 
 
 def test_a_lost_slave_is_listed_as_lost_not_silent():

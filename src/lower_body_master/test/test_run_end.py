@@ -39,7 +39,7 @@ def run_end(exit_when_done: bool = True):
 
 
 def slaves(braked: bool = False, lost_at_ns: int | None = None, lost=()):
-    return SimpleNamespace(braked=braked, lost_at_ns=lost_at_ns, lost=set(lost))
+    return SimpleNamespace(braked=braked, lost_at_ns=lost_at_ns, lost=set(lost), conflicts=set())
 
 
 def test_a_finished_task_is_logged_once_and_ends_the_run_once_settled():

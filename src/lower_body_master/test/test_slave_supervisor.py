@@ -229,3 +229,15 @@ def test_the_waiting_task_starts_once_every_slave_is_up_and_the_wait_is_said_now
     graph.readers[KNEE] = [NAMES[KNEE]]
     assert sup.all_up(5.0) and not sup.awaiting
     assert log.lines[-1] == ('info', 'master: every slave is up')
+
+
+def test_a_name_claimed_twice_stops_the_motion_once_and_blocks_enable_while_it_lasts():
+    sup, _graph, log, _acts = supervisor()
+    assert sup.name_conflicts({'/master'}, tick_ns=2_000_000_000, wall_s=1.0)
+    assert sup.lost_at_ns == 2_000_000_000 and log.lines[-1][0] == 'error'
+    assert 'two nodes named /master started together' in log.lines[-1][1]
+    assert not sup.name_conflicts({'/master'}, tick_ns=2_005_000_000, wall_s=1.5)  # the same
+    assert sup.brake_due(2_500_000_000)
+    assert 'two nodes still claim the name' in sup.enable(now_s=0.0)
+    assert not sup.name_conflicts(set(), tick_ns=2_600_000_000, wall_s=2.0)  # over
+    assert sup.enable(now_s=0.0) == '' and sup.lost_at_ns is None

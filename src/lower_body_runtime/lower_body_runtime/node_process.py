@@ -10,13 +10,16 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 
-def spin_until_shutdown(*nodes: Node, teardown_deadline_s: float | None = None) -> int:
+def spin_until_shutdown(*nodes: Node, teardown_deadline_s: float | None = None,
+                        also=()) -> int:
     """Spin ``nodes`` until Ctrl-C/SIGTERM or a node asks to stop; return the exit code.
 
     A node may set ``node.exit_code`` (int) and call ``rclpy.shutdown()`` or raise
-    ``SystemExit`` to finish. With ``teardown_deadline_s`` (a node's own process only, see
-    :func:`teardown_deadline`), each node's destruction must end within that time or the
-    process exits with the exit code.
+    ``SystemExit`` to finish; the objects in ``also`` (e.g. a node's
+    :class:`~lower_body_runtime.duplicates.DuplicateGuard`) may set an ``exit_code`` too,
+    and the highest is the process's. With ``teardown_deadline_s`` (a node's own process
+    only, see :func:`teardown_deadline`), each node's destruction must end within that time
+    or the process exits with the exit code.
     """
     executor = make_executor()
     for node in nodes:
@@ -38,11 +41,11 @@ def spin_until_shutdown(*nodes: Node, teardown_deadline_s: float | None = None) 
     finally:
         while True:
             try:
-                _clean_up(nodes, teardown_deadline_s)
+                _clean_up(nodes, teardown_deadline_s, also)
                 break
             except KeyboardInterrupt:  # see _clean_up: retried, nothing is left half done
                 pass
-    return _exit_code(nodes)
+    return _exit_code((*nodes, *also))
 
 
 def _exit_code(nodes) -> int:
@@ -93,7 +96,7 @@ def teardown_deadline(seconds: float, exit_code: int, who: str):
             faulthandler.cancel_dump_traceback_later()
 
 
-def _clean_up(nodes, deadline_s: float | None = None) -> None:
+def _clean_up(nodes, deadline_s: float | None = None, also=()) -> None:
     """Destroy the nodes (each once; within ``deadline_s`` each, see
     :func:`teardown_deadline`) and shut rclpy down.
 
@@ -116,7 +119,7 @@ def _clean_up(nodes, deadline_s: float | None = None) -> None:
             close_outputs = getattr(node, 'close_outputs', None)
             if close_outputs is not None:  # files are finished outside the deadline
                 close_outputs()
-            with teardown_deadline(deadline_s, _exit_code(nodes), node.get_name()):
+            with teardown_deadline(deadline_s, _exit_code((*nodes, *also)), node.get_name()):
                 node.destroy_node()
     rclpy.try_shutdown()
 
@@ -148,10 +151,16 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
 
     A malformed ``--ros-args``/``--params-file`` (rejected by rcl during init) or a bad
     parameter/config (``LowerBodyError`` from the node's constructor) prints one line naming
-    the problem and returns 2.
+    the problem and returns 2. A node whose name another node already holds refuses to
+    start (:mod:`lower_body_runtime.duplicates`, checked while it runs): one line, exit code
+    :data:`~lower_body_runtime.duplicates.EXIT_CODE`.
     """
     import sys
+    import time
 
+    from lower_body_runtime.duplicates import DuplicateGuard
+
+    start_ns = time.time_ns()  # the node's start, as it announces it
     use_stack_dds_profile()
     stop_between_callbacks_on_sigint()
     try:
@@ -176,7 +185,8 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
         return 0
-    return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S)
+    guard = DuplicateGuard(prog, node, start_ns)
+    return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S, also=(guard,))
 
 
 #: The first line of a node's ``--help``.

@@ -53,6 +53,14 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: The start each node announces (lower_body_runtime.duplicates): latched, so a node that
+#: starts later hears every node already running; the reader keeps one sample per writer
+#: (an unkeyed topic holds every writer's samples in one history).
+NAME_CLAIM_WRITER = LATCHED
+NAME_CLAIM_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: /tf: what tf2_ros's TransformBroadcaster offers (reliable, volatile, depth 100).
 TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
