@@ -6,15 +6,16 @@ and counted; it changes nothing the master holds (no tick, no grid, no bound):
 * lockstep: the sim steps only once the slaves answer, and a slave whose set-point is due
   waits for it, so the stream cannot pass the step in flight: the newest state accepted or
   the end of the set-points already sent (``horizon_ns``), whichever is later. Beyond that
-  by more than ``tolerance_ns`` a state is rejected. The first state has nothing to compare
-  with and is taken (the sim starts at step 0 and waits for the master).
+  by more than ``tolerance_ns`` a state is rejected. Before the first state the step in
+  flight is step 0: the sim starts there and waits for the master's reader.
 * real time: the sim steps on a wall-clock timer, so its time cannot run ahead of the
   node's clock: a state may lie at most ``tolerance_ns`` beyond the first state accepted
   plus the steady time elapsed since it; the first state at most beyond the ROS clock
   (sim time counts from the sim's start, after the epoch).
 
 A stream that really moved on while the master did not follow (a starved lockstep master
-whose slaves went on braked; a lost history) would then be rejected for good. So
+whose slaves went on braked; a lost history; a master started into a running lockstep
+stack) would then be rejected for good. So
 ``confirm_states`` consecutive rejected states, each at or after the one before and within
 the tolerance of it, with no believable state in between, are believed: the last one is
 accepted and becomes the new reference. A single stray state, or any number of them
@@ -45,13 +46,13 @@ class StampGate:
         self._ahead: list[int] = []  # consecutive rejected stamps forming one stream
 
     def newest_plausible_ns(self, horizon_ns: int | None, steady_ns: int,
-                            clock_ns: int) -> int | None:
-        """The latest stamp believed now (None: any); ``horizon_ns`` the end of the
-        set-points sent, ``steady_ns`` the node's steady clock, ``clock_ns`` its ROS clock."""
+                            clock_ns: int) -> int:
+        """The latest stamp believed now; ``horizon_ns`` the end of the set-points sent
+        (None: none sent), ``steady_ns`` the node's steady clock, ``clock_ns`` its ROS
+        clock."""
         if self.lockstep:
-            if self.newest_ns is None:
-                return None
-            return max(self.newest_ns, horizon_ns or self.newest_ns) + self.tolerance_ns
+            in_flight = max(self.newest_ns or 0, horizon_ns or 0)  # step 0 before any
+            return in_flight + self.tolerance_ns
         if self._anchor is None:
             return clock_ns + self.tolerance_ns
         stamp, since = self._anchor
@@ -60,8 +61,7 @@ class StampGate:
     def check(self, t_ns: int, *, horizon_ns: int | None, steady_ns: int,
               clock_ns: int) -> Verdict:
         """Judge a state stamped ``t_ns`` (see :meth:`newest_plausible_ns`)."""
-        bound = self.newest_plausible_ns(horizon_ns, steady_ns, clock_ns)
-        if bound is None or t_ns <= bound:
+        if t_ns <= self.newest_plausible_ns(horizon_ns, steady_ns, clock_ns):
             self._ahead.clear()
             self._accept(t_ns, steady_ns, re_anchor=False)
             return Verdict.ACCEPTED

@@ -2,6 +2,7 @@
 inputs are counted and logged (lower_body_master.rejections)."""
 from __future__ import annotations
 
+import pytest
 from lower_body_master.config import (
     LOCKSTEP_STAMP_TOLERANCE_S,
     REALTIME_STAMP_TOLERANCE_S,
@@ -30,21 +31,23 @@ def check(gate: StampGate, t: int, horizon: int | None = None, steady: int = 0) 
     return gate.check(t, horizon_ns=horizon, steady_ns=steady, clock_ns=EPOCH)
 
 
-def test_lockstep_takes_any_first_state_then_nothing_beyond_the_step_in_flight():
+def test_lockstep_believes_nothing_beyond_the_step_in_flight():
     gate = lockstep()
-    assert check(gate, 5 * S) is Verdict.ACCEPTED  # the first: nothing to compare with
+    assert gate.newest_plausible_ns(None, 0, EPOCH) == LOCK_TOL  # step 0 before any state
+    assert check(gate, FAR) is Verdict.FUTURE
+    assert check(gate, 5 * MS) is Verdict.ACCEPTED
     # the step in flight: the newest state, or the end of the set-points sent if later
-    assert gate.newest_plausible_ns(5 * S + 10 * MS, 0, EPOCH) == 5 * S + 10 * MS + LOCK_TOL
-    assert check(gate, 5 * S + 10 * MS + LOCK_TOL, horizon=5 * S + 10 * MS) is Verdict.ACCEPTED
-    assert check(gate, FAR, horizon=5 * S + 10 * MS) is Verdict.FUTURE
+    assert gate.newest_plausible_ns(15 * MS, 0, EPOCH) == 15 * MS + LOCK_TOL
+    assert check(gate, 15 * MS + LOCK_TOL, horizon=15 * MS) is Verdict.ACCEPTED
+    assert check(gate, FAR, horizon=15 * MS) is Verdict.FUTURE
 
 
 def test_a_rejected_stamp_changes_nothing_the_gate_holds():
     gate = lockstep()
-    check(gate, 1 * S)
-    assert check(gate, FAR, horizon=1 * S + 10 * MS) is Verdict.FUTURE
-    assert gate.newest_ns == 1 * S
-    assert check(gate, 1 * S + 5 * MS, horizon=1 * S + 10 * MS) is Verdict.ACCEPTED
+    check(gate, 50 * MS)
+    assert check(gate, FAR, horizon=60 * MS) is Verdict.FUTURE
+    assert gate.newest_ns == 50 * MS
+    assert check(gate, 55 * MS, horizon=60 * MS) is Verdict.ACCEPTED
 
 
 def test_realtime_bounds_by_the_clock_first_then_by_the_steady_time_elapsed():
@@ -67,11 +70,13 @@ def test_stray_future_states_among_real_ones_are_never_believed():
         assert check(gate, t, horizon=t + 5 * MS) is Verdict.ACCEPTED
 
 
-def test_a_stream_that_moved_on_is_followed_after_enough_consistent_states():
+@pytest.mark.parametrize('first', [None, 0], ids=['late master', 'starved master'])
+def test_a_stream_that_moved_on_is_followed_after_enough_consistent_states(first):
     gate = lockstep()
-    check(gate, 0)
-    ahead = 60 * S  # e.g. a starved lockstep master whose slaves went on braked
-    verdicts = [check(gate, ahead + k * 5 * MS, horizon=10 * MS)
+    if first is not None:
+        check(gate, first)
+    ahead = 60 * S  # a master started into a running stack, or one whose slaves went on
+    verdicts = [check(gate, ahead + k * 5 * MS, horizon=None if first is None else 10 * MS)
                 for k in range(STREAM_CONFIRM_STATES)]
     assert verdicts == [Verdict.FUTURE] * (STREAM_CONFIRM_STATES - 1) + [Verdict.CONFIRMED]
     last = ahead + (STREAM_CONFIRM_STATES - 1) * 5 * MS
