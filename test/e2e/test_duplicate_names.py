@@ -58,8 +58,11 @@ def test_a_master_started_beside_a_running_one_refuses_to_start(listener):
     first = subprocess.Popen(MASTER, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True)
     try:
-        spin_until(executor, lambda: any(c and c.pid == first.pid for c in heard),
-                   'the first master announced its start')
+        def announced() -> bool:
+            assert first.poll() is None, f'the first master ended: {first.communicate()[1]}'
+            return any(c and c.pid == first.pid for c in heard)
+
+        spin_until(executor, announced, 'the first master announced its start')
         second = subprocess.run(MASTER, capture_output=True, text=True, timeout=DEADLINE_S)
         assert second.returncode == EXIT_CODE, second.stderr[-2000:]
         assert 'master: another node named /master is already running (pid ' \

@@ -2,6 +2,7 @@
 (lower_body_master.task_tick)."""
 from __future__ import annotations
 
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -79,7 +80,10 @@ def test_a_jump_beyond_the_catch_up_bound_restarts_the_grid_at_the_state_at_once
     tk, sent = ticker()
     state(1 * MS, tk)
     far = 2**31 * 1_000_000_000  # ~10^11 periods: stepping them would not end
-    state(far, tk)
+    tick = threading.Thread(target=state, args=(far, tk), daemon=True)
+    tick.start()
+    tick.join(timeout=60.0)  # generous: it takes microseconds
+    assert not tick.is_alive(), 'the tick after the jump does not end'
     assert tk.next_tick_ns == far + PERIOD_NS and tk.grid_restarts == 1
     assert stamps_ms(sent)[-2:] == [far // MS, far // MS + 5]  # planned from the state
     state(far + 7 * MS, tk)

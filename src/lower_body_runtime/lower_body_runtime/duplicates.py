@@ -36,6 +36,12 @@ from dataclasses import asdict, dataclass
 from enum import Enum
 from typing import Protocol
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from lower_body_msgs_py import topics
+from lower_body_runtime import qos
+from rclpy.clock import Clock, ClockType
+from std_msgs.msg import String
+
 #: Where every node announces its start (std_msgs/String, a JSON object: :class:`Claim`).
 CLAIMS_TOPIC = '/lower_body/node_starts'
 #: Two nodes of one name whose starts lie at most this far apart [s, wall clock] started
@@ -178,17 +184,11 @@ class DuplicateGuard:
     once the node refused to start (and its context is shut down), else 0."""
 
     def __init__(self, prog: str, node, start_ns: int):
-        from diagnostic_msgs.msg import DiagnosticArray
-        from lower_body_runtime import qos
-        from rclpy.clock import Clock, ClockType
-        from std_msgs.msg import String
-
         self.prog, self.node = prog, node
         self.claims = Claims(Claim.new(node.get_fully_qualified_name(), start_ns),
                              round(TOGETHER_S * 1e9))
         self.graph = RosNameGraph(node)
         self.exit_code = 0
-        self._diag_type = DiagnosticArray
         self._diag_pub = None  # created at the first conflict
         self._notify = getattr(node, 'on_name_conflicts', None)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -256,6 +256,8 @@ class DuplicateGuard:
         if names and self._conflict_timer is None:
             self._conflict_timer = self.node.create_timer(
                 CONFLICT_PERIOD_S, self._on_conflict_timer, clock=self._steady)
+        elif names and self._conflict_timer.is_canceled():
+            self._conflict_timer.reset()
         self._report()
         if self._notify is not None:
             self._notify(frozenset(names))
@@ -266,21 +268,16 @@ class DuplicateGuard:
             self._log().info(f'{self.prog}: only one node named {", ".join(over)} is left')
             if not self.claims.conflicts:
                 self._conflict_timer.cancel()
-                self._conflict_timer = None
             self._on_conflicts_changed()
             return
         self._report()
 
     def _report(self) -> None:
-        """Our own name's status on /diagnostics while (and once after) it is in conflict."""
-        from diagnostic_msgs.msg import DiagnosticStatus
-        from lower_body_msgs_py import topics
-        from lower_body_runtime import qos
-
+        """Our own name's status on /diagnostics while (and after) it is in conflict."""
         if self._diag_pub is None:
             if self.own.node not in self.claims.conflicts:
                 return
-            self._diag_pub = self.node.create_publisher(self._diag_type, topics.DIAGNOSTICS,
+            self._diag_pub = self.node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         qos.DIAGNOSTICS)
         status = DiagnosticStatus(name=f'node name {self.own.node}', hardware_id=self.own.host,
                                   level=DiagnosticStatus.OK, message='unique')
@@ -290,6 +287,6 @@ class DuplicateGuard:
             status.level = DiagnosticStatus.ERROR
             status.message = (f'a second {self.own.node} ({other.where()}) started together '
                               'with this one: stop one of them')
-        arr = self._diag_type(status=[status])
+        arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.node.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
