@@ -159,15 +159,13 @@ class MasterNode(Node):
     def _believe(self, t: int) -> bool:
         """Whether the state stamped ``t`` is plausible (:mod:`.stamps`); a state from
         beyond the newest plausible time is refused, counted and logged."""
-        steady_ns = time.monotonic_ns()
-        verdict = self.stamps.check(t, horizon_ns=self.ticker.next_plan_ns, steady_ns=steady_ns,
+        verdict = self.stamps.check(t, horizon_ns=self.ticker.next_plan_ns,
+                                    steady_ns=time.monotonic_ns(),
                                     clock_ns=self.get_clock().now().nanoseconds)
         if verdict is Verdict.FUTURE:
-            bound = self.stamps.newest_plausible_ns(self.ticker.next_plan_ns, steady_ns,
-                                                    self.get_clock().now().nanoseconds)
             self._reject(rejections.FUTURE_STAMPS,
                          f'/joint_states stamped {t * 1e-9:.3f} s, beyond the newest '
-                         f'plausible time {bound * 1e-9:.3f} s: ignored')
+                         f'plausible time {self.stamps.bound_ns * 1e-9:.3f} s: ignored')
             return False
         if verdict is Verdict.CONFIRMED:
             self.get_logger().warning(

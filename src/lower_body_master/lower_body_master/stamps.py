@@ -42,6 +42,7 @@ class StampGate:
         self.tolerance_ns = tolerance_ns
         self.confirm_states = confirm_states
         self.newest_ns: int | None = None  # the newest stamp accepted
+        self.bound_ns = 0  # the newest plausible stamp at the last check
         self._anchor: tuple[int, int] | None = None  # real time: (stamp, steady) believed
         self._ahead: list[int] = []  # consecutive rejected stamps forming one stream
 
@@ -61,7 +62,8 @@ class StampGate:
     def check(self, t_ns: int, *, horizon_ns: int | None, steady_ns: int,
               clock_ns: int) -> Verdict:
         """Judge a state stamped ``t_ns`` (see :meth:`newest_plausible_ns`)."""
-        if t_ns <= self.newest_plausible_ns(horizon_ns, steady_ns, clock_ns):
+        self.bound_ns = self.newest_plausible_ns(horizon_ns, steady_ns, clock_ns)
+        if t_ns <= self.bound_ns:
             self._ahead.clear()
             self._accept(t_ns, steady_ns, re_anchor=False)
             return Verdict.ACCEPTED
