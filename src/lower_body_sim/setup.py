@@ -11,30 +11,26 @@ data_files = [
     ('share/' + package_name + '/config', glob('config/*.yaml')),
 ]
 
-# The sim's nominal effort-command callback in C (lower_body_sim/_effortgate.c, see
-# effort_gate.py): Python's C API only. Optional: without it the sim takes every command in
-# Python.
-_effort_gate = Extension(f'{package_name}._effortgate',
-                         sources=[f'{package_name}/_effortgate.c'],
-                         extra_compile_args=['-O2', '-std=c11'], optional=True)
-
 # The per-step small-matrix arithmetic of the rotor shaping in C (lower_body_sim/_shaping.c,
 # see physics.py): Python's C API only. Optional: without it numpy does it.
 _shaping = Extension(f'{package_name}._shaping', sources=[f'{package_name}/_shaping.c'],
                      depends=[f'{package_name}/_step_math.h'],
                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
-# The sim's nominal step in C (lower_body_sim/_nominalstep.c, see nominal_step.py): Python's
-# C API only. Optional: without it the sim steps in Python.
-_nominal_step = Extension(f'{package_name}._nominalstep',
-                          sources=[f'{package_name}/_nominalstep.c'],
-                          depends=[f'{package_name}/_step_math.h'],
-                          extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
-                          optional=True)
+# The sim's typed loop state and its nominal effort gate and step in C (lower_body_sim/
+# _simloop.c and the files it names, see effort_gate.py and nominal_step.py): Python's C API
+# only. Optional: without it the sim runs its Python path, on the Python twins of the state.
+_SIM_LOOP = ['_simloop', '_simstate', '_barrier', '_probe', '_layout', '_stepcounter',
+             '_bodycache', '_effortgate', '_nominalstep']
+_sim_loop = Extension(f'{package_name}._simloop',
+                      sources=[f'{package_name}/{name}.c' for name in _SIM_LOOP],
+                      depends=[f'{package_name}/_simstate.h', f'{package_name}/_step_math.h'],
+                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
+                      optional=True)
 
 setup(
     name=package_name,
-    ext_modules=[_effort_gate, _shaping, _nominal_step],
+    ext_modules=[_shaping, _sim_loop],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

@@ -13,7 +13,7 @@ typedef struct {
     int held;
 } Buf;
 
-static void release(Buf *b)
+static inline void release(Buf *b)
 {
     if (b->held) {
         PyBuffer_Release(&b->view);

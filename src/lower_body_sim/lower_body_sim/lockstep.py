@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from lower_body_sim import loop_state
 
 
 class StepBarrier:
@@ -11,27 +12,43 @@ class StepBarrier:
 
     Commands for another step are ignored (counted), so a late or duplicated answer can
     never be applied to the wrong step: this is what makes lockstep runs bit-identical.
+    The reference of ``_simloop.StepBarrier``, on which the C effort gate and the C step
+    work (:func:`make_step_barrier` builds the process's twin).
     """
 
     def __init__(self, joints: tuple[str, ...], all_joints: tuple[str, ...]):
-        self.joints = joints
-        self.expected = set(joints)  # joints whose answer the step waits for
+        self._joints = tuple(joints)
+        self._expected = set(joints)  # joints whose answer the step waits for
         self._slot = {name: all_joints.index(name) for name in joints}
         self._efforts = np.zeros(len(all_joints))
         self._have: set[str] = set()
-        self.stamp_ns = 0
-        self.ignored = 0
+        self._stamp_ns = 0
+        self._ignored = 0
+
+    joints = property(lambda self: self._joints, doc='the joints a step waits for')
+    stamp_ns = property(lambda self: self._stamp_ns, doc="the open step's stamp")
+    ignored = property(lambda self: self._ignored, doc='answers ignored')
+
+    @property
+    def expected(self) -> frozenset[str]:
+        """The joints whose answer the step waits for."""
+        return frozenset(self._expected)
+
+    @property
+    def have(self) -> frozenset[str]:
+        """The joints that answered this step."""
+        return frozenset(self._have)
 
     def open(self, stamp_ns: int) -> None:
         """Start collecting for the step at ``stamp_ns``."""
-        self.stamp_ns = stamp_ns
+        self._stamp_ns = stamp_ns
         self._have.clear()
         self._efforts[:] = 0.0
 
     def offer(self, joint: str, stamp_ns: int, effort_nm: float) -> bool:
         """Record one answer; True when the step is complete."""
-        if stamp_ns != self.stamp_ns or joint not in self._slot or joint in self._have:
-            self.ignored += 1
+        if stamp_ns != self._stamp_ns or joint not in self._slot or joint in self._have:
+            self._ignored += 1
             return False
         self._efforts[self._slot[joint]] = effort_nm
         self._have.add(joint)
@@ -39,13 +56,13 @@ class StepBarrier:
 
     def exclude(self, joint: str) -> bool:
         """Stop waiting for ``joint`` (its slave is lost); True if the step is now complete."""
-        self.expected.discard(joint)
+        self._expected.discard(joint)
         return self.complete
 
     def include(self, joint: str) -> None:
         """Wait for ``joint`` again from the next step on (its slave is back)."""
         if joint in self._slot:
-            self.expected.add(joint)
+            self._expected.add(joint)
 
     @property
     def answered(self) -> int:
@@ -55,16 +72,24 @@ class StepBarrier:
     @property
     def complete(self) -> bool:
         """Every expected joint has answered."""
-        return self.expected <= self._have
+        return self._expected <= self._have
 
     @property
     def missing(self) -> tuple[str, ...]:
         """Expected joints that have not answered this step."""
-        return tuple(j for j in self.joints if j in self.expected and j not in self._have)
+        return tuple(j for j in self._joints if j in self._expected and j not in self._have)
 
     def efforts(self) -> np.ndarray:
         """Efforts for all joints (0 for joints nobody drives), in joint-table order."""
         return self._efforts.copy()
+
+
+def make_step_barrier(joints: tuple[str, ...], all_joints: tuple[str, ...]):
+    """A :class:`StepBarrier` of the process's twin (``loop_state``)."""
+    if not loop_state.compiled():
+        return StepBarrier(joints, all_joints)
+    efforts = np.zeros(len(all_joints))  # the compiled barrier's, for its life
+    return loop_state._simloop.StepBarrier(joints, all_joints, efforts, efforts.copy)
 
 
 class ResendBackoff:

@@ -31,13 +31,15 @@ from lower_body_runtime.node_process import run_node
 from lower_body_runtime.receive_thread import ReceiveThreadCallbacks
 from lower_body_runtime.receive_thread import available as receive_thread_available
 from lower_body_runtime.supervision import AliveCount, LivelinessWatch
+from lower_body_sim.command_layout import follow, make_command_layout
 from lower_body_sim.config import declare_and_load
 from lower_body_sim.effort_gate import in_c, make_effort_gate
-from lower_body_sim.lockstep import ResendBackoff, StepBarrier
+from lower_body_sim.lockstep import ResendBackoff, make_step_barrier
 from lower_body_sim.nominal_step import make_nominal_step
 from lower_body_sim.physics import make_physics
 from lower_body_sim.probe import StepProbe
 from lower_body_sim.sensor import Sensor, SensorModel
+from lower_body_sim.step_counter import make_step_counter
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -62,7 +64,6 @@ class SimNode(Node):
         self.clock_mode = c.clock_mode
         scheduling.apply_from_parameter(self, realtime=self.clock_mode == 'realtime')
         driven, dt, initial, rotor = c.driven, c.dt_s, c.initial_positions_rad, c.rotor_model
-        # The step's state, read by the nominal step in C as well (nominal_step.py).
         self.clock_period_steps = c.clock_period_steps
         self.task_state_period = c.task_state_period_steps
         self.resend_s = c.resend_period_s
@@ -103,8 +104,13 @@ class SimNode(Node):
             quantise=c.quantise_encoders, position_noise_rad=c.position_noise_rad,
             velocity_noise_rad_s=c.velocity_noise_rad_s, seed=c.noise_seed))
         self.driven = tuple(driven)
-        self.barrier = StepBarrier(self.driven, ALL_JOINTS)
-        self.step = 0
+        # The loop's state, which the C gate and the C step work on too (loop_state.py):
+        # typed objects (the barrier, the step counter, the probe's ring, the physics'
+        # cache, the commands' layouts) and arrays that they hold as buffers for their
+        # life. So this node never rebinds applied, braked, _brake_at, _true_q, _true_v,
+        # _latest or _latest_stamp: it writes them in place (test_sim_state.py checks it).
+        self.barrier = make_step_barrier(self.driven, ALL_JOINTS)
+        self.counter = make_step_counter(self.dt_ns)
         self.applied = np.zeros(len(ALL_JOINTS))
         self.deadline_misses = 0  # late or missing commands, per joint and step
         self.missed_steps = 0  # real-time steps some driven joint's command was late for
@@ -113,15 +119,12 @@ class SimNode(Node):
         self.rejected = 0
         self.braked = np.zeros(len(ALL_JOINTS), bool)
         self._brake_at = np.full(len(ALL_JOINTS), np.nan)
-        self._true_q, self._true_v = self.physics.read()
-        if self.links == 'flexible':  # the encoders and the brake are on the motor side
-            self._true_q, self._true_v = self.physics.read_motor()
+        # the encoders and the brake are on the motor side of flexible links
+        self._true_q, self._true_v = (self.physics.read_motor() if self.links == 'flexible'
+                                      else self.physics.read())
         self._latest = np.zeros(len(ALL_JOINTS))
         self._latest_stamp = np.full(len(ALL_JOINTS), -1, dtype=np.int64)
         self.probe = StepProbe(len(self.driven), self.dt_ns)
-        self._true_v = self.physics.read()[1]  # the real-time brake may act before a publish
-        if self.links == 'flexible':
-            self._true_v = self.physics.read_motor()[1]
 
         self.pub_states = self.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
@@ -134,6 +137,7 @@ class SimNode(Node):
         self._states_cdr = JointStateWriter(ALL_JOINTS, n, n, n)
         self._publish_states = raw_publish(self.pub_states)
         self._command_readers = {j: JointEntryReader(j) for j in self.driven}
+        self.command_layouts = {j: make_command_layout() for j in self.driven}  # the gate's
         self._index = {j: i for i, j in enumerate(ALL_JOINTS)}
         self._clock = ClockMsg()
         self.watch = LivelinessWatch(driven, c.lockstep_grace_s if self.clock_mode == 'lockstep'
@@ -202,14 +206,26 @@ class SimNode(Node):
     # --- stepping --------------------------------------------------------------------------
 
     @property
+    def step(self) -> int:
+        """The current step."""
+        return self.counter.step
+
+    @property
     def stamp_ns(self) -> int:
         """Sim time of the current step."""
-        return self.step * self.dt_ns
+        return self.counter.stamp_ns
 
     def _on_command_raw(self, joint: str, raw: bytes) -> None:
         """An effort command read in place (cdr.py), validated as the deserialized one."""
+        reader = self._command_readers[joint]
+        known = reader._known
         try:
-            cmd = effort_command_from_entry(self._command_readers[joint].read(raw), joint)
+            try:
+                entry = reader.read(raw)
+            finally:
+                if reader._known is not known:  # a new layout: the gate's follows
+                    follow(self.command_layouts[joint], reader, joint)
+            cmd = effort_command_from_entry(entry, joint)
         except InvalidInputError as err:
             self.rejected += 1
             self.get_logger().warning(f'effort command rejected: {err}',
@@ -226,7 +242,7 @@ class SimNode(Node):
             return
         answered = self.barrier.answered
         if self.barrier.offer(joint, cmd.stamp_ns, cmd.effort_nm):
-            self._advance(self.barrier.efforts())
+            self._advance_barrier()
         elif self.barrier.answered > answered:  # a new answer: the loop is alive, not starved
             self.resend.progressed(time.monotonic())
 
@@ -262,7 +278,7 @@ class SimNode(Node):
             self.get_logger().error(f'sim: slave of {joint} lost: damped brake on {joint}')
             self._publish_diagnostics()
             if self.clock_mode == 'lockstep' and self._started and self.barrier.exclude(joint):
-                self._advance(self.barrier.efforts())
+                self._advance_barrier()
         elif what == 'back':
             self.braked[ALL_JOINTS.index(joint)] = False
             self.barrier.include(joint)
@@ -276,6 +292,10 @@ class SimNode(Node):
         return (-self.brake_damping * self._true_v[i]
                 - self.brake_stiffness * (self._true_q[i] - self._brake_at[i]))
 
+    def _advance_barrier(self) -> None:
+        """The lockstep step, once the barrier is complete."""
+        self._advance(self.barrier.efforts())
+
     def _advance(self, efforts: np.ndarray) -> None:
         if self._nominal_step is not None and self._nominal_step(efforts):
             return  # the nominal case, this method's path in C (nominal_step.py)
@@ -286,8 +306,8 @@ class SimNode(Node):
         else:  # the loop's case: nothing braked, every brake forgets where it engaged
             self._brake_at.fill(np.nan)
         result = self.physics.step(efforts)
-        self.applied = np.asarray(result.applied_nm)
-        self.step += 1
+        self.applied[:] = result.applied_nm
+        self.counter.advance()
         self.resend.progressed(time.monotonic())
         if self.max_steps and self.step >= self.max_steps:
             if not self._done:
@@ -398,7 +418,7 @@ class SimNode(Node):
 
     def _publish_state(self) -> None:
         q, v = self.physics.read()
-        self._true_q, self._true_v = q, v
+        self._true_q[:], self._true_v[:] = q, v
         q_m, v_m = self.sensor.read(q, v)
         states = self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied)
         self._publish_states(states)  # the lockstep's critical path first
@@ -417,7 +437,7 @@ class SimNode(Node):
         """``links: flexible``: the encoders read the motor side (θ_m in link units); the
         link side goes to ``/lower_body/link_states`` (effort: the spring torque)."""
         q_m, v_m = self.physics.read_motor()
-        self._true_q, self._true_v = q_m, v_m
+        self._true_q[:], self._true_v[:] = q_m, v_m
         q_e, v_e = self.sensor.read(q_m, v_m)
         states = self._states_cdr.serialize(self.stamp_ns, q_e, v_e, self.applied)
         self._publish_states(states)
@@ -463,7 +483,7 @@ class SimNode(Node):
         """``base: planarized | floating``: /joint_states as on the fixed base, then the IMU,
         the foot wrenches and the ground truth of the same step (docs/walking.md)."""
         q, v = self.physics.read()
-        self._true_q, self._true_v = q, v
+        self._true_q[:], self._true_v[:] = q, v
         q_m, v_m = self.sensor.read(q, v)
         states = self._states_cdr.serialize(self.stamp_ns, q_m, v_m, self.applied)
         self._publish_states(states)

@@ -53,6 +53,7 @@ from lower_body_description.actuators import ActuatorParams
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
 from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
 from lower_body_runtime import acceleration
+from lower_body_sim.body_cache import make_body_cache
 
 try:  # the per-step small-matrix arithmetic in C (_shaping.c), built by setup.py
     from lower_body_sim import _shaping
@@ -134,6 +135,10 @@ class PybulletLowerBody:
         self.reflected_inertia_kg_m2 = np.array([a.reflected_inertia_kg_m2 for a in records])
         self.damping_nm_s_rad = np.array([a.reflected_damping_nm_s_rad for a in records])
         self._client = -1
+        # What was read since the last step and the shaping prepared for the next: one
+        # owner, which the nominal step in C fills too (body_cache.py); a new one whenever
+        # the driven joints change (_driven_changed).
+        self.cache = make_body_cache(len(ALL_JOINTS), np.arange(len(ALL_JOINTS)))
         self._connect(gui)
         try:
             self._load(Path(urdf_path), gravity_m_s2)
@@ -143,7 +148,6 @@ class PybulletLowerBody:
         self._driven = np.ones(len(ALL_JOINTS), dtype=bool)
         self._zeros = np.zeros(len(ALL_JOINTS))
         self._c = _shaping if acceleration.compiled() else None
-        self._state: tuple[np.ndarray, np.ndarray] | None = None  # read() since the last step
         self._driven_changed()
         if self.rotor_model:
             self._load_dynamics(Path(urdf_path), gravity_m_s2)
@@ -258,18 +262,17 @@ class PybulletLowerBody:
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions (rad) and velocities (rad/s), ``joint_names`` order (copies)."""
-        if self._state is None:
+        cache = self.cache
+        if not cache.fresh:
             states = self._p.getJointStates(self._body, self._index,
                                             physicsClientId=self._client)
             if self._c is not None:
-                q, v = np.empty(len(states)), np.empty(len(states))
-                self._c.readings(states, q, v)
+                self._c.readings(states, cache.q, cache.v)
             else:
-                q = np.fromiter((s[0] for s in states), float, len(states))
-                v = np.fromiter((s[1] for s in states), float, len(states))
-            self._state = (q, v)
-        q, v = self._state
-        return q.copy(), v.copy()
+                cache.q[:] = np.fromiter((s[0] for s in states), float, len(states))
+                cache.v[:] = np.fromiter((s[1] for s in states), float, len(states))
+            cache.fresh = True
+        return cache.q.copy(), cache.v.copy()
 
     # --- actuation ------------------------------------------------------------------------
 
@@ -284,38 +287,43 @@ class PybulletLowerBody:
         The algebra runs in C where ``_shaping`` was built (Cholesky of M_dd + A, without
         numpy's dispatch); the numpy lines below are its reference.
         """
-        if self._affine is not None or not (self.rotor_model and self._d_idx.size):
+        cache = self.cache
+        if cache.ready or not (self.rotor_model and self._d_idx.size):
             return
         q, v = self.read()
         pin, model, data, d = self._pin, self._model, self._data, self._d_idx
         m = pin.crba(model, data, q)  # CRBA fills the upper triangle only
         b = pin.rnea(model, data, q, v, self._zeros)
         if self._c is not None and d.size <= _C_MAX_DRIVEN:
-            k, c = self._k_out, self._c_out  # terms() writes them: Cholesky of M_dd + A
-            if self._c.terms(m, b, v, d, self._armature_d, self._damping_d, k, c):
-                self._affine = (k, c)
+            # terms() writes them: Cholesky of M_dd + A
+            if self._c.terms(m, b, v, d, self._armature_d, self._damping_d, cache.k, cache.c):
+                cache.ready = True
                 return
         m_dd = m[self._dd]
         m_dd[self._lower] = m_dd.T[self._lower]
         b_d = b[d]
         k = m_dd @ np.linalg.inv(m_dd + self._armature_dd)
-        self._affine = (k, b_d - k @ (self._damping_d * v[d] + b_d))
+        self._set_terms(k, b_d - k @ (self._damping_d * v[d] + b_d))
+
+    def _set_terms(self, k: np.ndarray, c: np.ndarray) -> None:
+        """The shaping terms prepared (into the cache's arrays)."""
+        self.cache.k[...] = k
+        self.cache.c[...] = c
+        self.cache.ready = True
 
     def _forget_state(self) -> None:
         """The state changed (a step, a reset): the cached reading and shaping are stale."""
-        self._state = None
-        self._affine = None
+        self.cache.forget()
 
     def _driven_changed(self) -> None:
         """Index arrays of the driven joints, kept for the per-step shaping."""
-        self._affine = None  # shaping terms of other driven joints
         self._d_idx = np.flatnonzero(self._driven)
+        self.cache.retire()  # the terms of other driven joints: whoever holds it steps in Python
+        self.cache = make_body_cache(len(ALL_JOINTS), self._d_idx)
         self._passive_idx = np.flatnonzero(~self._driven)
         self._d_bullet = [self._index[i] for i in self._d_idx]
         self._armature_d = self.reflected_inertia_kg_m2[self._d_idx]
         self._armature_dd = np.diag(self._armature_d)
-        self._k_out = np.empty((self._d_idx.size, self._d_idx.size))  # _shaping.terms
-        self._c_out = np.empty(self._d_idx.size)
         self._applied_out = np.empty(self._d_idx.size)  # _shaping.apply
         self._damping_d = self.damping_nm_s_rad[self._d_idx]
         self._dd = np.ix_(self._d_idx, self._d_idx)
@@ -331,7 +339,7 @@ class PybulletLowerBody:
         if self._d_idx.size:
             if self.rotor_model:
                 self.prepare()
-                k, c = self._affine
+                k, c = self.cache.k, self.cache.c
                 if self._c is not None:
                     applied = self._applied_out
                     self._c.apply(k, c, limited, self._d_idx, applied)
@@ -1005,7 +1013,7 @@ class GroundLowerBody(PybulletLowerBody):
         contacts, M q̈ + b = S τ_applied + Jᵀ λ, give that q̈. Without the contacts an ankle
         in stance would spend its torque on accelerating a rotor that the ground holds
         still, and the robot could not push on the ground. numpy only."""
-        if self._affine is not None or not (self.rotor_model and self._d_idx.size):
+        if self.cache.ready or not (self.rotor_model and self._d_idx.size):
             return
         pin, model, data, nb = self._pin, self._model, self._data, self._nb
         q, v = self._pinocchio_state()
@@ -1023,7 +1031,7 @@ class GroundLowerBody(PybulletLowerBody):
         r = -self._damping_f * v[free] - b[free]
         k = self._eye_d - self._armature_d[:, None] * w[nb:, nb:]
         c = -self._armature_d * (w[nb:] @ r) - self._damping_d * v[self._drive]
-        self._affine = (k, c)
+        self._set_terms(k, c)
 
     #: Shape the drive train under the last step's contacts (:meth:`prepare`); False: as if
     #: the robot were in the air (a comparison: it then cannot stand on servoed joints).

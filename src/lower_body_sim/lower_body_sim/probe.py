@@ -11,52 +11,104 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from lower_body_sim.loop_state import twin
 
 _RING = 64            # steps kept in flight (a command older than that is not timed)
 _SAMPLES = 1 << 16    # latency samples kept (a ring of the newest)
 _RECENT = 4096        # the newest samples the diagnostics' percentiles are taken over
 
 
-class StepProbe:
-    """Publish and answer times of the last :data:`_RING` steps; latency statistics."""
+class ProbeRing:
+    """The probe's state: publish and answer times of the last :data:`_RING` steps and the
+    latency samples (into ``at_ns``, ``lat_ns``: int64 arrays handed in, never replaced).
 
-    def __init__(self, n_driven: int, dt_ns: int):
-        self.n_driven = n_driven
-        self.dt_ns = dt_ns
+    The reference of ``_simloop.ProbeRing``, on which the C effort gate and the C step
+    work. Times are passed in (``time.perf_counter_ns``'s clock; the C parts read the
+    same clock, ``CLOCK_MONOTONIC``).
+    """
+
+    __slots__ = ('_n_driven', '_dt_ns', '_at_ns', '_lat_ns', '_pub_ns', '_step_of',
+                 '_answers', '_samples', '_first_step', '_first_wall_ns', '_last_step',
+                 '_last_wall_ns')
+
+    def __init__(self, n_driven: int, dt_ns: int, at_ns: np.ndarray, lat_ns: np.ndarray):
+        if dt_ns <= 0:
+            raise ValueError('ProbeRing: dt_ns > 0')
+        if not (at_ns.dtype == lat_ns.dtype == np.int64 and at_ns.ndim == lat_ns.ndim == 1
+                and len(at_ns) == len(lat_ns) > 0):
+            raise TypeError('ProbeRing: two int64 arrays of one length')
+        self._n_driven, self._dt_ns = int(n_driven), int(dt_ns)
+        self._at_ns, self._lat_ns = at_ns, lat_ns
         self._pub_ns = [0] * _RING
         self._step_of = [-1] * _RING
         self._answers = [0] * _RING
-        self._lat_ns = np.zeros(_SAMPLES, dtype=np.int64)
-        self._at_ns = np.zeros(_SAMPLES, dtype=np.int64)
-        self.samples = 0
-        self.first_step = -1
-        self.first_wall_ns = 0
-        self.last_step = -1
-        self.last_wall_ns = 0
+        self._samples = 0
+        self._first_step, self._first_wall_ns = -1, 0
+        self._last_step, self._last_wall_ns = -1, 0
 
-    def published(self, step: int) -> None:
-        """Step ``step`` was published now (a re-send keeps the first time)."""
+    n_driven = property(lambda self: self._n_driven, doc='answers per step')
+    dt_ns = property(lambda self: self._dt_ns, doc='the step [ns]')
+    at_ns = property(lambda self: self._at_ns, doc="the samples' publish times")
+    lat_ns = property(lambda self: self._lat_ns, doc="the samples' latencies")
+    samples = property(lambda self: self._samples, doc='latency samples taken')
+    first_step = property(lambda self: self._first_step, doc='first step published')
+    first_wall_ns = property(lambda self: self._first_wall_ns, doc='its time')
+    last_step = property(lambda self: self._last_step, doc='last step published')
+    last_wall_ns = property(lambda self: self._last_wall_ns, doc='its time')
+
+    def published(self, step: int, now_ns: int) -> None:
+        """Step ``step`` was published at ``now_ns`` (a re-send keeps the first time)."""
         slot = step % _RING
         if self._step_of[slot] == step:
             return
-        now = time.perf_counter_ns()
-        self._step_of[slot], self._pub_ns[slot], self._answers[slot] = step, now, 0
-        if self.first_step < 0:
-            self.first_step, self.first_wall_ns = step, now
-        self.last_step, self.last_wall_ns = step, now
+        self._step_of[slot], self._pub_ns[slot], self._answers[slot] = step, now_ns, 0
+        if self._first_step < 0:
+            self._first_step, self._first_wall_ns = step, now_ns
+        self._last_step, self._last_wall_ns = step, now_ns
 
-    def answered(self, stamp_ns: int) -> None:
-        """A command stamped ``stamp_ns`` arrived now (one per driven joint and step)."""
-        step = stamp_ns // self.dt_ns
+    def answered(self, stamp_ns: int, now_ns: int) -> None:
+        """A command stamped ``stamp_ns`` arrived at ``now_ns``; the step's last answer
+        takes a latency sample."""
+        step = stamp_ns // self._dt_ns
         slot = step % _RING
         if self._step_of[slot] != step:
             return
         self._answers[slot] += 1
-        if self._answers[slot] == self.n_driven:
-            k = self.samples % _SAMPLES
+        if self._answers[slot] == self._n_driven:
+            k = self._samples % len(self._lat_ns)
             self._at_ns[k] = self._pub_ns[slot]
-            self._lat_ns[k] = time.perf_counter_ns() - self._pub_ns[slot]
-            self.samples += 1
+            self._lat_ns[k] = now_ns - self._pub_ns[slot]
+            self._samples += 1
+
+    def ring(self) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]:
+        """(step numbers, publish times, answer counts) of the ring's slots."""
+        return tuple(self._step_of), tuple(self._pub_ns), tuple(self._answers)
+
+
+class StepProbe:
+    """Latency statistics and the probe's file over a :class:`ProbeRing` (the process's
+    twin, ``loop_state``), stamped with ``time.perf_counter_ns``."""
+
+    def __init__(self, n_driven: int, dt_ns: int):
+        self.n_driven = n_driven
+        self.dt_ns = dt_ns
+        self._lat_ns = np.zeros(_SAMPLES, dtype=np.int64)
+        self._at_ns = np.zeros(_SAMPLES, dtype=np.int64)
+        self.ring = twin(ProbeRing, 'ProbeRing')(n_driven, dt_ns, self._at_ns, self._lat_ns)
+
+    samples = property(lambda self: self.ring.samples)
+    first_step = property(lambda self: self.ring.first_step)
+    first_wall_ns = property(lambda self: self.ring.first_wall_ns)
+    last_step = property(lambda self: self.ring.last_step)
+    last_wall_ns = property(lambda self: self.ring.last_wall_ns)
+
+    def published(self, step: int) -> None:
+        """Step ``step`` was published now (a re-send keeps the first time)."""
+        self.ring.published(step, time.perf_counter_ns())
+
+    def answered(self, stamp_ns: int) -> None:
+        """A command stamped ``stamp_ns`` arrived now (one per driven joint and step)."""
+        self.ring.answered(stamp_ns, time.perf_counter_ns())
 
     def save(self, path: str) -> None:
         """Write the kept samples (publish wall time [ns], latency [ns]) as ``.npz``."""

@@ -23,14 +23,14 @@ import rclpy
 from lower_body_msgs_py.cdr import JointStateWriter
 from lower_body_msgs_py.joints import leg_joints
 from lower_body_runtime import acceleration
-from lower_body_sim import effort_gate
+from lower_body_sim import effort_gate, loop_state
 from lower_body_sim.node import SimNode
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 pytestmark = [pytest.mark.dds,
-              pytest.mark.skipif(effort_gate._effortgate is None, reason='C gate not built')]
+              pytest.mark.skipif(loop_state._simloop is None, reason='C gate not built')]
 DRIVEN = list(leg_joints('right'))
 STEP_NS = 1_000_000
 _WRITERS = {j: JointStateWriter([j], 0, 0, 1) for j in DRIVEN}  # a slave's layout
@@ -98,8 +98,9 @@ def _odd(rng: random.Random, joint: str, t_ns: int) -> bytes:
 def _state_of(sim: SimNode):
     b, p, r = sim.barrier, sim.probe, sim.resend
     q, v = sim.physics.read()
-    return (sim.step, b.stamp_ns, sorted(b._have), sorted(b.expected), b._efforts.tobytes(),
-            b.ignored, list(p._step_of), list(p._answers), p.samples, sim._latest.tobytes(),
+    step_of, _, answers = p.ring.ring()
+    return (sim.step, b.stamp_ns, sorted(b.have), sorted(b.expected), b.efforts().tobytes(),
+            b.ignored, step_of, answers, p.samples, sim._latest.tobytes(),
             sim._latest_stamp.tobytes(), sim.rejected, r._interval, r.resent,
             sim.deadline_misses, sim.braked.tobytes(), q.tobytes(), v.tobytes(),
             np.asarray(sim.applied).tobytes())
@@ -152,7 +153,7 @@ def test_lockstep_answers_leave_both_sims_in_the_same_state(twins):
     assert gated.probe.samples == reference.probe.samples > 0.9 * steps
     p = gated.probe  # the latency samples the gate took: a publish time, a short latency
     newest = np.arange(p.samples) % len(p._lat_ns)
-    assert set(p._at_ns[newest[-50:]]) <= set(p._pub_ns)
+    assert set(p._at_ns[newest[-50:]]) <= set(p.ring.ring()[1])
     assert (p._lat_ns[newest] > 0).all() and (p._lat_ns[newest] < 10**9).all()
 
 
@@ -194,19 +195,22 @@ def test_an_answer_taken_in_c_pushes_the_re_send_back(twins):
     assert gated.resend._due_s >= gated.resend._last_s + gated.resend.first_s
 
 
-def test_arrays_of_another_layout_send_every_answer_to_python(twins):
-    """The gate writes the newest-command arrays in place; arrays it was not written for
-    (here int32 stamps) make it hand the message over, never fail."""
+def test_the_gate_holds_the_nodes_arrays_and_refuses_others(twins):
+    """The gate writes the newest-command arrays in place, held from its construction: the
+    node never rebinds them (its answers land in the arrays the node reads), and arrays it
+    was not written for (here int32 stamps) are refused when it is built, not mis-written."""
     gated, reference = twins('lockstep')
-    for sim in (gated, reference):
-        sim._latest_stamp = sim._latest_stamp.astype(np.int32)
+    latest, stamps = gated._latest, gated._latest_stamp
     sims = (gated, reference)
-    t = gated.stamp_ns
-    for joint in DRIVEN:  # step 0: every reader learns its layout (Python)
-        _feed(sims, joint, _command(joint, t, 1.0))
-    assert gated.stamp_ns == t + STEP_NS
-    before = gated._command_callbacks[DRIVEN[0]].fallbacks
-    _feed(sims, DRIVEN[0], _command(DRIVEN[0], gated.stamp_ns, 2.0))  # nominal, but...
-    assert _taken(gated) == 0
-    assert gated._command_callbacks[DRIVEN[0]].fallbacks == before + 1
-    assert gated._latest_stamp[gated._index[DRIVEN[0]]] == gated.stamp_ns
+    for _ in range(3):
+        t = gated.stamp_ns
+        for joint in DRIVEN:
+            _feed(sims, joint, _command(joint, t, 1.0))
+    assert _taken(gated) > 0
+    assert gated._latest is latest and gated._latest_stamp is stamps
+    assert stamps[gated._index[DRIVEN[0]]] == gated.stamp_ns - STEP_NS
+    for bad in (stamps.astype(np.int32), np.zeros((2, len(stamps)), np.int64)):
+        with pytest.raises(TypeError):
+            effort_gate._EffortGate(gated.command_layouts[DRIVEN[0]], 0, lambda raw: None,
+                                    latest, bad, gated.probe.ring, gated.barrier,
+                                    gated._advance_barrier, gated.resend.progressed)

@@ -58,6 +58,7 @@ def twins():
             node.sent = []
             node._publish_states = node.sent.append  # every /joint_states, in order
             node.pub_task_states, node.pub_clock = _Recorder(), _Recorder()
+            node._nominal_step = nominal_step.make_nominal_step(node)  # handed the above
             nodes.append(node)
             return node
         with_c, reference = sim('c_step_sim'), sim('python_step_sim')
@@ -74,11 +75,12 @@ def twins():
 def _state_of(sim: SimNode):
     ph, b, p, r = sim.physics, sim.barrier, sim.probe, sim.resend
     q, v = ph.read()
-    affine = () if ph._affine is None else tuple(x.tobytes() for x in ph._affine)
+    affine = (ph.cache.k.tobytes(), ph.cache.c.tobytes()) if ph.cache.ready else ()
+    step_of, _, answers = p.ring.ring()
     return (sim.step, np.asarray(sim.applied).tobytes(), sim._true_q.tobytes(),
-            sim._true_v.tobytes(), q.tobytes(), v.tobytes(), affine,
-            sim._brake_at.tobytes(), sim.braked.tobytes(), b.stamp_ns, sorted(b._have),
-            sorted(b.expected), b._efforts.tobytes(), list(p._step_of), list(p._answers),
+            sim._true_v.tobytes(), q.tobytes(), v.tobytes(), ph.cache.fresh, affine,
+            sim._brake_at.tobytes(), sim.braked.tobytes(), b.stamp_ns, sorted(b.have),
+            sorted(b.expected), b.efforts().tobytes(), step_of, answers,
             p.first_step, p.last_step, p.samples, r._interval, r.resent, sim.sent,
             sim.pub_task_states.sent, sim.pub_clock.sent)
 
@@ -166,4 +168,4 @@ def test_a_non_finite_command_is_rejected_by_python_and_changes_nothing(twins):
     efforts[3] = np.nan
     with pytest.raises(InvalidInputError):
         with_c._advance(efforts)
-    assert _state_of(with_c)[:8] == before[:8]  # the step, torques, readings: untouched
+    assert _state_of(with_c)[:9] == before[:9]  # the step, torques, readings: untouched

@@ -271,7 +271,7 @@ def test_the_shaping_in_c_is_the_numpy_shaping(actuators: dict, passive) -> None
                     sim.hold_passive(passive)
                 c.prepare()
                 ref.prepare()
-                for x, y in zip(c._affine, ref._affine):
+                for x, y in zip((c.cache.k, c.cache.c), (ref.cache.k, ref.cache.c)):
                     np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
                 for x, y in zip(c.read(), ref.read()):
                     assert x.tobytes() == y.tobytes()
