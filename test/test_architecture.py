@@ -15,6 +15,7 @@ a package's unit tests (``src/<pkg>/test/``) follow its rule too.
 from __future__ import annotations
 
 import ast
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -93,3 +94,34 @@ def test_package_xml_declares_every_package_of_ours_it_imports(package):
     assert root.findtext('name') == package
     assert used <= declared, sorted(used - declared)
     assert (declared & OURS) <= ALLOWED[package], sorted((declared & OURS) - ALLOWED[package])
+
+
+#: Packages whose C holds no node logic: every extension is a kernel with a flat interface
+#: or works on typed state it was handed (callables, buffers, compiled state types), and
+#: none reads, writes or calls a Python object's attribute by name. Widen as packages
+#: are reworked.
+ATTRIBUTE_FREE_C = ('lower_body_sim',)
+_BY_NAME = re.compile(r'\b_?PyObject_(?:GetAttr|SetAttr|DelAttr|HasAttr|GetOptionalAttr|'
+                      r'LookupAttr|CallMethod)\w*')
+_C_COMMENT = re.compile(r'/\*.*?\*/|//[^\n]*', re.S)
+
+
+def c_sources(package: str) -> list[Path]:
+    return sorted(p for p in (SRC / package).rglob('*') if p.suffix in ('.c', '.h'))
+
+
+@pytest.mark.parametrize('package', ATTRIBUTE_FREE_C)
+def test_compiled_code_reads_no_attribute_by_name(package):
+    sources = c_sources(package)
+    assert sources, f'{package}: no C sources found (moved?)'
+    found = [f'{p.relative_to(SRC)}: {m.group(0)}' for p in sources
+             for m in _BY_NAME.finditer(_C_COMMENT.sub('', p.read_text()))]
+    assert not found, ('C code reads or calls Python attributes by name; hand it the '
+                       'callable, buffer or typed state instead:\n' + '\n'.join(found))
+
+
+def test_the_attribute_scan_finds_what_it_forbids():
+    code = ('x = PyObject_GetAttr(o, n); PyObject_SetAttrString(o, "a", v);\n'
+            'r = PyObject_CallMethodOneArg(o, n, a); /* PyObject_GetAttr in a comment */')
+    assert [m.group(0) for m in _BY_NAME.finditer(_C_COMMENT.sub('', code))] == [
+        'PyObject_GetAttr', 'PyObject_SetAttrString', 'PyObject_CallMethodOneArg']

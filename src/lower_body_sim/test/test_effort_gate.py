@@ -24,13 +24,18 @@ from lower_body_msgs_py.cdr import JointStateWriter
 from lower_body_msgs_py.joints import leg_joints
 from lower_body_runtime import acceleration
 from lower_body_sim import effort_gate, loop_state
+from lower_body_sim.body_cache import BodyCache
+from lower_body_sim.lockstep import StepBarrier
 from lower_body_sim.node import SimNode
+from lower_body_sim.probe import ProbeRing
+from lower_body_sim.step_counter import StepCounter
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 pytestmark = [pytest.mark.dds,
               pytest.mark.skipif(loop_state._simloop is None, reason='C gate not built')]
+_simloop = loop_state._simloop
 DRIVEN = list(leg_joints('right'))
 STEP_NS = 1_000_000
 _WRITERS = {j: JointStateWriter([j], 0, 0, 1) for j in DRIVEN}  # a slave's layout
@@ -59,6 +64,11 @@ def twins(monkeypatch):
         reference.physics._c = gated.physics._c
         assert all(map(effort_gate.in_c, gated._command_callbacks.values()))
         assert not any(map(effort_gate.in_c, reference._command_callbacks.values()))
+        # each on its process's twins of the loop state: compiled, and the Python ones
+        assert effort_gate.in_c_state(gated) and type(gated.physics.cache) is _simloop.BodyCache
+        assert (type(reference.barrier), type(reference.probe.ring), type(reference.counter),
+                type(reference.physics.cache)) == (StepBarrier, ProbeRing, StepCounter,
+                                                   BodyCache)
         return gated, reference
 
     yield make

@@ -169,3 +169,41 @@ def test_a_non_finite_command_is_rejected_by_python_and_changes_nothing(twins):
     with pytest.raises(InvalidInputError):
         with_c._advance(efforts)
     assert _state_of(with_c)[:9] == before[:9]  # the step, torques, readings: untouched
+
+
+def test_the_c_step_works_on_the_arrays_the_node_keeps(twins):
+    """The C step holds the node's, physics' and sensor's arrays from its construction:
+    after a run with brakes and C steps, every one is still the object the node reads."""
+    with_c, reference = twins('lockstep')
+    ph = with_c.physics
+    held = {name: getattr(with_c, name) for name in
+            ('applied', 'braked', '_brake_at', '_true_q', '_true_v', '_latest',
+             '_latest_stamp')}
+    cache = (ph.cache, ph.cache.q, ph.cache.v, ph.cache.k, ph.cache.c)
+    rng = random.Random(10)
+    for k in range(40):
+        if k in (10, 15):
+            joint = DRIVEN[1]
+            for sim in (with_c, reference):
+                sim.lost.discard(joint) if k == 15 else sim.lost.add(joint)
+                sim._apply(joint, 'back' if k == 15 else 'lost')
+        _answer_step((with_c, reference), rng, 40.0)
+        assert _state_of(with_c) == _state_of(reference)
+    assert with_c._nominal_step.steps > 20
+    assert all(getattr(with_c, name) is a for name, a in held.items())
+    assert (ph.cache, ph.cache.q, ph.cache.v, ph.cache.k, ph.cache.c) == cache
+
+
+def test_a_retired_cache_sends_every_step_to_python(twins):
+    """The driven joints changed under a built C step (its cache retired): it declines, and
+    Python steps, identically."""
+    with_c, reference = twins('lockstep')
+    rng = random.Random(11)
+    _answer_step((with_c, reference), rng, 40.0)
+    for sim in (with_c, reference):
+        sim.physics.hold_passive([DRIVEN[0]])
+    taken = with_c._nominal_step.steps
+    for _ in range(5):
+        _answer_step((with_c, reference), rng, 40.0)
+        assert _state_of(with_c) == _state_of(reference)
+    assert with_c._nominal_step.steps == taken and with_c._nominal_step.declined >= 5
