@@ -17,20 +17,28 @@ _shaping = Extension(f'{package_name}._shaping', sources=[f'{package_name}/_shap
                      depends=[f'{package_name}/_step_math.h'],
                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)
 
-# The sim's typed loop state and its nominal effort gate and step in C (lower_body_sim/
-# _simloop.c and the files it names, see effort_gate.py and nominal_step.py): Python's C API
-# only. Optional: without it the sim runs its Python path, on the Python twins of the state.
-_SIM_LOOP = ['_simloop', '_simstate', '_barrier', '_probe', '_layout', '_stepcounter',
-             '_bodycache', '_effortgate', '_nominalstep']
-_sim_loop = Extension(f'{package_name}._simloop',
-                      sources=[f'{package_name}/{name}.c' for name in _SIM_LOOP],
-                      depends=[f'{package_name}/_simstate.h', f'{package_name}/_step_math.h'],
-                      extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'],
-                      optional=True)
+# The sim's typed loop state in C (lower_body_sim/_simloop.c and the types' files, see
+# loop_state.py), and the two hot paths that work on it: the nominal effort-command callback
+# (_effortgate.c, effort_gate.py) and the nominal step (_nominalstep.c, nominal_step.py).
+# Python's C API only. Optional: without them the sim runs its Python path, on the Python
+# twins of the state.
+_STATE_H = [f'{package_name}/_simstate.h', f'{package_name}/_step_math.h']
+_C_FLAGS = ['-O2', '-std=c11', '-ffp-contract=off']
+_sim_loop = Extension(
+    f'{package_name}._simloop', sources=[f'{package_name}/{name}.c' for name in (
+        '_simloop', '_simstate', '_barrier', '_probe', '_layout', '_stepcounter',
+        '_bodycache')], depends=_STATE_H, extra_compile_args=_C_FLAGS, optional=True)
+_effort_gate = Extension(f'{package_name}._effortgate',
+                         sources=[f'{package_name}/_effortgate.c', f'{package_name}/_simstate.c'],
+                         depends=_STATE_H, extra_compile_args=_C_FLAGS, optional=True)
+_nominal_step = Extension(f'{package_name}._nominalstep',
+                          sources=[f'{package_name}/_nominalstep.c',
+                                   f'{package_name}/_simstate.c'],
+                          depends=_STATE_H, extra_compile_args=_C_FLAGS, optional=True)
 
 setup(
     name=package_name,
-    ext_modules=[_shaping, _sim_loop],
+    ext_modules=[_shaping, _sim_loop, _effort_gate, _nominal_step],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

@@ -17,14 +17,6 @@ Py_ssize_t barrier_index(StepBarrierObject *b, PyObject *joint)
     return -1;
 }
 
-void barrier_open(StepBarrierObject *b, long long stamp_ns)
-{
-    b->stamp_ns = stamp_ns;
-    b->have = 0;
-    double *e = sim_d(&b->efforts);
-    for (Py_ssize_t i = 0; i < sim_len(&b->efforts); i++) { e[i] = 0.0; }
-}
-
 static int Barrier_init(StepBarrierObject *self, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"joints", "all_joints", "efforts", "copy", NULL};

@@ -32,6 +32,8 @@ typedef struct {
     long long taken, fallbacks, stepped;
 } EffortGate;
 
+static SimTypes types; /* bind() */
+
 static uint32_t read_u32(const unsigned char *p, int little)
 {
     return little ? (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16
@@ -111,13 +113,13 @@ static int EffortGate_init(EffortGate *self, PyObject *args, PyObject *kwargs)
                              "barrier", "on_complete", "progressed", NULL};
     PyObject *layout, *fallback, *latest, *stamp, *probe, *barrier, *on_complete, *progressed;
     Py_ssize_t slot;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!nOOOO!OOO", kwlist, &CommandLayoutType,
-                                     &layout, &slot, &fallback, &latest, &stamp,
-                                     &ProbeRingType, &probe, &barrier, &on_complete,
-                                     &progressed)) {
+    if (!sim_bound(&types, "EffortGate")) { return -1; }
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!nOOOO!OOO", kwlist, types.layout,
+                                     &layout, &slot, &fallback, &latest, &stamp, types.probe,
+                                     &probe, &barrier, &on_complete, &progressed)) {
         return -1;
     }
-    if (barrier != Py_None && !PyObject_TypeCheck(barrier, &StepBarrierType)) {
+    if (barrier != Py_None && !PyObject_TypeCheck(barrier, types.barrier)) {
         PyErr_SetString(PyExc_TypeError, "EffortGate: barrier is a _simloop.StepBarrier or None");
         return -1;
     }
@@ -201,9 +203,9 @@ static PyGetSetDef EffortGate_getset[] = {
     {NULL, NULL, NULL, NULL, NULL},
 };
 
-PyTypeObject EffortGateType = {
+static PyTypeObject EffortGateType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "lower_body_sim._simloop.EffortGate",
+    .tp_name = "lower_body_sim._effortgate.EffortGate",
     .tp_basicsize = sizeof(EffortGate),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_BASETYPE,
     .tp_doc = "EffortGate(layout, slot, fallback, latest, latest_stamp, probe, barrier, "
@@ -217,3 +219,34 @@ PyTypeObject EffortGateType = {
     .tp_call = (ternaryfunc)EffortGate_call,
     .tp_getset = EffortGate_getset,
 };
+
+static PyObject *bind(PyObject *module, PyObject *args)
+{
+    if (sim_bind_types(&types, args) < 0) { return NULL; }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef module_methods[] = {
+    {"bind", bind, METH_VARARGS,
+     "bind(StepBarrier, ProbeRing, CommandLayout, StepCounter, BodyCache): the _simloop "
+     "types the gate works on"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_effortgate",
+    "The sim's nominal effort-command callback in C (effort_gate.py).", -1, module_methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__effortgate(void)
+{
+    if (PyType_Ready(&EffortGateType) < 0) { return NULL; }
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL) { return NULL; }
+    if (PyModule_AddObjectRef(m, "EffortGate", (PyObject *)&EffortGateType) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -7,23 +7,6 @@
 
 #include <string.h>
 
-/* The effort's offset in buf if buf has the learnt layout (its length, its skeleton's
- * bytes), else -1. */
-Py_ssize_t layout_effort_at(CommandLayoutObject *l, const unsigned char *buf, Py_ssize_t len)
-{
-    if (l->length < 0 || len != l->length) { return -1; }
-    Py_ssize_t n = PyTuple_GET_SIZE(l->segments);
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *seg = PyTuple_GET_ITEM(l->segments, i); /* checked by learn() */
-        Py_ssize_t start = PyLong_AsSsize_t(PyTuple_GET_ITEM(seg, 0));
-        PyObject *b = PyTuple_GET_ITEM(seg, 2);
-        if (memcmp(buf + start, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b)) != 0) {
-            return -1;
-        }
-    }
-    return l->effort_at;
-}
-
 static void forget(CommandLayoutObject *self)
 {
     Py_XSETREF(self->segments, PyTuple_New(0));

@@ -40,6 +40,8 @@ typedef struct {
     long long steps, declined;
 } NominalStep;
 
+static SimTypes types; /* bind() */
+
 static void put_u32_le(unsigned char *p, uint32_t x)
 {
     p[0] = (unsigned char)x; p[1] = (unsigned char)(x >> 8);
@@ -246,9 +248,10 @@ static int NominalStep_init(NominalStep *self, PyObject *args, PyObject *kwargs)
     static char *kwlist[] = {"counter", "barrier", "probe", "cache", "arrays", "scalars",
                              "layout", "calls", NULL};
     PyObject *counter, *barrier, *probe, *cache, *arrays, *scalars, *layout, *calls;
+    if (!sim_bound(&types, "NominalStep")) { return -1; }
     if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!O!O!O!O!O!O!O!", kwlist,
-                                     &StepCounterType, &counter, &StepBarrierType, &barrier,
-                                     &ProbeRingType, &probe, &BodyCacheType, &cache,
+                                     types.counter, &counter, types.barrier, &barrier,
+                                     types.probe, &probe, types.cache, &cache,
                                      &PyTuple_Type, &arrays, &PyTuple_Type, &scalars,
                                      &PyTuple_Type, &layout, &PyTuple_Type, &calls)) {
         return -1;
@@ -391,9 +394,9 @@ static PyGetSetDef NominalStep_getset[] = {
     {NULL, NULL, NULL, NULL, NULL},
 };
 
-PyTypeObject NominalStepType = {
+static PyTypeObject NominalStepType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "lower_body_sim._simloop.NominalStep",
+    .tp_name = "lower_body_sim._nominalstep.NominalStep",
     .tp_basicsize = sizeof(NominalStep),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_BASETYPE,
     .tp_doc = "NominalStep(counter, barrier, probe, cache, arrays, scalars, layout, calls): "
@@ -406,3 +409,33 @@ PyTypeObject NominalStepType = {
     .tp_call = (ternaryfunc)NominalStep_call,
     .tp_getset = NominalStep_getset,
 };
+
+static PyObject *bind(PyObject *module, PyObject *args)
+{
+    if (sim_bind_types(&types, args) < 0) { return NULL; }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef module_methods[] = {
+    {"bind", bind, METH_VARARGS,
+     "bind(StepBarrier, ProbeRing, CommandLayout, StepCounter, BodyCache): the _simloop "
+     "types the step works on"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_nominalstep", "The sim's nominal step in C (nominal_step.py).",
+    -1, module_methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__nominalstep(void)
+{
+    if (PyType_Ready(&NominalStepType) < 0) { return NULL; }
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL) { return NULL; }
+    if (PyModule_AddObjectRef(m, "NominalStep", (PyObject *)&NominalStepType) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

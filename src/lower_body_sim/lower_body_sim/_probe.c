@@ -6,47 +6,6 @@
  */
 #include "_simstate.h"
 
-static inline long long floor_div(long long a, long long b)
-{
-    long long q = a / b;
-    return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
-}
-
-static inline Py_ssize_t ring_slot(long long step)
-{
-    long long s = step % PROBE_RING;
-    return (Py_ssize_t)(s < 0 ? s + PROBE_RING : s);
-}
-
-void probe_published(ProbeRingObject *p, long long step, long long now_ns)
-{
-    Py_ssize_t slot = ring_slot(step);
-    if (p->step_of[slot] == step) { return; } /* a re-send keeps the first time */
-    p->step_of[slot] = step;
-    p->pub_ns[slot] = now_ns;
-    p->answers[slot] = 0;
-    if (p->first_step < 0) {
-        p->first_step = step;
-        p->first_wall_ns = now_ns;
-    }
-    p->last_step = step;
-    p->last_wall_ns = now_ns;
-}
-
-void probe_answered(ProbeRingObject *p, long long stamp_ns, long long now_ns)
-{
-    long long step = floor_div(stamp_ns, p->dt_ns);
-    Py_ssize_t slot = ring_slot(step);
-    if (p->step_of[slot] != step) { return; }
-    if (++p->answers[slot] == p->n_driven) {
-        Py_ssize_t n = sim_len(&p->lat);
-        Py_ssize_t k = (Py_ssize_t)(p->samples % n);
-        sim_q(&p->at)[k] = p->pub_ns[slot];
-        sim_q(&p->lat)[k] = now_ns - p->pub_ns[slot];
-        p->samples++;
-    }
-}
-
 static int Probe_init(ProbeRingObject *self, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"n_driven", "dt_ns", "at_ns", "lat_ns", NULL};

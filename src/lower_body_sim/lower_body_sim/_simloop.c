@@ -1,14 +1,14 @@
 /*
- * The sim's compiled loop state and hot paths (_simstate.h): the typed state the Python
- * path uses too (StepBarrier, ProbeRing, CommandLayout, StepCounter, BodyCache) and the two
- * callables that work on it (EffortGate, NominalStep). Each state type's Python twin is
- * its reference (test_sim_state.py).
+ * The sim's compiled loop state (_simstate.h): the typed state the Python path uses too
+ * (StepBarrier, ProbeRing, CommandLayout, StepCounter, BodyCache), on which the C effort
+ * gate (_effortgate) and the C step (_nominalstep) work. Each type's Python twin is its
+ * reference (test_sim_state.py).
  */
 #include "_simstate.h"
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_simloop",
-    "The sim's typed loop state and its nominal effort gate and step in C.", -1, NULL, NULL,
+    "The sim's typed loop state in C (loop_state.py).", -1, NULL, NULL,
     NULL, NULL, NULL,
 };
 
@@ -17,8 +17,7 @@ PyMODINIT_FUNC PyInit__simloop(void)
     struct { const char *name; PyTypeObject *type; } types[] = {
         {"StepBarrier", &StepBarrierType}, {"ProbeRing", &ProbeRingType},
         {"CommandLayout", &CommandLayoutType}, {"StepCounter", &StepCounterType},
-        {"BodyCache", &BodyCacheType}, {"EffortGate", &EffortGateType},
-        {"NominalStep", &NominalStepType},
+        {"BodyCache", &BodyCacheType},
     };
     size_t n = sizeof types / sizeof types[0];
     for (size_t i = 0; i < n; i++) {

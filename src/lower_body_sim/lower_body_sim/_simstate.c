@@ -1,6 +1,7 @@
 /* Helpers of _simloop's types (_simstate.h). */
 #include "_simstate.h"
 
+#include <stdio.h>
 #include <string.h>
 #include <time.h>
 
@@ -32,4 +33,46 @@ long long sim_monotonic_ns(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+/* One argument of bind(): a type whose instances are laid out as `size` says. */
+static PyTypeObject *bound_type(PyObject *t, Py_ssize_t size, const char *name)
+{
+    char full[64];
+    snprintf(full, sizeof full, "lower_body_sim._simloop.%s", name);
+    if (!PyType_Check(t) || ((PyTypeObject *)t)->tp_basicsize != size
+            || strcmp(((PyTypeObject *)t)->tp_name, full) != 0) {
+        PyErr_Format(PyExc_TypeError, "bind: %s is not _simloop.%s", name, name);
+        return NULL;
+    }
+    return (PyTypeObject *)t;
+}
+
+int sim_bind_types(SimTypes *types, PyObject *args)
+{
+    PyObject *b, *p, *l, *c, *k;
+    if (!PyArg_ParseTuple(args, "OOOOO", &b, &p, &l, &c, &k)) { return -1; }
+    SimTypes t = {
+        bound_type(b, sizeof(StepBarrierObject), "StepBarrier"),
+        bound_type(p, sizeof(ProbeRingObject), "ProbeRing"),
+        bound_type(l, sizeof(CommandLayoutObject), "CommandLayout"),
+        bound_type(c, sizeof(StepCounterObject), "StepCounter"),
+        bound_type(k, sizeof(BodyCacheObject), "BodyCache"),
+    };
+    if (!t.barrier || !t.probe || !t.layout || !t.counter || !t.cache) { return -1; }
+    PyTypeObject **old = (PyTypeObject **)types, **new = (PyTypeObject **)&t;
+    for (int i = 0; i < 5; i++) {
+        Py_INCREF(new[i]);
+        Py_XSETREF(old[i], new[i]);
+    }
+    return 0;
+}
+
+int sim_bound(const SimTypes *types, const char *who)
+{
+    if (types->barrier == NULL) {
+        PyErr_Format(PyExc_RuntimeError, "%s: bind() the state types first", who);
+        return 0;
+    }
+    return 1;
 }

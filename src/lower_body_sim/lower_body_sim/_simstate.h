@@ -10,6 +10,8 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+#include <string.h>
+
 #include "_step_math.h"
 
 #define SIM_MAX_JOINTS 64
@@ -45,7 +47,15 @@ typedef struct {
 
 extern PyTypeObject StepBarrierType;
 Py_ssize_t barrier_index(StepBarrierObject *b, PyObject *joint); /* -1: not a joint */
-void barrier_open(StepBarrierObject *b, long long stamp_ns);
+
+static inline void barrier_open(StepBarrierObject *b, long long stamp_ns)
+{
+    b->stamp_ns = stamp_ns;
+    b->have = 0;
+    double *e = sim_d(&b->efforts);
+    for (Py_ssize_t i = 0; i < sim_len(&b->efforts); i++) { e[i] = 0.0; }
+}
+
 static inline int barrier_complete(StepBarrierObject *b)
 {
     return (b->expected & ~b->have) == 0;
@@ -63,8 +73,48 @@ typedef struct {
 } ProbeRingObject;
 
 extern PyTypeObject ProbeRingType;
-void probe_published(ProbeRingObject *p, long long step, long long now_ns);
-void probe_answered(ProbeRingObject *p, long long stamp_ns, long long now_ns);
+
+static inline long long floor_div(long long a, long long b)
+{
+    long long q = a / b;
+    return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+
+static inline Py_ssize_t ring_slot(long long step)
+{
+    long long s = step % PROBE_RING;
+    return (Py_ssize_t)(s < 0 ? s + PROBE_RING : s);
+}
+
+static inline void probe_published(ProbeRingObject *p, long long step, long long now_ns)
+{
+    Py_ssize_t slot = ring_slot(step);
+    if (p->step_of[slot] == step) { return; } /* a re-send keeps the first time */
+    p->step_of[slot] = step;
+    p->pub_ns[slot] = now_ns;
+    p->answers[slot] = 0;
+    if (p->first_step < 0) {
+        p->first_step = step;
+        p->first_wall_ns = now_ns;
+    }
+    p->last_step = step;
+    p->last_wall_ns = now_ns;
+}
+
+static inline void probe_answered(ProbeRingObject *p, long long stamp_ns, long long now_ns)
+{
+    long long step = floor_div(stamp_ns, p->dt_ns);
+    Py_ssize_t slot = ring_slot(step);
+    if (p->step_of[slot] != step) { return; }
+    if (++p->answers[slot] == p->n_driven) {
+        Py_ssize_t n = sim_len(&p->lat);
+        Py_ssize_t k = (Py_ssize_t)(p->samples % n);
+        sim_q(&p->at)[k] = p->pub_ns[slot];
+        sim_q(&p->lat)[k] = now_ns - p->pub_ns[slot];
+        p->samples++;
+    }
+}
+
 
 /* --- CommandLayout (command_layout.py) ---------------------------------------------------- */
 
@@ -76,7 +126,24 @@ typedef struct {
 } CommandLayoutObject;
 
 extern PyTypeObject CommandLayoutType;
-Py_ssize_t layout_effort_at(CommandLayoutObject *l, const unsigned char *buf, Py_ssize_t len);
+
+/* The effort's offset in buf if buf has the learnt layout (its length, its skeleton's
+ * bytes), else -1. */
+static inline Py_ssize_t layout_effort_at(CommandLayoutObject *l, const unsigned char *buf, Py_ssize_t len)
+{
+    if (l->length < 0 || len != l->length) { return -1; }
+    Py_ssize_t n = PyTuple_GET_SIZE(l->segments);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *seg = PyTuple_GET_ITEM(l->segments, i); /* checked by learn() */
+        Py_ssize_t start = PyLong_AsSsize_t(PyTuple_GET_ITEM(seg, 0));
+        PyObject *b = PyTuple_GET_ITEM(seg, 2);
+        if (memcmp(buf + start, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b)) != 0) {
+            return -1;
+        }
+    }
+    return l->effort_at;
+}
+
 
 /* --- StepCounter (step_counter.py) -------------------------------------------------------- */
 
@@ -98,9 +165,15 @@ typedef struct {
 
 extern PyTypeObject BodyCacheType;
 
-/* --- the hot paths ------------------------------------------------------------------------ */
+/* --- the hot paths (_effortgate, _nominalstep) ---------------------------------------------- */
 
-extern PyTypeObject EffortGateType;
-extern PyTypeObject NominalStepType;
+/* The state types a hot path works on, handed to its module's bind() by the Python module
+ * that builds it (they live in _simloop): each must be the type of that struct. */
+typedef struct {
+    PyTypeObject *barrier, *probe, *layout, *counter, *cache;
+} SimTypes;
+
+int sim_bind_types(SimTypes *types, PyObject *args);
+int sim_bound(const SimTypes *types, const char *who);
 
 #endif

@@ -34,8 +34,16 @@ import inspect
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_sim import loop_state
 
-if loop_state._simloop is not None:
-    class _EffortGate(loop_state._simloop.EffortGate):
+try:
+    from lower_body_sim import _effortgate
+except ImportError:  # not built (no compiler): Python takes every command
+    _effortgate = None
+if loop_state._simloop is None:  # nothing to work on
+    _effortgate = None
+if _effortgate is not None:
+    _effortgate.bind(*loop_state.types())
+
+    class _EffortGate(_effortgate.EffortGate):
         """The C type with a signature: rclpy inspects a callback's to decide whether it
         takes the message info too (this one takes the message only)."""
 
@@ -44,13 +52,12 @@ if loop_state._simloop is not None:
 
 def available() -> bool:
     """The gate is built and the process runs compiled (``loop_state``)."""
-    return loop_state.compiled()
+    return _effortgate is not None and loop_state.compiled()
 
 
 def in_c(callback) -> bool:
     """``callback`` is the C gate (not its Python fallback)."""
-    return (loop_state._simloop is not None
-            and isinstance(callback, loop_state._simloop.EffortGate))
+    return _effortgate is not None and isinstance(callback, _effortgate.EffortGate)
 
 
 def make_effort_gate(node, joint: str, fallback):

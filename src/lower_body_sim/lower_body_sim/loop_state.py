@@ -23,6 +23,12 @@ def compiled() -> bool:
     return _simloop is not None and acceleration.compiled()
 
 
+def types() -> tuple[type, ...]:
+    """The compiled state types the C gate and the C step are bound to (their ``bind``)."""
+    return (_simloop.StepBarrier, _simloop.ProbeRing, _simloop.CommandLayout,
+            _simloop.StepCounter, _simloop.BodyCache)
+
+
 def twin(python_class, name: str):
     """The class to build: ``_simloop.<name>`` where :func:`compiled`, else
     ``python_class``."""

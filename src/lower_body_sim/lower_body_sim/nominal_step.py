@@ -30,10 +30,19 @@ from __future__ import annotations
 
 from lower_body_sim import effort_gate, loop_state
 
+try:
+    from lower_body_sim import _nominalstep
+except ImportError:  # not built (no compiler): Python steps
+    _nominalstep = None
+if loop_state._simloop is None:  # nothing to work on
+    _nominalstep = None
+if _nominalstep is not None:
+    _nominalstep.bind(*loop_state.types())
+
 
 def available() -> bool:
     """Built, and not turned off with the effort gate."""
-    return effort_gate.available()
+    return _nominalstep is not None and effort_gate.available()
 
 
 def make_nominal_step(node):
@@ -60,5 +69,5 @@ def make_nominal_step(node):
     calls = (p.setJointMotorControlArray, (ph._body, ph._d_bullet, p.TORQUE_CONTROL),
              p.stepSimulation, p.getJointStates, (ph._body, ph._index), ph._client,
              node._publish_states, node._publish_tail, ph.prepare, node.resend.progressed)
-    return loop_state._simloop.NominalStep(node.counter, node.barrier, node.probe.ring,
-                                           ph.cache, arrays, scalars, layout, calls)
+    return _nominalstep.NominalStep(node.counter, node.barrier, node.probe.ring, ph.cache,
+                                    arrays, scalars, layout, calls)

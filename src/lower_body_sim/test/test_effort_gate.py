@@ -34,7 +34,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 pytestmark = [pytest.mark.dds,
-              pytest.mark.skipif(loop_state._simloop is None, reason='C gate not built')]
+              pytest.mark.skipif(effort_gate._effortgate is None, reason='C gate not built')]
 _simloop = loop_state._simloop
 DRIVEN = list(leg_joints('right'))
 STEP_NS = 1_000_000

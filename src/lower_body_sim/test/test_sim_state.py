@@ -250,3 +250,13 @@ def test_the_writer_template_is_what_the_c_step_is_handed():
     for at, x in zip(w.value_offsets, (q, v, e)):
         raw[at:at + 48] = struct.pack('<6d', *x)
     assert bytes(raw) == w.serialize(12 * 10**9 + 345, q, v, e)
+
+
+def test_the_c_gate_and_step_bind_to_the_compiled_state_types_only():
+    from lower_body_sim import effort_gate, nominal_step
+    right = loop_state.types()
+    for module in (effort_gate._effortgate, nominal_step._nominalstep):
+        for wrong in (right[1:] + right[:1], (StepBarrier,) + right[1:], (1, 2, 3, 4, 5)):
+            with pytest.raises(TypeError):
+                module.bind(*wrong)
+        module.bind(*right)  # a failed bind kept the types bound before
