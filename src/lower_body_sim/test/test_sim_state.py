@@ -3,9 +3,9 @@
 Each typed state type (``loop_state``) exists twice: a Python class, the reference, and a
 compiled one that the C effort gate and C step work on. Here both twins of each get the
 same random and boundary sequences of operations, and after every operation each answer
-and everything observable of their state must be equal. Also: a node in a compiled
-process holds compiled twins, in a Python one Python twins, and it never rebinds the
-arrays the C parts hold.
+and everything observable of their state must be equal; both refuse the same arrays. The
+C gate and step bind to the compiled types only. (That a node holds the twins of its
+process and keeps the arrays the C parts hold: test_effort_gate.py, test_nominal_step.py.)
 """
 from __future__ import annotations
 
