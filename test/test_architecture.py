@@ -15,6 +15,7 @@ a package's unit tests (``src/<pkg>/test/``) follow its rule too.
 from __future__ import annotations
 
 import ast
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -95,19 +96,36 @@ def test_package_xml_declares_every_package_of_ours_it_imports(package):
     assert (declared & OURS) <= ALLOWED[package], sorted((declared & OURS) - ALLOWED[package])
 
 
-# Compiled code is a kernel or generic runtime: it takes what it needs as arguments and
-# typed objects, and reads or writes no Python object's attribute by name.
-BY_NAME = ('PyObject_GetAttr', 'PyObject_SetAttr', 'PyObject_DelAttr', 'PyObject_HasAttr',
-           'PyObject_CallMethod', 'PyObject_VectorcallMethod', 'PyUnicode_InternFromString',
-           '_PyObject_GetAttrId', 'PyObject_GenericGetAttr')
-#: Packages whose compiled code is held to it (the sim's joins once its step is typed).
-TYPED_COMPILED = ('lower_body_msgs_py', 'lower_body_control', 'lower_body_runtime',
-                  'joint_slave', 'lower_body_master')
+#: Compiled code holds no node logic: every extension is a kernel with a flat interface or
+#: works on typed state it was handed (callables, buffers, compiled state types), and none
+#: reads, writes or calls a Python object's attribute by name.
+_BY_NAME = re.compile(r'\b_?PyObject_(?:GetAttr|SetAttr|DelAttr|HasAttr|GetOptionalAttr|'
+                      r'LookupAttr|CallMethod|VectorcallMethod|GenericGetAttr)\w*'
+                      r'|\bPyUnicode_InternFromString\b')
+_C_COMMENT = re.compile(r'/\*.*?\*/|//[^\n]*', re.S)
 
 
-@pytest.mark.parametrize('package', TYPED_COMPILED)
+def c_sources(package: str) -> list[Path]:
+    return sorted(p for p in (SRC / package / package).rglob('*') if p.suffix in ('.c', '.h'))
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED))
 def test_compiled_code_reads_no_attribute_by_name(package):
-    sources = sorted((SRC / package / package).glob('*.[ch]'))
-    wrong = {str(p.relative_to(SRC)): found for p in sources
-             if (found := [name for name in BY_NAME if name in p.read_text()])}
-    assert not wrong, wrong
+    found = [f'{p.relative_to(SRC)}: {m.group(0)}' for p in c_sources(package)
+             for m in _BY_NAME.finditer(_C_COMMENT.sub('', p.read_text()))]
+    assert not found, ('C code reads or calls Python attributes by name; hand it the '
+                       'callable, buffer or typed state instead:\n' + '\n'.join(found))
+
+
+def test_the_attribute_scan_sees_every_package_with_c():
+    assert {p for p in ALLOWED if c_sources(p)} == {
+        'lower_body_runtime', 'joint_slave', 'lower_body_sim'}
+
+
+def test_the_attribute_scan_finds_what_it_forbids():
+    code = ('x = PyObject_GetAttr(o, n); PyObject_SetAttrString(o, "a", v);\n'
+            'r = PyObject_CallMethodOneArg(o, n, a); /* PyObject_GetAttr in a comment */\n'
+            's = PyUnicode_InternFromString("_x");')
+    assert [m.group(0) for m in _BY_NAME.finditer(_C_COMMENT.sub('', code))] == [
+        'PyObject_GetAttr', 'PyObject_SetAttrString', 'PyObject_CallMethodOneArg',
+        'PyUnicode_InternFromString']
