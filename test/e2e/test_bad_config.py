@@ -102,6 +102,9 @@ CASES: dict[str, Case] = {
     'master_negative_rate': Case('master', 'master:\n  ros__parameters:\n'
                                            '    task_rate_hz: -200.0\n',
                                  ('task_rate_hz', 'expected a number > 0')),
+    'master_rate_too_slow': Case('master', 'master:\n  ros__parameters:\n'
+                                           '    task_rate_hz: 2.0\n',
+                                 ('task_rate_hz', 'at least 10 Hz', '0.1 s')),
     # --- the actuator YAML (lower_body_description) -> ConfigError naming the file ----------
     'actuators_missing_key': Case(
         'slave', GOOD_SLAVE,

@@ -9,7 +9,7 @@ from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
-from lower_body_msgs_py.rates import TASK_RATE_HZ
+from lower_body_msgs_py.rates import MAX_SETPOINT_VALIDITY_S, MIN_TASK_RATE_HZ, TASK_RATE_HZ
 from lower_body_runtime import params, qos
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
@@ -79,6 +79,9 @@ def declare_and_load(node: Node) -> MasterSettings:
                          'sudden turn at turn_time_s; hold: stay; none: wait for a trajectory.')
     rate = params.number(node, 'task_rate_hz', TASK_RATE_HZ, 'Set-point rate [Hz].',
                          strictly_positive=True)
+    if rate < MIN_TASK_RATE_HZ:  # a set-point is valid one period; slaves bound validity
+        raise ConfigError(src, 'task_rate_hz', f'at least {MIN_TASK_RATE_HZ:g} Hz (a set-point '
+                          f'may be valid for at most {MAX_SETPOINT_VALIDITY_S:g} s)', rate)
     period_ns = round(1e9 / rate)
     if period_ns % 1_000_000 and clock_mode == 'lockstep':
         raise ConfigError(src, 'task_rate_hz', 'a rate whose period is a whole number of '
