@@ -63,7 +63,12 @@ def test_a_master_started_beside_a_running_one_refuses_to_start(listener):
             return any(c and c.pid == first.pid for c in heard)
 
         spin_until(executor, announced, 'the first master announced its start')
-        second = subprocess.run(MASTER, capture_output=True, text=True, timeout=DEADLINE_S)
+        try:
+            second = subprocess.run(MASTER, capture_output=True, text=True,
+                                    timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired as err:  # say which claims it heard
+            pytest.fail(f'the second master ran on for {DEADLINE_S} s; claims heard here: '
+                        f'{heard}; its stderr: {err.stderr!r}')
         assert second.returncode == EXIT_CODE, second.stderr[-2000:]
         assert 'master: another node named /master is already running (pid ' \
             f'{first.pid} on ' in second.stderr, second.stderr[-2000:]
