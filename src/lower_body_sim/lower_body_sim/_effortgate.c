@@ -22,6 +22,7 @@ typedef struct {
     CommandLayoutObject *layout;
     ProbeRingObject *probe;
     StepBarrierObject *barrier; /* NULL in real time */
+    StepCounterObject *counter; /* the sim's step: no answer is stamped after it */
     PyObject *fallback;    /* the Python callback, bytes -> None */
     PyObject *on_complete; /* () -> None: the step, with the barrier's efforts */
     PyObject *progressed;  /* ResendBackoff.progressed, (now_s) -> None */
@@ -77,6 +78,9 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
     long long t = (long long)sec * 1000000000LL + (long long)read_u32(buf + 8, little);
     double effort = read_f64(buf + at, little);
     if (t < 0 || !isfinite(effort)) { return hand_over(self, raw); }
+    if (t > self->counter->step * self->counter->dt_ns) {
+        return hand_over(self, raw); /* a step not published yet: Python rejects it */
+    }
     StepBarrierObject *b = self->barrier;
     unsigned long long bit = b ? 1ULL << self->index : 0;
     if (b && (t != b->stamp_ns || (b->have & bit))) {
@@ -110,13 +114,15 @@ static PyObject *EffortGate_call(EffortGate *self, PyObject *args, PyObject *kwa
 static int EffortGate_init(EffortGate *self, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"layout", "slot", "fallback", "latest", "latest_stamp", "probe",
-                             "barrier", "on_complete", "progressed", NULL};
+                             "barrier", "on_complete", "progressed", "counter", NULL};
     PyObject *layout, *fallback, *latest, *stamp, *probe, *barrier, *on_complete, *progressed;
+    PyObject *counter;
     Py_ssize_t slot;
     if (!sim_bound(&types, "EffortGate")) { return -1; }
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!nOOOO!OOO", kwlist, types.layout,
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!nOOOO!OOOO!", kwlist, types.layout,
                                      &layout, &slot, &fallback, &latest, &stamp, types.probe,
-                                     &probe, &barrier, &on_complete, &progressed)) {
+                                     &probe, &barrier, &on_complete, &progressed,
+                                     types.counter, &counter)) {
         return -1;
     }
     if (barrier != Py_None && !PyObject_TypeCheck(barrier, types.barrier)) {
@@ -155,6 +161,7 @@ static int EffortGate_init(EffortGate *self, PyObject *args, PyObject *kwargs)
     KEEP(layout, (CommandLayoutObject *)layout); KEEP(probe, (ProbeRingObject *)probe);
     KEEP(fallback, fallback); KEEP(on_complete, on_complete); KEEP(progressed, progressed);
     KEEP(latest_obj, latest); KEEP(stamp_obj, stamp);
+    KEEP(counter, (StepCounterObject *)counter);
 #undef KEEP
     Py_XSETREF(self->barrier, barrier == Py_None ? NULL
                                                  : (StepBarrierObject *)Py_NewRef(barrier));
@@ -167,7 +174,7 @@ static int EffortGate_traverse(EffortGate *self, visitproc visit, void *arg)
 {
     Py_VISIT(self->layout); Py_VISIT(self->probe); Py_VISIT(self->barrier);
     Py_VISIT(self->fallback); Py_VISIT(self->on_complete); Py_VISIT(self->progressed);
-    Py_VISIT(self->latest_obj); Py_VISIT(self->stamp_obj);
+    Py_VISIT(self->latest_obj); Py_VISIT(self->stamp_obj); Py_VISIT(self->counter);
     return 0;
 }
 
@@ -176,7 +183,7 @@ static int EffortGate_clear(EffortGate *self)
     release(&self->latest); release(&self->stamp);
     Py_CLEAR(self->layout); Py_CLEAR(self->probe); Py_CLEAR(self->barrier);
     Py_CLEAR(self->fallback); Py_CLEAR(self->on_complete); Py_CLEAR(self->progressed);
-    Py_CLEAR(self->latest_obj); Py_CLEAR(self->stamp_obj);
+    Py_CLEAR(self->latest_obj); Py_CLEAR(self->stamp_obj); Py_CLEAR(self->counter);
     return 0;
 }
 
@@ -209,7 +216,7 @@ static PyTypeObject EffortGateType = {
     .tp_basicsize = sizeof(EffortGate),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_BASETYPE,
     .tp_doc = "EffortGate(layout, slot, fallback, latest, latest_stamp, probe, barrier, "
-              "on_complete, progressed): one joint's effort-command callback "
+              "on_complete, progressed, counter): one joint's effort-command callback "
               "(effort_gate.py).",
     .tp_new = PyType_GenericNew,
     .tp_init = (initproc)EffortGate_init,

@@ -70,7 +70,7 @@ def make_effort_gate(node, joint: str, fallback):
     return _EffortGate(node.command_layouts[joint], ALL_JOINTS.index(joint), fallback,
                        node._latest, node._latest_stamp, node.probe.ring,
                        node.barrier if lockstep else None, node._advance_barrier,
-                       node.resend.progressed)
+                       node.resend.progressed, node.counter)
 
 
 def in_c_state(node) -> bool:

@@ -215,6 +215,12 @@ class SimNode(Node):
         self._on_command(joint, cmd)
 
     def _on_command(self, joint: str, cmd: EffortCommand) -> None:
+        if cmd.stamp_ns > self.stamp_ns:  # no slave answers a step before it is published
+            self.rejected += 1
+            self.get_logger().warning(
+                f'effort command for {joint} stamped {(cmd.stamp_ns - self.stamp_ns) * 1e-9:.3g}'
+                f' s after the current step rejected', throttle_duration_sec=1.0)
+            return
         self.probe.answered(cmd.stamp_ns)
         i = self._index[joint]
         self._latest[i] = cmd.effort_nm

@@ -129,6 +129,7 @@ def _taken(sim: SimNode) -> int:
 def test_lockstep_answers_leave_both_sims_in_the_same_state(twins):
     gated, reference = twins('lockstep')
     sims = (gated, reference)
+    began_ns = time.monotonic_ns()
     rng = random.Random(6)
     steps = 300
     for _ in range(steps):
@@ -164,7 +165,8 @@ def test_lockstep_answers_leave_both_sims_in_the_same_state(twins):
     p = gated.probe  # the latency samples the gate took: a publish time, a short latency
     newest = np.arange(p.samples) % len(p._lat_ns)
     assert set(p._at_ns[newest[-50:]]) <= set(p.ring.ring()[1])
-    assert (p._lat_ns[newest] > 0).all() and (p._lat_ns[newest] < 10**9).all()
+    within_ns = time.monotonic_ns() - began_ns  # a latency, not a stamp: inside the test
+    assert (p._lat_ns[newest] > 0).all() and (p._lat_ns[newest] <= within_ns).all()
 
 
 def test_real_time_answers_leave_both_sims_in_the_same_state(twins):
@@ -187,6 +189,22 @@ def test_real_time_answers_leave_both_sims_in_the_same_state(twins):
         assert _state_of(gated) == _state_of(reference)
     assert _taken(gated) > 2.5 * steps
     assert gated.deadline_misses > 0
+
+
+@pytest.mark.parametrize('clock_mode', ['realtime', 'lockstep'])
+def test_a_command_stamped_after_the_current_step_is_rejected_not_applied(twins, clock_mode):
+    """No slave answers a step before the sim publishes it: such a command (a foreign or
+    broken writer's) is counted and ignored by both paths; the slave's next answer is the
+    joint's command."""
+    for sim in twins(clock_mode):
+        joint, i = DRIVEN[0], sim._index[DRIVEN[0]]
+        t = sim.stamp_ns
+        sim._command_callbacks[joint](_command(joint, t, 1.0))
+        rejected = sim.rejected
+        for stamp in (t + STEP_NS, (2**31 - 1) * 10**9):
+            sim._command_callbacks[joint](_command(joint, stamp, 1e6))
+        assert sim.rejected == rejected + 2
+        assert sim._latest[i] == 1.0 and sim._latest_stamp[i] == t
 
 
 def test_an_answer_taken_in_c_pushes_the_re_send_back(twins):
