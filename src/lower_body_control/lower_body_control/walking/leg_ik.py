@@ -1,0 +1,167 @@
+"""Inverse kinematics of each leg with Pinocchio: pelvis and sole poses to joint angles.
+
+Each leg is hip yaw (z), hip roll (x), hip pitch, knee, ankle pitch (y), so the sole's
+orientation in the pelvis frame is exactly R = Rz(q_yaw) Rx(q_roll) Ry(q_hip + q_knee +
+q_ankle): its ZXY Euler angles (yaw ψ, roll φ, pitch θ). Five joints reach five of the six
+pose coordinates; without an ankle roll joint the foot's roll is not free (it is the hip
+roll, which the foot's lateral position fixes). The task therefore is the sole centre's
+position (3) and its yaw and pitch (2), all in the pelvis frame; the target's roll is
+dropped, and the solution reports the roll it gives (:attr:`LegSolution.foot_roll_rad`).
+
+Solver: damped least squares (Levenberg-Marquardt, constant damping λ) on that 5-D error,
+Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e, with J the sole frame's Pinocchio Jacobian (linear rows, and
+the angular rows mapped to Euler rates: ω = [ẑ, Rz x̂, Rz Rx ŷ] (ψ̇, φ̇, θ̇)); each
+iterate is clipped into the URDF's joint limits, so a target that needs a joint beyond them
+ends at the limit and is reported not reached.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from lower_body_description.base import FEET, sole
+from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
+from lower_body_msgs_py.errors import InvalidInputError
+from lower_body_msgs_py.joints import ALL_JOINTS, LEGS, leg_joints
+
+#: Convergence: position [m] and angle [rad] error of a reached target.
+TOL_M = 1e-9
+TOL_RAD = 1e-9
+
+
+def zxy_angles(rotation: np.ndarray) -> tuple[float, float, float]:
+    """(ψ, φ, θ) with ``rotation`` = Rz(ψ) Rx(φ) Ry(θ), |φ| ≤ π/2."""
+    r = np.asarray(rotation)
+    roll = math.asin(max(-1.0, min(1.0, r[2, 1])))
+    return math.atan2(-r[0, 1], r[1, 1]), roll, math.atan2(-r[2, 0], r[2, 2])
+
+
+def sole_pose(x_m: float, y_m: float, z_m: float, yaw_rad: float, pitch_rad: float = 0.0):
+    """The SE3 of a sole at (x, y, z) with yaw and pitch: Rz(yaw) Ry(pitch)."""
+    pin = import_pinocchio()
+    rot = pin.utils.rotate('z', yaw_rad) @ pin.utils.rotate('y', pitch_rad)
+    return pin.SE3(rot, np.array([x_m, y_m, z_m], float))
+
+
+@dataclass(frozen=True)
+class LegSolution:
+    """One leg's IK result: its five angles [rad], whether the target was reached (within
+    :data:`TOL_M`, :data:`TOL_RAD`), the remaining 5-D error (m, m, m, rad, rad), the
+    joints left at a limit, the foot roll the solution gives [rad], the iterations."""
+
+    side: str
+    q_rad: np.ndarray
+    reached: bool
+    error: np.ndarray
+    at_limit: tuple[str, ...]
+    foot_roll_rad: float
+    iterations: int
+
+
+class LegIk:
+    """IK of both legs on the fixed-base model (the pelvis is the root), sole centres as
+    the end frames (``<side>_sole``: the foot's collision-box bottom centre)."""
+
+    def __init__(self, damping: float = 1e-3, max_iter: int = 100):
+        pin = self._pin = import_pinocchio()
+        self.model, _ = build_pinocchio_model()
+        self.damping, self.max_iter = float(damping), int(max_iter)
+        self.frame: dict[str, int] = {}
+        for side in LEGS:
+            foot = self.model.frames[self.model.getFrameId(FEET[side])]
+            placement = foot.placement * pin.SE3(np.eye(3), np.array(sole(side).center))
+            self.frame[side] = self.model.addFrame(pin.Frame(
+                f'{side}_sole', foot.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.lower = np.array(self.model.lowerPositionLimit)
+        self.upper = np.array(self.model.upperPositionLimit)
+        self._cols = {side: np.array([ALL_JOINTS.index(j) for j in leg_joints(side)])
+                      for side in LEGS}
+
+    # --- forward kinematics ------------------------------------------------------------------
+
+    def sole_in_pelvis(self, side: str, q_all: np.ndarray) -> Any:
+        """The ``side`` sole's SE3 in the pelvis frame at the ten angles ``q_all``."""
+        self._pin.framesForwardKinematics(self.model, self.data, np.asarray(q_all, float))
+        return self.data.oMf[self.frame[side]].copy()
+
+    def com_in_pelvis(self, q_all: np.ndarray) -> np.ndarray:
+        """The whole robot's centre of mass in the pelvis frame [m]."""
+        return np.array(self._pin.centerOfMass(self.model, self.data, np.asarray(q_all, float)))
+
+    # --- inverse kinematics ------------------------------------------------------------------
+
+    def solve_leg(self, side: str, pelvis: Any, target: Any,
+                  q_all: np.ndarray) -> LegSolution:
+        """The ``side`` leg's angles that put its sole at ``target`` (world SE3; its roll
+        dropped) with the pelvis at ``pelvis`` (world SE3), from the guess ``q_all``
+        (the ten angles; the other leg's are kept)."""
+        if side not in LEGS:
+            raise InvalidInputError(f'unknown leg {side!r}')
+        pin, cols = self._pin, self._cols[side]
+        goal = pelvis.actInv(target)
+        yaw_t, _, pitch_t = zxy_angles(goal.rotation)
+        q = np.clip(np.array(q_all, float), self.lower, self.upper)
+        error = np.full(5, np.inf)
+        for iteration in range(self.max_iter + 1):
+            pin.framesForwardKinematics(self.model, self.data, q)
+            now = self.data.oMf[self.frame[side]]
+            yaw, roll, pitch = zxy_angles(now.rotation)
+            error = np.concatenate([goal.translation - now.translation,
+                                    [math.remainder(yaw_t - yaw, 2 * math.pi),
+                                     math.remainder(pitch_t - pitch, 2 * math.pi)]])
+            if np.all(np.abs(error[:3]) <= TOL_M) and np.all(np.abs(error[3:]) <= TOL_RAD):
+                break
+            if iteration == self.max_iter:
+                break
+            jac = pin.computeFrameJacobian(self.model, self.data, q, self.frame[side],
+                                           pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, cols]
+            rates = np.linalg.solve(self._euler_map(yaw, roll), jac[3:])  # (ψ̇, φ̇, θ̇) rows
+            task = np.vstack([jac[:3], rates[[0, 2]]])
+            step = task.T @ np.linalg.solve(task @ task.T + self.damping ** 2 * np.eye(5),
+                                            error)
+            q[cols] = np.clip(q[cols] + step, self.lower[cols], self.upper[cols])
+        reached = bool(np.all(np.abs(error[:3]) <= TOL_M) and np.all(np.abs(error[3:]) <= TOL_RAD))
+        limit = [ALL_JOINTS[c] for c in cols
+                 if q[c] <= self.lower[c] + 1e-12 or q[c] >= self.upper[c] - 1e-12]
+        return LegSolution(side, q[cols].copy(), reached, error, tuple(limit),
+                           zxy_angles(self.sole_in_pelvis(side, q).rotation)[1], iteration)
+
+    def solve(self, pelvis: Any, targets: Mapping[str, Any],
+              q_all: np.ndarray) -> tuple[np.ndarray, dict[str, LegSolution]]:
+        """Both legs: (the ten angles, each leg's :class:`LegSolution`)."""
+        q = np.array(q_all, float)
+        out = {}
+        for side in LEGS:
+            out[side] = self.solve_leg(side, pelvis, targets[side], q)
+            q[self._cols[side]] = out[side].q_rad
+        return q, out
+
+    def solve_com(self, com_m: np.ndarray, pelvis_rotation: np.ndarray,
+                  targets: Mapping[str, Any], q_all: np.ndarray, pelvis_guess_m: np.ndarray,
+                  tol_m: float = 1e-9, max_iter: int = 50,
+                  ) -> tuple[Any, np.ndarray, dict[str, LegSolution]]:
+        """The pelvis pose (its orientation given) that puts the robot's CoM at ``com_m``
+        (world) with the soles at ``targets``, and the legs' angles there. Fixed point:
+        move the pelvis by the CoM's error and solve the legs again (the CoM moves with
+        the pelvis at a rate below one, so it converges)."""
+        pin = self._pin
+        position = np.array(pelvis_guess_m, float)
+        q, legs = np.array(q_all, float), {}
+        for _ in range(max_iter):
+            pelvis = pin.SE3(np.asarray(pelvis_rotation, float), position)
+            q, legs = self.solve(pelvis, targets, q)
+            miss = np.asarray(com_m, float) - pelvis.act(self.com_in_pelvis(q))
+            if np.all(np.abs(miss) <= tol_m):
+                break
+            position = position + miss
+        return pelvis, q, legs
+
+    @staticmethod
+    def _euler_map(yaw: float, roll: float) -> np.ndarray:
+        """E with ω = E (ψ̇, φ̇, θ̇) for R = Rz(ψ) Rx(φ) Ry(θ): columns ẑ, Rz x̂, Rz Rx ŷ."""
+        cy, sy, cr, sr = math.cos(yaw), math.sin(yaw), math.cos(roll), math.sin(roll)
+        return np.array([[0.0, cy, -sy * cr], [0.0, sy, cy * cr], [1.0, 0.0, sr]])
