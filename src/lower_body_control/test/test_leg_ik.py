@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from lower_body_control.walking.footsteps import FootstepParams, plan_footsteps
 from lower_body_control.walking.leg_ik import LegIk, sole_pose, zxy_angles
+from lower_body_control.walking.pattern import WalkingPattern
 from lower_body_control.walking.standing import standing_geometry, standing_posture
-from lower_body_control.walking.swing import SwingTrajectory
 from lower_body_control.walking.zmp_preview import PreviewController, PreviewParams
 from lower_body_msgs_py.joints import ALL_JOINTS, LEGS
 
@@ -26,29 +26,12 @@ def ik():
 
 def walking_targets(params: FootstepParams, every_s: float = 0.02):
     """(t, CoM target, pelvis rotation, {side: sole SE3}) along a planned walk."""
-    plan = plan_footsteps(params)
-    dt = 0.005
-    t = np.arange(int(round((plan.duration_s + 0.5) / dt)) + 1) * dt
-    com = PreviewController(PreviewParams(GEOMETRY.com_height_m, dt_s=dt)).run(
-        plan.zmp_reference(t)).position
-    swings = {side: [SwingTrajectory(s) for s in plan.swings if s.side == side]
-              for side in LEGS}
-    stride = int(round(every_s / dt))
-    for k in range(0, len(t), stride):
-        soles, yaws = {}, []
-        for side in LEGS:
-            flying = [s for s in swings[side]
-                      if s.swing.lift_off_s <= t[k] <= s.swing.touchdown_s]
-            if flying:
-                x, y, z, yaw = flying[0].sample(t[k]).pose
-            else:
-                step = plan.footstep(side, t[k])
-                x, y, z, yaw = step.x_m, step.y_m, 0.0, step.yaw_rad
-            soles[side] = sole_pose(x, y, z, yaw)
-            yaws.append(yaw)
-        heading = math.atan2(sum(map(math.sin, yaws)), sum(map(math.cos, yaws)))
-        yield t[k], np.array([*com[k], GEOMETRY.com_height_m]), \
-            pin.utils.rotate('z', heading), soles
+    preview = PreviewController(PreviewParams(GEOMETRY.com_height_m, dt_s=0.005))
+    pattern = WalkingPattern(plan_footsteps(params), preview, settle_s=0.5)
+    for t in np.arange(0.0, pattern.end_s, every_s):
+        s = pattern.sample(t)
+        soles = {side: sole_pose(*s.soles[side].pose) for side in LEGS}
+        yield t, s.com, pin.utils.rotate('z', s.heading_rad), soles
 
 
 @pytest.mark.parametrize('turn_rad', [0.0, math.radians(30.0)])
