@@ -3,7 +3,7 @@
 <package format="3">
   <name>lower_body_control</name>
   <version>0.1.0</version>
-  <description>The control maths of the paper, one module per block: drive train, second-order analysis, gain design, PPD, servo, trajectories, CPG, gait, computed torque, the master's planner. No rclpy.</description>
+  <description>The control maths of the paper, one module per block: drive train, second-order analysis, gain design, PPD, servo, trajectories, CPG, gait, computed torque, the master's planner, the walking controller's building blocks. No rclpy.</description>
   <maintainer email="team@lower-body.invalid">Lower-body control team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>lower_body_msgs_py</exec_depend>

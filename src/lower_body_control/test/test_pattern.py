@@ -56,3 +56,13 @@ def test_the_soles_stand_on_their_footsteps_and_fly_continuously(pattern):
     assert end.support == 'double'
     assert all(end.soles[side].pose[2] == 0.0 for side in LEGS)
     assert end.heading_rad == pytest.approx(0.2, abs=1e-12)
+
+
+def test_without_lateral_sway_the_com_stays_on_the_midline():
+    plan = plan_footsteps(FootstepParams(n_steps=3))
+    flat = WalkingPattern(plan, PreviewController(PreviewParams(Z_C)), settle_s=0.5,
+                          lateral=False)
+    for t in np.linspace(0.0, flat.end_s, 23):
+        s = flat.sample(t)
+        assert s.com[1] == 0.0 and s.com_velocity[1] == 0.0 and s.com_acceleration[1] == 0.0
+        assert s.zmp[1] == 0.0

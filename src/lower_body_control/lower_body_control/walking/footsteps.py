@@ -88,7 +88,7 @@ class FootstepParams:
     turn_rad: float = 0.0
     first_swing: str = 'right'
     start_hold_s: float = 1.0
-    start_shift_s: float = 0.8
+    start_shift_s: float = 0.4
     final_double_support_s: float = 0.4
 
     def __post_init__(self) -> None:

@@ -5,6 +5,10 @@ The CoM moves at the constant height z_c of the preview model. Between two previ
 it follows the cart-table model exactly (constant jerk over the period). Each sole stands
 on its footstep or flies along its :class:`swing.SwingTrajectory`. The heading is the
 circular mean of the two soles' yaws (the pelvis's yaw target).
+
+``lateral=False`` holds the CoM's y at the start feet's midpoint (for a straight walk
+along x): the planarizer holds the pelvis's lateral motion, so on it the walk needs no
+lateral sway.
 """
 from __future__ import annotations
 
@@ -40,11 +44,19 @@ class WalkingPattern:
     start feet's midpoint), computed ``settle_s`` past the plan's end."""
 
     def __init__(self, plan: FootstepPlan, preview: PreviewController,
-                 clearance_m: float = CLEARANCE_M, settle_s: float = 1.0):
+                 clearance_m: float = CLEARANCE_M, settle_s: float = 1.0,
+                 lateral: bool = True):
         self.plan, self.preview = plan, preview
         dt = preview.params.dt_s
         self.t_s = np.arange(int(math.ceil((plan.duration_s + settle_s) / dt)) + 1) * dt
         self.com: ComTrajectory = preview.run(plan.zmp_reference(self.t_s))
+        if not lateral:
+            c = self.com
+            mid = plan.zmp_reference(0.0)[1]
+            self.com = ComTrajectory(
+                c.t_s, *(np.column_stack([a[:, 0], np.full(len(a), v)]) for a, v in (
+                    (c.position, mid), (c.velocity, 0.0), (c.acceleration, 0.0), (c.zmp, mid),
+                    (c.reference, mid))))
         self.com_height_m = preview.params.com_height_m
         self._swings = {side: [SwingTrajectory(s, clearance_m) for s in plan.swings
                                if s.side == side] for side in LEGS}
