@@ -30,6 +30,9 @@ from lower_body_msgs_py.joints import ALL_JOINTS, LEGS, leg_joints
 #: Convergence: position [m] and angle [rad] error of a reached target.
 TOL_M = 1e-9
 TOL_RAD = 1e-9
+#: The first guess of d(CoM)/d(pelvis) with the soles held, per axis: the mass above the
+#: legs and about half the legs' (0.8 for this robot's 20.9-kg pelvis and 7.0-kg legs).
+COM_RATE = 0.8
 
 
 def zxy_angles(rotation: np.ndarray) -> tuple[float, float, float]:
@@ -63,7 +66,9 @@ class LegSolution:
 
 class LegIk:
     """IK of both legs on the fixed-base model (the pelvis is the root), sole centres as
-    the end frames (``<side>_sole``: the foot's collision-box bottom centre)."""
+    the end frames (``<side>_sole``: the foot's collision-box bottom centre). Not
+    thread-safe: one instance per thread (it owns a ``pinocchio.Data`` and the CoM
+    Jacobian estimate of :meth:`solve_com`)."""
 
     def __init__(self, damping: float = 1e-3, max_iter: int = 100):
         pin = self._pin = import_pinocchio()
@@ -80,6 +85,7 @@ class LegIk:
         self.upper = np.array(self.model.upperPositionLimit)
         self._cols = {side: np.array([ALL_JOINTS.index(j) for j in leg_joints(side)])
                       for side in LEGS}
+        self._com_jacobian = COM_RATE * np.eye(3)
 
     # --- forward kinematics ------------------------------------------------------------------
 
@@ -145,19 +151,32 @@ class LegIk:
                   tol_m: float = 1e-9, max_iter: int = 50,
                   ) -> tuple[Any, np.ndarray, dict[str, LegSolution]]:
         """The pelvis pose (its orientation given) that puts the robot's CoM at ``com_m``
-        (world) with the soles at ``targets``, and the legs' angles there. Fixed point:
-        move the pelvis by the CoM's error and solve the legs again (the CoM moves with
-        the pelvis at a rate below one, so it converges)."""
+        (world) with the soles at ``targets``, and the legs' angles there.
+
+        Broyden's method on CoM(pelvis position), the legs solved again at each position:
+        with the soles held the CoM moves with the pelvis at a rate below one (the legs'
+        mass stays behind), coupled across axes by the legs' bending. The Jacobian estimate
+        starts at :data:`COM_RATE` I and is kept for the next call (it changes little from
+        one tick to the next)."""
         pin = self._pin
         position = np.array(pelvis_guess_m, float)
         q, legs = np.array(q_all, float), {}
+        jac, last = self._com_jacobian, None
         for _ in range(max_iter):
             pelvis = pin.SE3(np.asarray(pelvis_rotation, float), position)
             q, legs = self.solve(pelvis, targets, q)
-            miss = np.asarray(com_m, float) - pelvis.act(self.com_in_pelvis(q))
+            com = pelvis.act(self.com_in_pelvis(q))
+            miss = np.asarray(com_m, float) - com
             if np.all(np.abs(miss) <= tol_m):
                 break
-            position = position + miss
+            if last is not None:  # Broyden's update from the last step
+                step, shift = position - last[0], com - last[1]
+                if step @ step > 0.0:
+                    jac = jac + np.outer(shift - jac @ step, step) / (step @ step)
+            last = (position, com)
+            position = position + np.linalg.solve(jac, miss)
+        if np.all(np.isfinite(jac)) and abs(np.linalg.det(jac)) > 1e-3:
+            self._com_jacobian = jac
         return pelvis, q, legs
 
     @staticmethod
