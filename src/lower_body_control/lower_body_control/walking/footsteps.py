@@ -137,8 +137,8 @@ class FootstepPlan:
 
     def footstep(self, side: str, t_s: float) -> Footstep:
         """The ``side`` foot's footstep on the ground at ``t_s``, or the last one it left
-        (in flight)."""
-        found = [s for s in self.steps if s.side == side and s.start_s <= t_s]
+        (in flight); its start footstep before t = 0."""
+        found = [s for s in self.steps if s.side == side and s.start_s <= max(t_s, 0.0)]
         return found[-1]
 
 
