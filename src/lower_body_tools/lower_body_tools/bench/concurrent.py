@@ -1,13 +1,15 @@
-"""Two checkouts' stacks side by side: which needs less CPU per lockstep step.
+"""Two checkouts' stacks side by side: which needs less CPU per step.
 
-``python -m lower_body_tools.bench.concurrent OTHER_CHECKOUT [--rounds 3] [--window 10]``
+``python -m lower_body_tools.bench.concurrent OTHER_CHECKOUT [--rounds 3] [--window 10]
+[--clock lockstep|realtime]``
 
 A host's speed can drift between minutes by more than most single changes make, so
 alternating runs of old and new code decide little. Here both stacks run at the same
 time, on two ROS domains, for the same window: both see the same host, each gets about
 half the two cores, and the one that needs less CPU per step makes more steps. Each round
 prints steps/s and CPU per step (all of a stack's processes) of both; a change is worth
-keeping when it wins every round. OTHER_CHECKOUT is a
+keeping when it wins every round. In real time both step at 1 kHz: the CPU per step and
+the share of steps whose commands came late decide. OTHER_CHECKOUT is a
 source tree of this repository (e.g. ``git worktree add /tmp/base HEAD~1``); this
 checkout is the one whose package runs this module.
 """
@@ -28,9 +30,10 @@ try:
     from lower_body_tools.bench.distributed import run_stack
 except ImportError:  # a checkout from before the tools had a package of their own
     from lower_body_master.bench.distributed import run_stack
-r = run_stack(legs=sys.argv[1], mode=sys.argv[2], window_s=float(sys.argv[3]))
+r = run_stack(legs=sys.argv[1], mode=sys.argv[2], window_s=float(sys.argv[3]),
+              clock_mode=sys.argv[4])
 print(json.dumps({'steps_per_s': r.steps_per_s, 'cpu': sum(r.cpu_percent.values()),
-                  'errors': r.errors}))
+                  'missed': r.deadline_miss_rate, 'errors': r.errors}))
 """
 
 
@@ -51,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--window', type=float, default=10.0, help='measured seconds per round')
     p.add_argument('--mode', default='ppd', choices=('ppd', 'ctc'))
     p.add_argument('--legs', default='right', choices=('right', 'both'))
+    p.add_argument('--clock', default='lockstep', choices=('lockstep', 'realtime'))
     args = p.parse_args(argv)
     if not (args.other / 'src' / 'lower_body_master').is_dir():
         p.error(f'{args.other} is not a checkout of this repository (no src/lower_body_master)')
@@ -61,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     domains = (reserve_domain(), reserve_domain())  # none a test session here holds
     for k in range(args.rounds):
         procs = {name: subprocess.Popen(
-            [sys.executable, '-c', _ONE_RUN, args.legs, args.mode, str(args.window)],
+            [sys.executable, '-c', _ONE_RUN, args.legs, args.mode, str(args.window),
+             args.clock],
             env=_env(tree, domains[i]), stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL, text=True)
             for i, (name, tree) in enumerate((('other', args.other), ('this', None)))}
@@ -75,8 +80,10 @@ def main(argv: list[str] | None = None) -> int:
             if not r['steps_per_s']:
                 print(f'round {k + 1} {name}: no step in the window: {r["errors"][:1]}')
                 continue
+            missed = (f'  {100 * r["missed"]:.2f} % of steps late'
+                      if args.clock == 'realtime' else '')
             print(f'round {k + 1} {name:5s} {r["steps_per_s"]:7.1f} steps/s  '
-                  f'{r["cpu"] / r["steps_per_s"] * 10:.3f} ms CPU per step'
+                  f'{r["cpu"] / r["steps_per_s"] * 10:.3f} ms CPU per step{missed}'
                   + (f'  errors: {r["errors"][:1]}' if r['errors'] else ''), flush=True)
     return 0
 
