@@ -59,12 +59,30 @@ def write_params_file(spec: NodeSpec, folder: Path) -> Path:
     return path
 
 
-def command(spec: NodeSpec, params_files: list[Path | str]) -> list[str]:
+#: Every node's SROS2 enclave lies under this path (docs/security.md).
+ENCLAVE_ROOT = '/lower_body'
+#: A role's enclave name where it differs from the role.
+_ENCLAVE_NAMES = {'foxglove': 'live_view'}
+
+
+def enclave(spec: NodeSpec) -> str:
+    """The node's SROS2 enclave, one per node: ``/lower_body/slaves/<joint>`` for a slave,
+    else ``/lower_body/<role>`` (the live view's: ``/lower_body/live_view``)."""
+    if spec.role == 'slave':
+        return f'{ENCLAVE_ROOT}/slaves/{spec.parameters["joint"]}'
+    return f'{ENCLAVE_ROOT}/{_ENCLAVE_NAMES.get(spec.role, spec.role)}'
+
+
+def command(spec: NodeSpec, params_files: list[Path | str],
+            enclaves: bool = False) -> list[str]:
     """The command line that starts one node (``python -m module --ros-args ...``); later
-    parameter files override earlier ones."""
+    parameter files override earlier ones. ``enclaves``: with ``--enclave`` (its
+    :func:`enclave`), which rcl uses when ``ROS_SECURITY_ENABLE`` is true."""
     cmd = [sys.executable, '-m', spec.module, '--ros-args', '-r', f'__node:={spec.name}']
     for path in params_files:
         cmd += ['--params-file', str(path)]
+    if enclaves:
+        cmd += ['--enclave', enclave(spec)]
     return cmd
 
 
@@ -94,16 +112,19 @@ class Launcher:
     """Starts the nodes of a :class:`StackSpec` and supervises them."""
 
     def __init__(self, spec: StackSpec, params_file: str | None = None, quiet: bool = False,
-                 log=None, respawn: bool = False, crash_wait_s: float = CRASH_WAIT_S):
+                 log=None, respawn: bool = False, crash_wait_s: float = CRASH_WAIT_S,
+                 enclaves: bool = False):
         """``respawn``: restart a dead slave (at most :data:`MAX_RESPAWNS` times);
         ``crash_wait_s``: see :data:`CRASH_WAIT_S` (not applied when the spec keeps the
-        stack running, ``exit_when_done`` False)."""
+        stack running, ``exit_when_done`` False); ``enclaves``: give each node its SROS2
+        enclave (:func:`command`)."""
         self.spec = spec
         self.params_file = params_file
         self.quiet = quiet
         self.log = log or sys.stdout
         self.respawn = respawn
         self.crash_wait_s = crash_wait_s
+        self.enclaves = enclaves
         self.children: list[Child] = []
         self._lock = threading.Lock()
         self._stopping = False
@@ -139,7 +160,7 @@ class Launcher:
             files = [write_params_file(ns, Path(self._tmp.name))]
             if self.params_file:  # the user's file has the last word
                 files.append(self.params_file)
-            self.children.append(self._spawn(ns, command(ns, files)))
+            self.children.append(self._spawn(ns, command(ns, files, self.enclaves)))
 
     def _respawn(self, index: int) -> bool:
         """Restart the dead slave ``children[index]`` with its command line; False once it
@@ -275,6 +296,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--foxglove', action='store_true',
                    help='also serve the run live to Foxglove (WebSocket, see --foxglove-port)')
     p.add_argument('--foxglove-port', type=int, default=8765)
+    p.add_argument('--enclaves', action='store_true',
+                   help='start each node with its SROS2 enclave (--ros-args --enclave '
+                        '/lower_body/...); used where ROS_SECURITY_ENABLE=true, see '
+                        'docs/security.md')
     p.add_argument('--rt-priority', type=_priority, default=0, metavar='0-99',
                    help='real-time mode: run the 1 kHz loop (sim and slaves) under SCHED_FIFO '
                         'at this priority (needs CAP_SYS_NICE or RLIMIT_RTPRIO; 0: off)')
@@ -329,7 +354,8 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``lower_body_launch``."""
     args = parse_args(argv)
-    launcher = Launcher(spec_from_args(args), args.params_file, respawn=args.respawn)
+    launcher = Launcher(spec_from_args(args), args.params_file, respawn=args.respawn,
+                        enclaves=args.enclaves)
 
     def _on_signal(signum, _frame):
         launcher._stopping = True

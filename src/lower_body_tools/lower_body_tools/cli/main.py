@@ -10,6 +10,7 @@
     lower_body_ros2 bag info runs/RUN/ppd/recording.mcap
     lower_body_ros2 bag recover cut_short.mcap [complete.mcap]
     lower_body_ros2 bag report RUN/ppd/recording.mcap RUN/ctc/recording.mcap --out RUN
+    lower_body_ros2 security policy --legs both --mode ctc --record -o policy.xml
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import sys
 from typing import TextIO
 
 from lower_body_msgs_py.errors import LowerBodyError
+from lower_body_tools.cli import security
 from lower_body_tools.cli.graph import DURABILITY_CHOICES, RELIABILITY_CHOICES
 
 
@@ -104,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
                               '(same as lower_body_report)')
     b_report.add_argument('bag_paths', nargs='+')
     b_report.add_argument('--out', default='.', help='folder for report.md and the PNGs')
+
+    security.add_parser(cmds)
     return p
 
 
@@ -198,6 +202,8 @@ def main(argv: list[str] | None = None, out: TextIO | None = None, teardown=None
                 return 0
             from lower_body_bringup.report import main as report_main
             return report_main([*a.bag_paths, '--out', a.out])
+        if a.command == 'security':
+            return security.policy_command(a, out)
         return _graph_command(a, out, teardown)
     except (LowerBodyError, OSError, ValueError) as err:
         print(err, file=sys.stderr)
