@@ -89,3 +89,11 @@ def test_services_as_the_nodes_have_them(policy):
     every = {SIM, MASTER, RECORDER, *SLAVES.values()}
     assert allowed(policy, 'topics', 'publish', '/rosout') == every
     assert allowed(policy, 'topics', 'publish', topics.DIAGNOSTICS) == every
+
+
+def test_output_file_without_a_recorder(tmp_path):
+    out, path = io.StringIO(), tmp_path / 'policy.xml'
+    assert main(['security', 'policy', '-o', str(path)], out=out) == 0
+    assert out.getvalue().startswith(f'{path}: 7 enclaves: ')
+    paths = {e.get('path') for e in ET.parse(path).getroot().iter('enclave')}
+    assert paths == {SIM, MASTER, *SLAVES.values()}

@@ -7,7 +7,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import pytest
-from lower_body_bringup.launcher import command, enclave
+from lower_body_bringup.launcher import command, enclave, parse_args
 from lower_body_bringup.stack import StackSpec
 from lower_body_tools.security.policy import POLICY_VERSION, NodeAccess, policy_xml
 
@@ -86,3 +86,7 @@ def test_the_launcher_passes_the_enclave_only_when_asked():
     cmd = command(slave, ['p.yaml'], enclaves=True)
     assert cmd[cmd.index('--ros-args'):][-2:] == ['--enclave',
                                                   f'/lower_body/slaves/{slave.parameters["joint"]}']
+
+
+def test_the_launcher_option_is_off_by_default():
+    assert parse_args(['--enclaves']).enclaves and not parse_args([]).enclaves
