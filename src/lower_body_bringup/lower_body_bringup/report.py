@@ -377,7 +377,10 @@ def _timing(runs: dict[str, Recording]) -> str:
             'and its last `/diagnostics` (missed steps: those for which some slave\'s command '
             'had not arrived by the next step, counted up to that last report, which comes '
             'every 0.5 s; per report: over each report\'s window; latency: sensor → command '
-            'over the newest 4096 steps at that report).\n\n'
+            'over the newest 4096 steps at that report, in wall time: in lockstep it is how '
+            'long sim time waited for the slowest slave, so it grows with the machine\'s '
+            'load, while the sim\'s results do not). The steps include the settling before '
+            'the task; a step re-sent while the sim waited is recorded once per sending.\n\n'
             '| run | clock | steps | sim time [s] | wall time [s] | real-time factor | '
             'missed steps | per report: median / worst | latency p50 / p99 / max [µs] |\n'
             '|---|---|---|---|---|---|---|---|---|\n' + '\n'.join(rows) + '\n')
