@@ -1,13 +1,16 @@
 """``make demo-resonance``: does the resonance bound ω_n ≤ 0.5 ω_res (Eq. 36–37) hold on a
 robot with flexible joints?
 
-The paper's 5-s experiment (ppd, right leg, lockstep, every node in this process) on the
-sim with ``links: flexible`` (docs/flexible-links.md), each slave's ω_n set to
+The paper's 5-s experiment (ppd, right leg, lockstep) through the distributed stack, one
+process per node as ``lower_body_launch`` starts it, recorded to MCAP, on the sim with
+``links: flexible`` (docs/flexible-links.md), each slave's ω_n set to
 ratio·ω_res of its own joint (ω_res from its actuator record, Eq. 36–38; ζ = 1, Eq. 35),
 for the ratios of the issue (0.2 … 1.0) and beyond until the loop is lost; the same ratios
 on the rigid sim for comparison, and the paper's Table 1 gains on both. Writes
 ``<out>/<timestamp>-resonance/`` with ``report.md``, ``resonance_sweep.png``,
-``resonance_responses.png`` and per run ``recording.mcap`` and ``series.npz``.
+``resonance_responses.png`` and per run ``recording.mcap`` and ``series.npz`` (the series
+read from the recording). The report sets the ankle's link error at the bound against the
+spring's static sag under the foot, in closed form (:mod:`.flex_sag`).
 """
 from __future__ import annotations
 
@@ -18,7 +21,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
 from lower_body_bringup import flex_study as fs
+from lower_body_bringup.flex_sag import gravity_sag, gravity_torque
 from lower_body_control.gain_design import PAPER_TABLE_1, RESONANCE_BOUND
 from lower_body_msgs_py.joints import leg_joints, paper_number
 
@@ -151,6 +156,75 @@ def plot_responses(flex: dict, ratios, joint_index: int, path: Path) -> None:
 
 # --- report ----------------------------------------------------------------------------------
 
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+#: The sag series are evaluated every this many steps (Pinocchio per row; 10 ms is far
+#: below the motion's time scale).
+SAG_EVERY = 10
+
+
+def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
+    """The link error of ``run`` (the flexible robot at the bound) against the springs'
+    static sag τ_g(q)/k in closed form (:mod:`.flex_sag`) and the rigid robot's error."""
+    joints = run.joints
+    motion = (run.t_s <= run.duration_s + 1e-9)[::SAG_EVERY]
+    sag = gravity_sag(joints, run.link_rad, k_all, every=SAG_EVERY)[motion]
+    e_link = (run.desired_rad - run.link_rad)[::SAG_EVERY][motion]
+    e_motor = (run.desired_rad - run.motor_rad)[::SAG_EVERY][motion]
+    deflection = (run.motor_rad - run.link_rad)[::SAG_EVERY][motion]
+    straight = gravity_torque(np.zeros(len(fs.ALL_JOINTS)))[0]
+    table = ['| joint | k [N·m/rad] | τ_g at the straight leg [N·m] | its sag τ_g/k [rad] | '
+             'sag τ_g(q)/k along the motion, RMS (min … max) [rad] | measured θ_m − q, RMS '
+             '[rad] | link error, RMS [rad] | motor-side error, RMS [rad] | link error less '
+             'the sag, RMS [rad] | rigid robot: error, RMS [rad] |', '|' + ' --- |' * 10]
+    for c, j in enumerate(joints):
+        i = fs.ALL_JOINTS.index(j)
+        table.append(
+            f'| {j} | {k_all[i]:.0f} | {straight[i]:.3f} | {straight[i] / k_all[i]:.2e} | '
+            f'{_rms(sag[:, c]):.2e} ({sag[:, c].min():.2e} … {sag[:, c].max():.2e}) | '
+            f'{_rms(deflection[:, c]):.2e} | {_rms(e_link[:, c]):.2e} | '
+            f'{_rms(e_motor[:, c]):.2e} | {_rms(e_link[:, c] - sag[:, c]):.2e} | '
+            f'{rigid_figs[c].rms_link_error_rad:.2e} |')
+    w = max(range(len(joints)), key=lambda c: _rms(e_link[:, c]))
+    j, i = joints[w], fs.ALL_JOINTS.index(joints[w])
+    rigid_worst = max(rigid_figs, key=lambda f: f.rms_link_error_rad)
+    less_sag = max(_rms(e_link[:, c] - sag[:, c]) for c in range(len(joints)))
+    ratio = _rms(e_link[:, w]) / rigid_worst.rms_link_error_rad
+    omega_res = run.info['omega_res'][w]
+    return [
+        f'At the bound the worst link-side RMS error on the flexible robot, '
+        f'{_rms(e_link[:, w]):.2e} rad ({j}), is {ratio:.1f}× the rigid robot\'s worst, '
+        f'{rigid_worst.rms_link_error_rad:.2e} rad ({rigid_worst.joint}). The encoder is on '
+        'the motor side: the servo puts θ_m on q_d, and the link hangs below it by the '
+        'spring\'s deflection θ_m − q = τ_s/k, which in this slow motion is the gravity '
+        'torque that holds the link: sag = τ_g(q)/k. In closed form (τ_g from the URDF by '
+        'Pinocchio at the recorded link posture, k = ω_res² M_max as the sim builds it):', '',
+        *table, '',
+        f'- The {j}\'s spring is soft: k = ω_res² M_max = {omega_res:.1f}² × '
+        f'{k_all[i] / omega_res ** 2:.7f} = {k_all[i]:.0f} N·m/rad (the foot\'s inertia '
+        f'about the ankle is small). At the straight leg the foot\'s weight on the ankle, '
+        f'{straight[i]:.3f} N·m, sags it by {straight[i] / k_all[i]:.2e} rad; along the '
+        f'motion the sag is {_rms(sag[:, w]):.2e} rad RMS, the measured deflection '
+        f'{_rms(deflection[:, w]):.2e} rad. The motor side, which the servo controls, is off '
+        f'by {_rms(e_motor[:, w]):.2e} rad RMS.',
+        f'- Less the closed-form sag the worst link error is {less_sag:.2e} rad, '
+        f'{less_sag / rigid_worst.rms_link_error_rad:.1f}× the rigid robot\'s worst: the sag '
+        'accounts for the gap. It is static: no gain of a servo that reads the motor side '
+        'removes it, and the Eq. 37 bound, which concerns the resonance (the vibration '
+        'above it, below an encoder count at the bound), does not speak to it. A link-side '
+        'sensor, or a set-point raised by τ_g/k, would remove it.']
+
+
+def sag_section(flex: dict, rigid: dict, k_all: np.ndarray | None) -> list[str]:
+    """"Static sag" at the bound, if both robots ran there."""
+    if k_all is None or RESONANCE_BOUND not in flex or RESONANCE_BOUND not in rigid:
+        return []
+    return ['## Static sag at the bound (ω_n/ω_res = 0.5)', '',
+            *sag_lines(flex[RESONANCE_BOUND][0], rigid[RESONANCE_BOUND][1], k_all), '']
+
+
 def _rows(results: dict, joints) -> list[str]:
     lines = []
     for r in sorted(results):
@@ -177,7 +251,7 @@ def _header(joints) -> list[str]:
 
 
 def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega_res,
-                 timing: dict) -> Path:
+                 timing: dict, k_all: np.ndarray | None = None) -> Path:
     ring_f, unst_f = first_ratio(flex, ringing), first_ratio(flex, unstable)
     ring_r, unst_r = first_ratio(rigid, ringing), first_ratio(rigid, unstable)
     stable_f = [r for r in sorted(flex) if r < (unst_f if not math.isnan(unst_f) else math.inf)]
@@ -202,7 +276,15 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
         'inertia, is exactly that ω_res (k = ω_res² I_max, structural damping ratio 0.02; '
         'docs/flexible-links.md). The encoders read the motor side, as on a geared drive.',
         '', 'The experiment: the paper\'s 5-s quintic motion of the five right-leg joints '
-        f'(Section 5), PPD without feed-forward, lockstep, then a {fs.SETTLE_S:g}-s hold.', '',
+        f'(Section 5), PPD without feed-forward, lockstep, then a {fs.SETTLE_S:g}-s hold. '
+        'Every run is the distributed stack, one process per node (sim, master, five '
+        'slaves, recorder) as `lower_body_launch` starts it; every figure is computed from '
+        'its recording: the link side from what the flexible sim publishes on '
+        '`/lower_body/link_states` (q, q̇ and the spring torque τ_s), the motor side from '
+        '`/joint_states` (the encoder; below its resolution θ_m = q + (τ_s − c (θ̇_m − q̇))/k), '
+        'q_d and the current from the slaves\' servo states. The rigid sim publishes the '
+        'encoder only: there the link angle is the quantised reading (an encoder count, '
+        '1.0–1.5e-5 rad, is the floor of its residual vibration).', '',
         '| joint | ω_res [rad/s] | k [N·m/rad] |', '| --- | --- | --- |']
     for j, w in zip(joints, omega_res['w'], strict=True):
         lines.append(f'| {j} | {w:.1f} | {omega_res["k"][j]:.0f} |')
@@ -238,7 +320,8 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
                      f'the motor-side RMS error of the same joints is up to '
                      f'{max(f.rms_motor_error_rad for f in figs):.2e} rad. The link error of '
                      'the ankle (k = 167 N·m/rad) is its static deflection under the foot\'s '
-                     'weight and inertia: the encoder does not see it, no gain removes it.')
+                     'weight: the encoder does not see it, no gain removes it (see "Static '
+                     'sag" below).')
     lines += ['', '## Flexible robot', '', *_header(joints), *_rows(flex, joints), '',
               '## Rigid robot (the same gains, for comparison)', '', *_header(joints),
               *_rows(rigid, joints), '',
@@ -257,7 +340,8 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
               'robot the link error\'s); stable: the link within '
               f'{fs.DIVERGED_RAD:g} rad of q_d, the current off its limit at rest (< 1 % '
               'of the hold), and the residual vibration decaying or below an encoder count.',
-              '', '## Plots', '', '- `resonance_sweep.png`: error, residual vibration, '
+              '', *sag_section(flex, rigid, k_all),
+              '## Plots', '', '- `resonance_sweep.png`: error, residual vibration, '
               'ringing and peak current against ω_n/ω_res, the Eq. 37 bound marked.',
               '- `resonance_responses.png`: motor-side and link-side responses of one joint '
               'at three ratios.', '', '## Timing', '']
@@ -283,10 +367,9 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     joints = leg_joints('right')
     w = fs.resonance_of(joints)
-    from lower_body_description.actuators import load_actuators
-    from lower_body_sim.physics import FlexibleJoint
-    recs = load_actuators(joints=list(joints))
-    k = {j: FlexibleJoint.from_record(recs[j], 0.02).stiffness_nm_rad for j in joints}
+    from lower_body_sim.config import SimSettings
+    k_all, _c = fs.springs(SimSettings.structural_damping_ratio)
+    k = {j: float(k_all[fs.ALL_JOINTS.index(j)]) for j in joints}
     timing = {}
     t0 = time.monotonic()
     flex = sweep(out, sorted(args.ratios), 'flexible', joints)
@@ -309,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     plot_responses(flex, shown, worst, out / 'resonance_responses.png')
     timing['total'] = time.monotonic() - t_all
     report = write_report(out, flex, rigid, table1, joints,
-                          {'w': [w[j] for j in joints], 'k': k}, timing)
+                          {'w': [w[j] for j in joints], 'k': k}, timing, k_all)
     print(report.read_text(encoding='utf-8'))
     print(f'demo-resonance: run folder {out}')
     return 0

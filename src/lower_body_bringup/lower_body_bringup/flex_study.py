@@ -1,12 +1,12 @@
 """Runs of the paper's experiment on the flexible robot (sim ``links: flexible``), and what
 the resonance and gear-ratio studies measure in them (docs/flexible-links.md).
 
-One run is the ordinary stack in lockstep, all nodes in this process
-(:func:`~lower_body_bringup.inprocess.run_inprocess`), with the recorder. The recording
-gives each slave's servo state (desired motion, encoder reading, current, voltage); the
-link side, which no node of the loop sees, is taken from the sim's physics after every
-step it publishes (the same values as ``/lower_body/link_states``, kept whole: the recorder
-finds that topic by a graph scan, after the first steps).
+One run is the ordinary stack in lockstep with the recorder: one process per node through
+the launcher (:class:`~lower_body_bringup.launcher.Launcher`, as ``lower_body_launch``
+starts it), or, where a test needs the speed, every node in this process
+(:func:`~lower_body_bringup.inprocess.run_inprocess`; the same run bit for bit). Its
+figures come from the recording alone (:mod:`.flex_recording`): the encoders and the
+link side the sim publishes, and each slave's servo state.
 """
 from __future__ import annotations
 
@@ -20,8 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from lower_body_bringup.inprocess import run_inprocess
-from lower_body_bringup.report import read_recording
+from lower_body_bringup.flex_recording import read_study
 from lower_body_bringup.stack import StackSpec
 from lower_body_control.gain_design import design_gains, natural_frequency_at_ratio
 from lower_body_description.actuators import ActuatorParams, load_actuators
@@ -35,6 +34,10 @@ RESIDUAL_FROM_S = 0.1
 #: A run is unstable when a link leaves its desired motion by more than this [rad] or its
 #: residual vibration does not decay (see :func:`run_metrics`).
 DIVERGED_RAD = 0.5
+#: The series end this long before the master's end of the run [s]: the steps the stack
+#: publishes while it stops (more through the launcher than in one process) are left out,
+#: so both runners' figures cover the same steps.
+END_MARGIN_S = 0.01
 
 
 @contextlib.contextmanager
@@ -80,8 +83,8 @@ class FlexRun:
     joints: tuple[str, ...]
     t_s: np.ndarray
     desired_rad: np.ndarray
-    motor_rad: np.ndarray           # the motor side θ_m (link units), true value
-    link_rad: np.ndarray            # the link side q
+    motor_rad: np.ndarray           # the motor side θ_m (link units), true value (rigid: q)
+    link_rad: np.ndarray            # the link side q (rigid: the encoder, all it publishes)
     encoder_rad: np.ndarray         # what the slave read
     current_a: np.ndarray
     voltage_v: np.ndarray
@@ -92,13 +95,50 @@ class FlexRun:
     info: dict = field(default_factory=dict)
 
 
+class _Lines(list):
+    """A file-like sink keeping the launcher's log lines (its nodes' errors, quiet)."""
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.append(text.rstrip())
+
+    def flush(self) -> None:
+        pass
+
+
+def launch(spec: StackSpec, timeout_s: float) -> tuple[int, list[str]]:
+    """Run ``spec`` through the launcher, one process per node, until the master ends the
+    task; returns the launcher's exit code and the error lines the nodes logged."""
+    from lower_body_bringup.launcher import Launcher
+
+    lines = _Lines()
+    launcher = Launcher(spec, quiet=True, log=lines)
+    launcher.start()
+    return launcher.wait(timeout_s=timeout_s), lines
+
+
+def springs(zeta_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's spring k [N·m/rad] and structural damper c [N·m·s/rad] as the flexible
+    sim builds them (``ALL_JOINTS`` order), from the records now in force."""
+    from lower_body_sim.physics import FlexibleJoint
+
+    recs = load_actuators()
+    flex = [FlexibleJoint.from_record(recs[j], zeta_s) for j in ALL_JOINTS]
+    return (np.array([f.stiffness_nm_rad for f in flex]),
+            np.array([f.structural_damping_nm_s_rad for f in flex]))
+
+
 def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = None,
                  sim: dict | None = None, links: str = 'flexible', duration_s: float = 5.0,
                  settle_s: float = SETTLE_S, description: str | Path | None = None,
-                 legs: str = 'right', timeout_s: float = 240.0) -> FlexRun:
-    """The paper's experiment (ppd) through the stack on the ``links`` robot; ``folder``
-    gets ``recording.mcap`` (a temporary file where None)."""
+                 legs: str = 'right', timeout_s: float = 300.0,
+                 in_process: bool = False) -> FlexRun:
+    """The paper's experiment (ppd, lockstep) on the ``links`` robot through the launcher
+    (``in_process``: every node in this process); ``folder`` gets ``recording.mcap`` (a
+    temporary file where None), from which the series are read."""
     import tempfile
+
+    from lower_body_sim.config import SimSettings
 
     tmp = None
     if folder is None:
@@ -109,55 +149,33 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
     extra = {'sim': {'links': links, **(sim or {})}, **(joints_extra or {})}
     spec = StackSpec(legs=legs, mode='ppd', task='paper', duration_s=duration_s,
                      settle_s=settle_s, record=str(record), extra=extra)
-    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def started(_context, nodes) -> None:
-        node = nodes['lower_body_sim']
-        # the rigid sim's step in C publishes without calling _publish_state: take its
-        # Python step, the reference (bit for bit the same run, test_nominal_step.py)
-        node._nominal_step = None
-        publish = node._publish_state
-
-        def publish_and_keep() -> None:
-            publish()
-            q, _ = node.physics.read()
-            motor = node.physics.read_motor()[0] if links == 'flexible' else q
-            rows[node.stamp_ns] = (q, motor)  # a re-sent step replaces its own row
-
-        node._publish_state = publish_and_keep
-
+    zeta_s = extra['sim'].get('structural_damping_ratio', SimSettings.structural_damping_ratio)
+    info: dict[str, Any] = {'runner': 'in-process' if in_process else 'launcher'}
     t0 = time.monotonic()
     try:
         with description_dir(description):
             omega_res = resonance_of(spec.joints)
-            run_inprocess(spec, timeout_s=timeout_s, started=started)
-        wall = time.monotonic() - t0
-        rec = read_recording(record)
+            k, c = springs(zeta_s)
+            if in_process:
+                from lower_body_bringup.inprocess import run_inprocess
+                run_inprocess(spec, timeout_s=timeout_s)
+            else:
+                info['exit_code'], info['errors'] = launch(spec, timeout_s)
+                if info['exit_code'] != 0:  # the figures still come from what was recorded
+                    print(f'flex_study: {name}: the launcher exited with code '
+                          f'{info["exit_code"]}; the nodes\' last errors: '
+                          + ' / '.join(info['errors'][-3:]), flush=True)
+            wall = time.monotonic() - t0
+        series = read_study(record, spec.joints, spec.flexible_links, k, c)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    joints = spec.joints
-    stamps = np.array(sorted(rows))
-    link = np.array([rows[s][0] for s in stamps])
-    motor = np.array([rows[s][1] for s in stamps])
-    cols = [ALL_JOINTS.index(j) for j in joints]
-    t = stamps * 1e-9
-    series = [rec.joints[j] for j in joints]
-    n = min(len(t), *(len(s.t_s) for s in series))
-    # the servo state at stamp t answers the reading at t: align on the stamps
-    idx = [np.searchsorted(t, s.t_s[:n]) for s in series]
-    keep = np.all([i < len(t) for i in idx], axis=0)
-    k = idx[0][keep]
-    for i in idx[1:]:
-        assert np.array_equal(i[keep], k), 'servo states of different stamps'
-
-    def col(attr):
-        return np.column_stack([getattr(s, attr)[:n][keep] for s in series])
-
-    return FlexRun(name, joints, t[k], col('desired_rad'), motor[k][:, cols], link[k][:, cols],
-                   col('position_rad'), col('current_a'), col('voltage_v'), col('saturated'),
-                   wall, duration_s, str(record) if tmp is None else None,
-                   {'omega_res': [omega_res[j] for j in joints]})
+    info['omega_res'] = [omega_res[j] for j in spec.joints]
+    rows = series.t_s <= duration_s + settle_s - END_MARGIN_S
+    return FlexRun(name, spec.joints, series.t_s[rows], series.desired_rad[rows],
+                   series.motor_rad[rows], series.link_rad[rows], series.encoder_rad[rows],
+                   series.current_a[rows], series.voltage_v[rows], series.saturated[rows],
+                   wall, duration_s, str(record) if tmp is None else None, info)
 
 
 def save_run(run: FlexRun, path: Path) -> None:

@@ -43,9 +43,12 @@ KNOWN_TYPES = {
 _START_GATE = (topics.JOINT_STATES, topics.TASK_JOINT_STATES)
 
 
-def known_topics(joints) -> dict[str, str]:
-    """Topic -> type of everything the stack publishes for ``joints``."""
+def known_topics(joints, link_states: bool = False) -> dict[str, str]:
+    """Topic -> type of everything the stack publishes for ``joints`` (``link_states``: and
+    the flexible sim's link side)."""
     found = dict(KNOWN_TYPES)
+    if link_states:
+        found[topics.LINK_STATES] = 'sensor_msgs/msg/JointState'
     for j in joints:
         found[topics.setpoint(j)] = 'trajectory_msgs/msg/JointTrajectory'
         found[topics.effort_command(j)] = 'sensor_msgs/msg/JointState'
@@ -182,6 +185,11 @@ class RecorderNode(Node):
         run_info = params.text(self, 'run_info', '{}',
                                'JSON describing the run, stored as MCAP metadata '
                                '"lower_body_run".')
+        link_states = params.flag(
+            self, 'link_states', False,
+            'The sim\'s links are flexible: record its link side '
+            f'({topics.LINK_STATES}) from the first step, as one of the loop\'s topics '
+            '(subscribed at once, and awaited with them by hold_joint_states_s).')
         self.path = Path(out)
         self._run_info = run_info
         # The file is made at the first message (or at the end of a run without any), so
@@ -205,7 +213,7 @@ class RecorderNode(Node):
             'commands are missing from it.', minimum=0.0)
         self._holding = bool(self.hold_s)  # the start gate's topics not subscribed yet
         self._recorded: dict[str, object] = {}
-        known = known_topics(joints)
+        known = known_topics(joints, link_states)
         for topic, datatype in known.items():
             if not (self._holding and topic in _START_GATE):
                 self._subscribe(topic, datatype)

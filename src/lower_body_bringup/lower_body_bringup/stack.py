@@ -71,6 +71,12 @@ class StackSpec:
         """The driven joints."""
         return joints_for(self.legs)
 
+    @property
+    def flexible_links(self) -> bool:
+        """The sim's joints are springs (``links: flexible``): it also publishes the link
+        side, which the recorder then records."""
+        return self.extra.get('sim', {}).get('links', 'rigid') == 'flexible'
+
     def initial_positions(self) -> list[float]:
         """Where the sim starts: at the task's first desired posture, or at 0
         (``paper_start``: the paper's scenario of joints at 0 while the trajectory starts
@@ -134,7 +140,8 @@ class StackSpec:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_bringup.recorder',
                                   {**common, 'output': self.record, 'joints': joints,
                                    'run_info': json.dumps(self.run_info()),
-                                   'hold_joint_states_s': RECORDER_HOLD_S}))
+                                   'hold_joint_states_s': RECORDER_HOLD_S,
+                                   'link_states': self.flexible_links}))
         if self.tf:
             specs.append(NodeSpec('state_publisher', 'robot_state_publisher',
                                   'lower_body_bringup.state_publisher',

@@ -24,11 +24,13 @@ from lower_body_msgs_py.joints import leg_joints
 
 JOINTS = leg_joints('right')
 DURATION_S = 3.0  # a shorter motion than the paper's 5 s: the same physics, less wall time
+# Every run here is in one process (the demos' launcher run is the same run bit for bit:
+# test/e2e/test_flex_stack.py), for the speed.
 
 
 def _ratio_run(tmp_path, ratio: float, links: str) -> list[fs.JointFigures]:
     run = fs.run_flexible(f'{links}-{ratio:g}', tmp_path / f'{links}-{ratio:g}', links=links,
-                          duration_s=DURATION_S, settle_s=0.6,
+                          duration_s=DURATION_S, settle_s=0.6, in_process=True,
                           joints_extra=fs.slave_overrides(fs.omega_n_at_ratio(JOINTS, ratio)))
     return fs.run_figures(run)
 
@@ -58,7 +60,7 @@ def test_the_error_falls_with_the_gear_ratio_as_the_model_says(tmp_path, monkeyp
     for s in (0.5, 2.0):
         desc = gear.write_description(tmp_path / f'description-x{s:g}', s)
         run = fs.run_flexible(f'x{s:g}', tmp_path / f'x{s:g}', links='rigid',
-                              description=desc)
+                              description=desc, in_process=True)
         for f in fs.run_figures(run):
             measured.setdefault(f.joint, []).append(f.rms_link_error_rad)
         for j in JOINTS:

@@ -530,7 +530,6 @@ class FlexibleLowerBody(PybulletLowerBody):
         n = len(ALL_JOINTS)
         self._theta_m, self._omega_m = np.zeros(n), np.zeros(n)
         self._locked = np.zeros(n, dtype=bool)
-        self.spring_nm = np.zeros(n)  # τ_s of the last sub-step
         super().__init__(urdf_path, actuators, dt_s=dt_s, gravity_m_s2=gravity_m_s2, gui=gui,
                          rotor_model=False, initial_positions=initial_positions)
         self._p.setTimeStep(self.dt_s / self.substeps, physicsClientId=self._client)
@@ -565,6 +564,19 @@ class FlexibleLowerBody(PybulletLowerBody):
     def read_motor(self) -> tuple[np.ndarray, np.ndarray]:
         """Motor-side angles θ_m and speeds θ̇_m in link units (motor angle / η), copies."""
         return self._theta_m.copy(), self._omega_m.copy()
+
+    @property
+    def spring_nm(self) -> np.ndarray:
+        """τ_s = k (θ_m − q) + c (θ̇_m − q̇) of the state now, per joint (0 on the joints
+        nobody drives): what the sim publishes as the link side's effort, of the same state
+        as its angles, so that θ_m − q = (τ_s − c (θ̇_m − q̇)) / k follows from what it
+        publishes."""
+        q, v = self.read()
+        out = np.zeros(len(ALL_JOINTS))
+        d = self._d_idx
+        out[d] = (self.stiffness_nm_rad[d] * (self._theta_m[d] - q[d])
+                  + self.structural_damping_nm_s_rad[d] * (self._omega_m[d] - v[d]))
+        return out
 
     def lock_motors(self, joints: Iterable[str], locked: bool = True) -> None:
         """Hold (or free) the motor sides of ``joints`` where they are (a test's clamp)."""
@@ -608,19 +620,19 @@ class FlexibleLowerBody(PybulletLowerBody):
         limited, clamped = self._limit(torque_link_nm)
         p, cid, d = self._p, self._client, self._d_idx
         h = self.dt_s / self.substeps
-        free = d[~self._locked[d]]
+        unlocked = ~self._locked[d]
+        free = d[unlocked]
         for _ in range(self.substeps):
             q, v = self.read()
             if d.size:
                 spring = (self.stiffness_nm_rad[d] * (self._theta_m[d] - q[d])
                           + self.structural_damping_nm_s_rad[d] * (self._omega_m[d] - v[d]))
-                self.spring_nm[d] = spring
                 link = spring - self.link_damping_nm_s_rad[d] * v[d]
                 p.setJointMotorControlArray(self._body, self._d_bullet, p.TORQUE_CONTROL,
                                             forces=link.tolist(), physicsClientId=cid)
                 if free.size:
                     acc = ((limited[free] - self.motor_damping_nm_s_rad[free] * self._omega_m[free]
-                            - self.spring_nm[free]) / self.motor_inertia_kg_m2[free])
+                            - spring[unlocked]) / self.motor_inertia_kg_m2[free])
                     self._omega_m[free] += h * acc
                     self._theta_m[free] += h * self._omega_m[free]
             p.stepSimulation(physicsClientId=cid)
