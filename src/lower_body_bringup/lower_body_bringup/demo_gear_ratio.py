@@ -2,16 +2,17 @@
 says (Eq. 17–19: the coupling d reaches the motor as d/η against an inertia that grows
 like η²)?
 
-The paper's 5-s experiment (ppd, no feed-forward, right leg, lockstep, every node in this
-process) with every joint's gear ratio η scaled by 0.25, 0.5, 1 and 2. The motor (I_a, B_a,
+The paper's 5-s experiment (ppd, no feed-forward, right leg, lockstep) through the
+distributed stack, one process per node as ``lower_body_launch`` starts it, recorded to
+MCAP, with every joint's gear ratio η scaled by 0.25, 0.5, 1 and 2. The motor (I_a, B_a,
 K_T, K_b, R_a) stays; the driver's current limit is scaled by 1/scale, so the peak link
 torque η K_T i_max is the same in every run; the supply stays 48 V, so the back-EMF
 K_b η θ̇ grows with η against it. Each run's records are a scaled copy of the description
-in the run folder, given to the whole stack by ``LOWER_BODY_DESCRIPTION_DIR``; the slaves
-design their gains from them (ω_n = 0.5 ω_res, ζ = 1, Eq. 33–37). On the rigid sim (the
+in the run folder, given to every process of the stack by ``LOWER_BODY_DESCRIPTION_DIR``;
+the slaves design their gains from them (ω_n = 0.5 ω_res, ζ = 1, Eq. 33–37). On the rigid sim (the
 model's assumption) and on the flexible one. Writes ``<out>/<timestamp>-gear-ratio/`` with
-``report.md``, ``gear_ratio.png`` and per run ``recording.mcap``, ``series.npz`` and the
-scaled ``description/``.
+``report.md``, ``gear_ratio.png`` and per run ``recording.mcap``, ``series.npz`` (the series
+read from the recording) and the scaled ``description/``.
 
 The model (``lower_body_control.gear_study``, also the analysis command's): along the
 trajectory d = τ_RNEA − M_ii q̈ (Eq. 16–17), the actuator torque
@@ -169,7 +170,11 @@ def write_report(out: Path, results: dict, predictions: dict, joints, records,
              'R_a); the driver\'s current limit is divided by the scale so the peak link torque '
              'η K_T i_max stays reachable; the supply stays 48 V. The slaves design their '
              'gains from the scaled records (ω_n = 0.5 ω_res, ζ = 1, Eq. 33–37; ω_res = '
-             'ω_o √(I_o/I_max) changes with η). PPD, no feed-forward.', '',
+             'ω_o √(I_o/I_max) changes with η). PPD, no feed-forward. Every run is the '
+             'distributed stack, one process per node, as `lower_body_launch` starts it; '
+             'the figures are computed from its recording (the flexible sim\'s link side '
+             'from `/lower_body/link_states`; the rigid sim publishes the encoder only, so '
+             'there the link angle is its quantised reading).', '',
              'Model (the gear study): error ≤ max|d| / ((η² I_a + M_max) K_p(η)); current '
              'and voltage from τ_a = (I_a + M_ii/η²) η q̈ + (B_a + B/η²) η q̇ + d/η.', '']
     for links in results:
@@ -236,7 +241,9 @@ def write_report(out: Path, results: dict, predictions: dict, joints, records,
     lines += ['## Plot', '', '- `gear_ratio.png`: RMS link error against η on log-log axes '
               'beside the model bound; the peak current and voltage against η beside the '
               'model\'s and the supply.', '', '## Timing', '']
-    lines += [f'- {k}: {v:.1f} s wall' for k, v in timing.items()]
+    lines += ['- every run: the launcher, one process per node (sim, master, five slaves, '
+              'recorder), process start-up included',
+              *(f'- {k}: {v:.1f} s wall' for k, v in timing.items())]
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return path

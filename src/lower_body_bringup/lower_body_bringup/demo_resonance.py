@@ -160,8 +160,8 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-#: The sag series are evaluated every this many steps (Pinocchio per row; 10 ms is far
-#: below the motion's time scale).
+#: The closed-form sag is evaluated every this many steps (Pinocchio per row) and
+#: interpolated between: 10 ms is far below the motion's time scale.
 SAG_EVERY = 10
 
 
@@ -169,11 +169,13 @@ def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
     """The link error of ``run`` (the flexible robot at the bound) against the springs'
     static sag τ_g(q)/k in closed form (:mod:`.flex_sag`) and the rigid robot's error."""
     joints = run.joints
-    motion = (run.t_s <= run.duration_s + 1e-9)[::SAG_EVERY]
-    sag = gravity_sag(joints, run.link_rad, k_all, every=SAG_EVERY)[motion]
-    e_link = (run.desired_rad - run.link_rad)[::SAG_EVERY][motion]
-    e_motor = (run.desired_rad - run.motor_rad)[::SAG_EVERY][motion]
-    deflection = (run.motor_rad - run.link_rad)[::SAG_EVERY][motion]
+    motion = run.t_s <= run.duration_s + 1e-9
+    coarse = gravity_sag(joints, run.link_rad, k_all, every=SAG_EVERY)
+    sag = np.column_stack([np.interp(run.t_s, run.t_s[::SAG_EVERY], coarse[:, c])
+                           for c in range(len(joints))])[motion]
+    e_link = (run.desired_rad - run.link_rad)[motion]
+    e_motor = (run.desired_rad - run.motor_rad)[motion]
+    deflection = (run.motor_rad - run.link_rad)[motion]
     straight = gravity_torque(np.zeros(len(fs.ALL_JOINTS)))[0]
     table = ['| joint | k [N·m/rad] | τ_g at the straight leg [N·m] | its sag τ_g/k [rad] | '
              'sag τ_g(q)/k along the motion, RMS (min … max) [rad] | measured θ_m − q, RMS '
@@ -205,7 +207,7 @@ def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
         f'- The {j}\'s spring is soft: k = ω_res² M_max = {omega_res:.1f}² × '
         f'{k_all[i] / omega_res ** 2:.7f} = {k_all[i]:.0f} N·m/rad (the foot\'s inertia '
         f'about the ankle is small). At the straight leg the foot\'s weight on the ankle, '
-        f'{straight[i]:.3f} N·m, sags it by {straight[i] / k_all[i]:.2e} rad; along the '
+        f'{abs(straight[i]):.3f} N·m, sags it by {abs(straight[i]) / k_all[i]:.2e} rad; along the '
         f'motion the sag is {_rms(sag[:, w]):.2e} rad RMS, the measured deflection '
         f'{_rms(deflection[:, w]):.2e} rad. The motor side, which the servo controls, is off '
         f'by {_rms(e_motor[:, w]):.2e} rad RMS.',
@@ -273,7 +275,8 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
         '√(3EI/(L³M)), Eq. 38), by ω_n ≤ 0.5 ω_res (Eq. 37); the slaves run on that bound '
         '(K_p = ω_n², K_d = 2ζω_n with ζ = 1, Eq. 33–35). Here every joint of the sim is '
         'a two-mass system whose resonance with the motor side held, at the largest link '
-        'inertia, is exactly that ω_res (k = ω_res² I_max, structural damping ratio 0.02; '
+        'inertia, is exactly that ω_res (k = ω_res² M_max, M_max the link\'s own largest '
+        'inertia about the axis; structural damping ratio 0.02; '
         'docs/flexible-links.md). The encoders read the motor side, as on a geared drive.',
         '', 'The experiment: the paper\'s 5-s quintic motion of the five right-leg joints '
         f'(Section 5), PPD without feed-forward, lockstep, then a {fs.SETTLE_S:g}-s hold. '
@@ -335,9 +338,10 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
               'servo state; residual vibration: the largest |θ_m − q| (the link against the '
               f'motor) over [5 s + {fs.RESIDUAL_FROM_S:g} s, 5 s + {fs.SETTLE_S:g} s], its '
               'quadratic trend (the static deflection as the posture settles) removed; on the '
-              'rigid robot the link angle above ω_res (FFT band); ringing: RMS of the '
-              'spring deflection θ_m − q above 0.4 ω_res (Hann taper, whole run; on the rigid '
-              'robot the link error\'s); stable: the link within '
+              'rigid robot the link angle above ω_res (zero-phase Butterworth high-pass); '
+              'ringing: RMS of the spring deflection θ_m − q above 0.4 ω_res (the same '
+              f'filter, from {fs.RINGING_AFTER_S:g} s on; on the rigid robot the link '
+              'error\'s); stable: the link within '
               f'{fs.DIVERGED_RAD:g} rad of q_d, the current off its limit at rest (< 1 % '
               'of the hold), and the residual vibration decaying or below an encoder count.',
               '', *sag_section(flex, rigid, k_all),
@@ -345,7 +349,9 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
               'ringing and peak current against ω_n/ω_res, the Eq. 37 bound marked.',
               '- `resonance_responses.png`: motor-side and link-side responses of one joint '
               'at three ratios.', '', '## Timing', '']
-    lines += [f'- {k}: {v:.1f} s wall' for k, v in timing.items()]
+    lines += ['- every run: the launcher, one process per node (sim, master, five slaves, '
+              'recorder), process start-up included',
+              *(f'- {k}: {v:.1f} s wall' for k, v in timing.items())]
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return path

@@ -156,6 +156,7 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
         with description_dir(description):
             omega_res = resonance_of(spec.joints)
             k, c = springs(zeta_s)
+            info['encoder_step_rad'] = encoder_steps(spec.joints)
             if in_process:
                 from lower_body_bringup.inprocess import run_inprocess
                 run_inprocess(spec, timeout_s=timeout_s)
@@ -166,16 +167,28 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
                           f'{info["exit_code"]}; the nodes\' last errors: '
                           + ' / '.join(info['errors'][-3:]), flush=True)
             wall = time.monotonic() - t0
-        series = read_study(record, spec.joints, spec.flexible_links, k, c)
+        info['omega_res'] = [omega_res[j] for j in spec.joints]
+        run = read_run(name, record, spec.joints, spec.flexible_links, duration_s, settle_s,
+                       (k, c), wall, info)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    info['omega_res'] = [omega_res[j] for j in spec.joints]
-    rows = series.t_s <= duration_s + settle_s - END_MARGIN_S
-    return FlexRun(name, spec.joints, series.t_s[rows], series.desired_rad[rows],
-                   series.motor_rad[rows], series.link_rad[rows], series.encoder_rad[rows],
-                   series.current_a[rows], series.voltage_v[rows], series.saturated[rows],
-                   wall, duration_s, str(record) if tmp is None else None, info)
+    if tmp is not None:
+        run.recording = None
+    return run
+
+
+def read_run(name: str, record: Path, joints, flexible: bool, duration_s: float,
+             settle_s: float, spring: tuple[np.ndarray, np.ndarray], wall_s: float = math.nan,
+             info: dict | None = None) -> FlexRun:
+    """A run's series from its recording (``spring``: every joint's k and c; ``info`` has
+    the joints' ``omega_res``), up to :data:`END_MARGIN_S` before the master's end."""
+    s = read_study(record, joints, flexible, *spring)
+    rows = s.t_s <= duration_s + settle_s - END_MARGIN_S
+    return FlexRun(name, tuple(joints), s.t_s[rows], s.desired_rad[rows], s.motor_rad[rows],
+                   s.link_rad[rows], s.encoder_rad[rows], s.current_a[rows],
+                   s.voltage_v[rows], s.saturated[rows], wall_s, duration_s, str(record),
+                   dict(info or {}))
 
 
 def save_run(run: FlexRun, path: Path) -> None:
@@ -248,6 +261,10 @@ def band_pass(x: np.ndarray, dt: float, omega_from: float) -> np.ndarray:
     return y
 
 
+#: A reading that toggles between two encoder counts, band-passed, peaks near a full count
+#: (the filter's overshoot on top): the residual vibration of a quantised link angle (the
+#: rigid sim's) counts as quantisation below this many counts.
+QUANTISED_FLOOR = 1.5
 #: What band-passed series leave out at each end [s]: what is left of a slow signal's
 #: leakage sits there.
 EDGE_S = 0.05
@@ -296,6 +313,9 @@ def joint_figures(run: FlexRun, j: int) -> JointFigures:
     ringing = (band_rms((e_link if rigid else deflection)[late], dt, omega_from) if finite
                else math.inf)
     count = 2e-5  # about an encoder count: below it, a steady limit cycle is quantisation
+    if rigid:  # the link angle is the encoder's reading: its floor is the joint's count
+        steps = run.info.get('encoder_step_rad') or [0.0] * len(run.joints)
+        count = max(count, QUANTISED_FLOOR * steps[j])
     # at rest after the motion a stable servo is far from its current limit: a current
     # saturating there is a limit cycle (the loop's instability held by the driver)
     chatter = float(np.mean(run.saturated[after, j])) if after.any() else 0.0
@@ -311,6 +331,13 @@ def joint_figures(run: FlexRun, j: int) -> JointFigures:
 def run_figures(run: FlexRun) -> list[JointFigures]:
     """:func:`joint_figures` of every joint of the run."""
     return [joint_figures(run, j) for j in range(len(run.joints))]
+
+
+def encoder_steps(joints) -> list[float]:
+    """Each joint's encoder count at the link, 2π/(N η) [rad], from the records."""
+    recs = load_actuators(joints=list(joints))
+    return [2.0 * math.pi / (recs[j].encoder_counts_per_rev * recs[j].gear_ratio)
+            for j in joints]
 
 
 def resonance_of(joints) -> dict[str, float]:
