@@ -89,22 +89,31 @@ def _limits():
 
 # --- strategies -----------------------------------------------------------------------------
 
+# The draws below build their strategies through these memoised constructors (and the
+# composites are memoised too): hypothesis caches strategies itself, but its lookup per draw
+# cost a third of the run. Same strategies, so the same (derandomised) inputs.
+integers = lru_cache(maxsize=None)(st.integers)
+floats = lru_cache(maxsize=None)(st.floats)
+BOOLEANS = st.booleans()
+NONFINITE = st.sampled_from([math.nan, math.inf, -math.inf])
 WILD = st.floats(allow_nan=True, allow_infinity=True)
 SPECIAL = st.sampled_from([math.nan, math.inf, -math.inf, 1.7976931348623157e308,
                            -1.7976931348623157e308, 5e-324, -0.0, 1e300, -1e300])
+WILD_OR_SPECIAL = st.one_of(WILD, SPECIAL)
 
 
+@lru_cache(maxsize=None)
 @st.composite
 def values(draw, extreme: bool):
     """A float for a set-point field: mostly plausible, sometimes huge or non-finite."""
-    kind = draw(st.integers(0, 19))
+    kind = draw(integers(0, 19))
     if kind < 16:
-        return draw(st.floats(-5.0, 5.0))
+        return draw(floats(-5.0, 5.0))
     if kind < 18:
-        return draw(st.floats(-SANE, SANE))
+        return draw(floats(-SANE, SANE))
     if extreme:
-        return draw(st.one_of(WILD, SPECIAL))
-    return draw(st.sampled_from([math.nan, math.inf, -math.inf]))
+        return draw(WILD_OR_SPECIAL)
+    return draw(NONFINITE)
 
 
 @dataclass(frozen=True)
@@ -119,45 +128,51 @@ class MsgSpec:
 
 def _point(draw, extreme: bool, clean: bool) -> dict:
     if clean:
-        v = st.floats(-5.0, 5.0)
+        v = floats(-5.0, 5.0)
         return {'positions': [draw(v)],
-                **{k: [draw(v)] if draw(st.booleans()) else []
+                **{k: [draw(v)] if draw(BOOLEANS) else []
                    for k in ('velocities', 'accelerations', 'effort')}}
-    lens = [1 if draw(st.integers(0, 3)) else draw(st.integers(0, 3)) for _ in range(4)]
+    lens = [1 if draw(integers(0, 3)) else draw(integers(0, 3)) for _ in range(4)]
     v = values(extreme)
     return {k: [draw(v) for _ in range(n)]
             for k, n in zip(('positions', 'velocities', 'accelerations', 'effort'), lens)}
 
 
+@lru_cache(maxsize=None)
+def _bad_names(joint: str):
+    return st.lists(st.one_of(
+        st.sampled_from(ALL_JOINTS), st.sampled_from(['', joint.upper(), joint + ' ']),
+        st.text(st.characters(blacklist_categories=('Cs',)), max_size=12)), max_size=3)
+
+
+@lru_cache(maxsize=None)
 @st.composite
 def msg_specs(draw, joint: str, extreme: bool) -> MsgSpec:
     """60 % well-formed set-points (the stream a healthy master sends, with jittered stamps
     and validities), 40 % with random faults in names, counts, values or validity."""
-    clean = draw(st.integers(0, 9)) < 6
-    if clean or draw(st.integers(0, 3)):
+    clean = draw(integers(0, 9)) < 6
+    if clean or draw(integers(0, 3)):
         names = (joint,)
     else:
-        names = tuple(draw(st.lists(st.one_of(
-            st.sampled_from(ALL_JOINTS), st.sampled_from(['', joint.upper(), joint + ' ']),
-            st.text(st.characters(blacklist_categories=('Cs',)), max_size=12)), max_size=3)))
-    n_points = 1 if clean or draw(st.integers(0, 3)) else draw(st.integers(0, 3))
+        names = tuple(draw(_bad_names(joint)))
+    n_points = 1 if clean or draw(integers(0, 3)) else draw(integers(0, 3))
     points = tuple(_point(draw, extreme, clean) for _ in range(n_points))
-    kind = draw(st.integers(0, 9))
+    kind = draw(integers(0, 9))
     if kind < 7:
         offset = 0
     elif kind < 9:
-        offset = draw(st.integers(-300, 300)) * TICK_NS
+        offset = draw(integers(-300, 300)) * TICK_NS
     else:
-        offset = draw(st.integers(-T0_NS, 3 * NS_PER_S))
-    validity_kind = draw(st.integers(0, 9))
+        offset = draw(integers(-T0_NS, 3 * NS_PER_S))
+    validity_kind = draw(integers(0, 9))
     if validity_kind < 7:
         validity = (0, 5_000_000)
     elif clean:
-        validity = (draw(st.integers(0, 2)), draw(st.integers(1, 999_999_999)))
+        validity = (draw(integers(0, 2)), draw(integers(1, 999_999_999)))
     elif validity_kind < 9 or not extreme:
-        validity = (draw(st.integers(-2, 2)), draw(st.integers(0, 1_500_000_000)))
+        validity = (draw(integers(-2, 2)), draw(integers(0, 1_500_000_000)))
     else:
-        validity = (draw(st.integers(*INT32)), draw(st.integers(*UINT32)))
+        validity = (draw(integers(*INT32)), draw(integers(*UINT32)))
     return MsgSpec(names, points, offset, validity)
 
 
@@ -174,19 +189,22 @@ class StepSpec:
     enable: bool            # the master re-enables the servo (clears a latched brake)
 
 
+GAPS = st.sampled_from([3, 50, 120, 350])
+
+
+@lru_cache(maxsize=None)
 @st.composite
 def step_specs(draw, joint: str, extreme: bool) -> StepSpec:
     lim = _limits()[joint]
-    gap = 0 if draw(st.integers(0, 9)) else draw(st.sampled_from([3, 50, 120, 350]))
-    q = draw(st.floats(lim.lower_rad - 0.3, lim.upper_rad + 0.3))
-    v = draw(st.floats(-1.3 * lim.velocity_rad_s, 1.3 * lim.velocity_rad_s))
+    gap = 0 if draw(integers(0, 9)) else draw(GAPS)
+    q = draw(floats(lim.lower_rad - 0.3, lim.upper_rad + 0.3))
+    v = draw(floats(-1.3 * lim.velocity_rad_s, 1.3 * lim.velocity_rad_s))
     fault = None
-    if not draw(st.integers(0, 14)):
-        fault = draw(st.one_of(WILD, SPECIAL) if extreme else
-                     st.sampled_from([math.nan, math.inf, -math.inf]))
-    ticks = 5 if draw(st.integers(0, 3)) else draw(st.integers(1, 20))  # 1 kHz / 200 Hz
+    if not draw(integers(0, 14)):
+        fault = draw(WILD_OR_SPECIAL if extreme else NONFINITE)
+    ticks = 5 if draw(integers(0, 3)) else draw(integers(1, 20))  # 1 kHz / 200 Hz
     return StepSpec(draw(msg_specs(joint, extreme)), gap, ticks, q, v, fault,
-                    not draw(st.integers(0, 19)))
+                    not draw(integers(0, 19)))
 
 
 def scenarios(extreme: bool):
@@ -454,47 +472,51 @@ def _servo_property_extreme(scenario) -> None:
 DRIVEN = leg_joints('right')
 
 
+DRIVEN_NAMES = st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True)
+ANY_NAMES = st.one_of(
+    st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True),
+    st.lists(st.one_of(st.sampled_from(ALL_JOINTS), st.text(max_size=8)), max_size=4))
+
+
 @st.composite
 def trajectory_msgs(draw):
     """Half well-formed trajectories (driven joints, increasing times, positions within the
     limits, bounded velocities/accelerations), half with random faults anywhere."""
     lim = _limits()
-    clean = draw(st.booleans())
+    clean = draw(BOOLEANS)
     if clean:
-        names = draw(st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True))
+        names = draw(DRIVEN_NAMES)
     else:
-        names = draw(st.one_of(
-            st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True),
-            st.lists(st.one_of(st.sampled_from(ALL_JOINTS), st.text(max_size=8)), max_size=4)))
+        names = draw(ANY_NAMES)
     n = len(names)
     msg = JointTrajectory()
     msg.joint_names = list(names)
     t_ns = 0
 
     def vals(kind: str) -> list[float]:
-        size = n if clean or draw(st.integers(0, 9)) else draw(st.integers(0, n + 1))
+        size = n if clean or draw(integers(0, 9)) else draw(integers(0, n + 1))
         out = []
         for i in range(size):
             name = names[i] if i < n else None
-            if name in lim and (clean or draw(st.integers(0, 4))):
+            if name in lim and (clean or draw(integers(0, 4))):
                 bound = {'velocities': lim[name].velocity_rad_s, 'accelerations': 50.0}
-                out.append(draw(st.floats(lim[name].lower_rad, lim[name].upper_rad)
+                out.append(draw(floats(lim[name].lower_rad, lim[name].upper_rad)
                                 if kind == 'positions' else
-                                st.floats(-bound[kind], bound[kind])))
+                                floats(-bound[kind], bound[kind])))
             else:
                 out.append(draw(values(extreme=True)))
         return out
 
-    for _ in range(draw(st.integers(1 if clean else 0, 5))):
-        if clean or draw(st.integers(0, 9)):
-            t_ns += draw(st.integers(1 if not clean else 50_000_000, 2 * NS_PER_S))
+    for _ in range(draw(integers(1 if clean else 0, 5))):
+        if clean or draw(integers(0, 9)):
+            t_ns += draw(integers(1 if not clean else 50_000_000, 2 * NS_PER_S))
             sec, nsec = t_ns // NS_PER_S, t_ns % NS_PER_S
         else:
-            sec, nsec = draw(st.integers(*INT32)), draw(st.integers(*UINT32))
+            sec, nsec = draw(integers(*INT32)), draw(integers(*UINT32))
         point = JointTrajectoryPoint(
             positions=vals('positions'),
-            velocities=vals('velocities') if draw(st.booleans()) else [],
-            accelerations=vals('accelerations') if draw(st.booleans()) else [])
+            velocities=vals('velocities') if draw(BOOLEANS) else [],
+            accelerations=vals('accelerations') if draw(BOOLEANS) else [])
         point.time_from_start = Duration(sec=sec, nanosec=nsec)
         msg.points.append(point)
     return deserialize_message(serialize_message(msg), JointTrajectory)
