@@ -6,6 +6,7 @@ keeps every stated limit (points, duration, shortest segment, velocity, exactly)
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -26,19 +27,28 @@ INT32, UINT32 = (-2 ** 31, 2 ** 31 - 1), (0, 2 ** 32 - 1)
 STEPS_NS = st.one_of(st.integers(0, 3_000_000), st.integers(1_000_000, 2_000_000_000),
                      st.integers(-10 ** 9, 10 ** 18))
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
+# The draws build their strategies through memoised constructors (and the composite is
+# memoised too): the same strategies hypothesis would return from its own cache, whose
+# per-draw lookup was most of the test's time; the (derandomised) inputs stay the same.
+integers = lru_cache(maxsize=None)(st.integers)
+floats = lru_cache(maxsize=None)(st.floats)
+BOOLEANS = st.booleans()
+DRIVEN_NAMES = st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True)
+ANY_NAMES = st.lists(st.one_of(st.sampled_from(ALL_JOINTS), st.text(max_size=6)), max_size=3)
 
 
+@lru_cache(maxsize=None)
 @st.composite
 def numbers(draw, joint: str | None, kind: str, clean: bool) -> float:
     """In range when ``clean`` (so messages get through to the plan), else mostly."""
-    if joint in LIMITS and (clean or draw(st.integers(0, 5))):
+    if joint in LIMITS and (clean or draw(integers(0, 5))):
         lim = LIMITS[joint]
         if kind == 'positions':
             mid = 0.5 * (lim.lower_rad + lim.upper_rad)
-            return draw(st.floats(lim.lower_rad, lim.upper_rad) if draw(st.booleans())
-                        else st.floats(mid - 0.05, mid + 0.05))
-        return draw(st.floats(-2 * lim.velocity_rad_s, 2 * lim.velocity_rad_s)
-                    if kind == 'velocities' else st.floats(-1e4, 1e4))
+            return draw(floats(lim.lower_rad, lim.upper_rad) if draw(BOOLEANS)
+                        else floats(mid - 0.05, mid + 0.05))
+        return draw(floats(-2 * lim.velocity_rad_s, 2 * lim.velocity_rad_s)
+                    if kind == 'velocities' else floats(-1e4, 1e4))
     return draw(ANY_FLOAT)
 
 
@@ -46,29 +56,26 @@ def numbers(draw, joint: str | None, kind: str, clean: bool) -> float:
 def trajectories(draw) -> JointTrajectory:
     """Half well-formed (driven joints, values in range, steps of 1 ms to 2 s), half with
     faults anywhere; some as long as allowed, or one point longer (repeated points)."""
-    clean = draw(st.booleans())
-    names = draw(st.lists(st.sampled_from(DRIVEN), min_size=1, max_size=5, unique=True)
-                 if clean or draw(st.booleans()) else
-                 st.lists(st.one_of(st.sampled_from(ALL_JOINTS), st.text(max_size=6)),
-                          max_size=3))
+    clean = draw(BOOLEANS)
+    names = draw(DRIVEN_NAMES if clean or draw(BOOLEANS) else ANY_NAMES)
     msg = JointTrajectory(joint_names=list(names))
     n_points = draw(st.one_of(st.integers(1 if clean else 0, 6), st.sampled_from(
         [tasks.MAX_POINTS, tasks.MAX_POINTS + 1])))
     drawn = min(n_points, 6)  # a long message repeats its drawn points, shifted in time
-    kinds = {k: draw(st.booleans()) for k in ('velocities', 'accelerations')}
+    kinds = {k: draw(BOOLEANS) for k in ('velocities', 'accelerations')}
     t_ns, pattern = 0, []
     for _ in range(drawn):
         if clean:
-            t_ns += draw(st.integers(1_000_000, 2_000_000_000))
+            t_ns += draw(integers(1_000_000, 2_000_000_000))
             sec, nsec = divmod(t_ns, 1_000_000_000)
-        elif draw(st.integers(0, 9)):
+        elif draw(integers(0, 9)):
             t_ns += draw(STEPS_NS)
             sec, nsec = divmod(t_ns, 1_000_000_000)
             sec = min(max(sec, INT32[0]), INT32[1])
         else:
-            sec, nsec = draw(st.integers(*INT32)), draw(st.integers(*UINT32))
-        size = (len(names) if clean or draw(st.integers(0, 9))
-                else draw(st.integers(0, len(names) + 1)))
+            sec, nsec = draw(integers(*INT32)), draw(integers(*UINT32))
+        size = (len(names) if clean or draw(integers(0, 9))
+                else draw(integers(0, len(names) + 1)))
         point = {'sec': sec, 'nsec': nsec}
         for kind in ('positions', 'velocities', 'accelerations'):
             if kind == 'positions' or kinds[kind]:
