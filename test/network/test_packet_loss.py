@@ -35,10 +35,17 @@ a 1 s lease, so that a busy machine alone does not stop them.
 
 The RMS ratios are printed (``-s``) for the closing note. Every iptables rule and namespace
 is removed whatever happens.
+
+The three lockstep runs take two beds of their own (two more namespaces and veths, so no
+datagram, rule or counter is shared): the 20 % run, which mostly waits for its re-sends, on
+one while the lossless and the 5 % runs go one after the other on the second. Lockstep is
+bit-identical whatever the load, which is what is asserted of it; the real-time runs, whose
+outcome depends on the machine, still run alone, one after the other, after them.
 """
 from __future__ import annotations
 
 import signal
+import threading
 
 import numpy as np
 import pytest
@@ -54,12 +61,11 @@ LOSSES = (0.05, 0.20)
 LEASE = {role: {'liveliness_lease_s': 1.0} for role in ('master', 'slave', 'sim')}
 
 
-@pytest.fixture(scope='module')
-def hosts():
+def _bed(salt: int):
     reason = netns_available() or iptables_available()
     if reason:
         pytest.skip(f'packet-loss test bed unavailable: {reason}')
-    bed = TwoHosts(salt=1).open()
+    bed = TwoHosts(salt=salt).open()
     try:
         yield bed
     finally:
@@ -68,20 +74,61 @@ def hosts():
 
 
 @pytest.fixture(scope='module')
-def loss_runs(hosts, tmp_path_factory):
-    """Runs on demand, cached: (clock_mode, loss) -> LossRun."""
+def hosts():
+    yield from _bed(1)
+
+
+@pytest.fixture(scope='module')
+def second_hosts():
+    """A second, separate bed (its own namespaces, veth and rules) for the lockstep runs."""
+    yield from _bed(3)
+
+
+def _run(hosts: TwoHosts, clock_mode: str, loss: float, tmp) -> LossRun:
+    res = run_with_loss(hosts, clock_mode, loss, tmp, LEASE)
+    assert not any(hosts.rules(ns) for ns in (hosts.ns_a, hosts.ns_b))
+    print(f'\n[{clock_mode} {loss:.0%}] finished={res.run.master_finished} '
+          f'timed_out={res.run.timed_out} wall={res.run.wall_s:.1f} s '
+          f'dropped={res.dropped} packets, steps={len(res.q)}, '
+          f'tracking={res.tracking}')
+    return res
+
+
+@pytest.fixture(scope='module')
+def loss_runs(hosts, second_hosts, tmp_path_factory):
+    """Runs on demand, cached: (clock_mode, loss) -> LossRun. The first lockstep one asked
+    for makes all three: the highest loss on ``hosts`` while the others run on
+    ``second_hosts`` (see the module docstring)."""
     tmp = tmp_path_factory.mktemp('packet_loss')
     cache: dict = {}
+
+    def lockstep_runs() -> None:
+        others: dict = {}
+
+        def rest() -> None:
+            try:
+                for loss in (0.0, *LOSSES[:-1]):
+                    others[('lockstep', loss)] = _run(second_hosts, 'lockstep', loss, tmp)
+            except BaseException as err:  # raised below, in the test that asked
+                others['error'] = err
+
+        thread = threading.Thread(target=rest, name='lockstep-runs')
+        thread.start()
+        try:
+            cache[('lockstep', LOSSES[-1])] = _run(hosts, 'lockstep', LOSSES[-1], tmp)
+        finally:
+            thread.join()
+        if 'error' in others:
+            raise others['error']
+        cache.update(others)
 
     def get(clock_mode: str, loss: float) -> LossRun:
         key = (clock_mode, loss)
         if key not in cache:
-            res = cache[key] = run_with_loss(hosts, clock_mode, loss, tmp, LEASE)
-            assert not any(hosts.rules(ns) for ns in (hosts.ns_a, hosts.ns_b))
-            print(f'\n[{clock_mode} {loss:.0%}] finished={res.run.master_finished} '
-                  f'timed_out={res.run.timed_out} wall={res.run.wall_s:.1f} s '
-                  f'dropped={res.dropped} packets, steps={len(res.q)}, '
-                  f'tracking={res.tracking}')
+            if clock_mode == 'lockstep':
+                lockstep_runs()
+            else:
+                cache[key] = _run(hosts, clock_mode, loss, tmp)
         return cache[key]
 
     return get
