@@ -15,11 +15,14 @@ Namespaces, veths and processes are removed whatever happens (fixture finalizers
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from lower_body_bringup.netns import TwoHosts, netns_available, run_stack
 from lower_body_bringup.report import read_joint_states, read_recording
 from lower_body_bringup.stack import StackSpec
+from lower_body_runtime.dds_profile import use_stack_dds_profile
 
 from ..support.stack_runs import run_inprocess_recorded
 
@@ -43,11 +46,30 @@ def hosts():
 
 @pytest.fixture(scope='module')
 def runs(hosts, tmp_path_factory):
+    """The single-host run (in this process, on this host's loopback) goes in a thread while
+    the multi-host one runs in the namespaces: two separate networks, each run lockstep
+    (bit-identical whatever the load), so neither waits for the other."""
     tmp = tmp_path_factory.mktemp('multihost')
-    single = run_inprocess_recorded(tmp, 'single', duration_s=DURATION_S)
+    use_stack_dds_profile()  # what the in-process run sets, before either starts, as before
+    out: dict = {}
+
+    def single_host() -> None:
+        try:
+            out['single'] = run_inprocess_recorded(tmp, 'single', duration_s=DURATION_S)
+        except BaseException as err:  # raised below
+            out['error'] = err
+
+    thread = threading.Thread(target=single_host, name='single-host')
+    thread.start()
     path = tmp / 'multihost.mcap'
-    multi = run_stack(hosts, StackSpec(record=str(path), duration_s=DURATION_S),
-                      tmp / 'multihost', timeout_s=300)
+    try:
+        multi = run_stack(hosts, StackSpec(record=str(path), duration_s=DURATION_S),
+                          tmp / 'multihost', timeout_s=300)
+    finally:
+        thread.join()
+    if 'error' in out:
+        raise out['error']
+    single = out['single']
     print(f'multi-host run: {multi.wall_s:.1f} s wall, veth a rx/tx '
           f'{multi.crossed_bytes("a")}, b rx/tx {multi.crossed_bytes("b")}')
     return single, multi, read_recording(path), read_joint_states(path)
