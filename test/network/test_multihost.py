@@ -9,7 +9,8 @@ master/sim and the slaves crosses the veth. Asserts:
 * the joint positions and velocities of every recorded step are IDENTICAL (np.array_equal)
   to the single-host, in-process run of the same spec;
 * with the veth down the stack cannot start (the sim waits for the slaves' subscriptions and
-  never publishes step 0): nothing crosses by any other path.
+  never publishes step 0): nothing crosses by any other path. This control runs on a second
+  bed, made the same way, while the two runs above go on the first.
 
 Namespaces, veths and processes are removed whatever happens (fixture finalizers).
 """
@@ -22,7 +23,6 @@ import pytest
 from lower_body_bringup.netns import TwoHosts, netns_available, run_stack
 from lower_body_bringup.report import read_joint_states, read_recording
 from lower_body_bringup.stack import StackSpec
-from lower_body_runtime.dds_profile import use_stack_dds_profile
 
 from ..support.stack_runs import run_inprocess_recorded
 
@@ -31,12 +31,11 @@ DURATION_S = 1.0
 MIN_CROSSED_BYTES = 1_000_000
 
 
-@pytest.fixture(scope='module')
-def hosts():
+def _bed(salt: int):
     reason = netns_available()
     if reason:
         pytest.skip(f'network namespaces unavailable: {reason}')
-    bed = TwoHosts().open()
+    bed = TwoHosts(salt=salt).open()
     try:
         yield bed
     finally:
@@ -45,34 +44,64 @@ def hosts():
 
 
 @pytest.fixture(scope='module')
-def runs(hosts, tmp_path_factory):
-    """The single-host run (in this process, on this host's loopback) goes in a thread while
-    the multi-host one runs in the namespaces: two separate networks, each run lockstep
-    (bit-identical whatever the load), so neither waits for the other."""
-    tmp = tmp_path_factory.mktemp('multihost')
-    use_stack_dds_profile()  # what the in-process run sets, before either starts, as before
-    out: dict = {}
+def hosts():
+    yield from _bed(0)
 
-    def single_host() -> None:
-        try:
-            out['single'] = run_inprocess_recorded(tmp, 'single', duration_s=DURATION_S)
-        except BaseException as err:  # raised below
-            out['error'] = err
 
-    thread = threading.Thread(target=single_host, name='single-host')
-    thread.start()
-    path = tmp / 'multihost.mcap'
+@pytest.fixture(scope='module')
+def down_hosts():
+    """A second bed, made as the first (its own namespaces and veth), for the control."""
+    yield from _bed(2)
+
+
+def _veth_down_run(hosts: TwoHosts, folder):
+    """The stack on ``hosts`` with both veth ends down, for 10 s (well past discovery across
+    the link); (run, joint states the recorder got)."""
+    path = folder / 'down.mcap'
+    hosts.set_link(False)
     try:
+        run = run_stack(hosts, StackSpec(record=str(path), duration_s=DURATION_S),
+                        folder / 'down', timeout_s=10)
+    finally:
+        hosts.set_link(True)
+    return run, read_joint_states(path)
+
+
+@pytest.fixture(scope='module')
+def all_runs(hosts, down_hosts, tmp_path_factory):
+    """The single-host and the multi-host run, one after the other, while the veth-down
+    control runs on the second bed: it mostly waits (its nodes never discover each other),
+    and its bed shares nothing with the first (other namespaces, veth and /30; UDPv4 only,
+    so no shared memory), nor with this host's loopback, where the in-process run goes."""
+    tmp = tmp_path_factory.mktemp('multihost')
+    down: dict = {}
+
+    def control() -> None:
+        try:
+            down['run'] = _veth_down_run(down_hosts, tmp)
+        except BaseException as err:  # raised below
+            down['error'] = err
+
+    thread = threading.Thread(target=control, name='veth-down')
+    thread.start()
+    try:
+        single = run_inprocess_recorded(tmp, 'single', duration_s=DURATION_S)
+        path = tmp / 'multihost.mcap'
         multi = run_stack(hosts, StackSpec(record=str(path), duration_s=DURATION_S),
                           tmp / 'multihost', timeout_s=300)
     finally:
         thread.join()
-    if 'error' in out:
-        raise out['error']
-    single = out['single']
+    if 'error' in down:
+        raise down['error']
     print(f'multi-host run: {multi.wall_s:.1f} s wall, veth a rx/tx '
           f'{multi.crossed_bytes("a")}, b rx/tx {multi.crossed_bytes("b")}')
-    return single, multi, read_recording(path), read_joint_states(path)
+    return {'runs': (single, multi, read_recording(path), read_joint_states(path)),
+            'down': down['run']}
+
+
+@pytest.fixture(scope='module')
+def runs(all_runs):
+    return all_runs['runs']
 
 
 def test_multihost_run_completes_and_every_node_exits_cleanly(runs):
@@ -114,16 +143,10 @@ def test_multihost_lockstep_is_identical_to_the_single_host_run(runs):
             joint
 
 
-def test_with_the_veth_down_nothing_crosses(hosts, runs, tmp_path):
+def test_with_the_veth_down_nothing_crosses(all_runs):
     """Control: the only path between the hosts is the veth (no shared memory, no lo)."""
-    path = tmp_path / 'down.mcap'
-    hosts.set_link(False)
-    try:
-        run = run_stack(hosts, StackSpec(record=str(path), duration_s=DURATION_S),
-                        tmp_path / 'down', timeout_s=10)  # well past discovery across the link
-    finally:
-        hosts.set_link(True)
+    run, (t, _q, _v, _names) = all_runs['down']
     assert run.timed_out and not run.master_finished
-    assert len(read_joint_states(path)[0]) == 0, 'the sim started without the slaves'
+    assert len(t) == 0, 'the sim started without the slaves'
     assert all(code in (0, None) or code < 0 or code == 130 for code in run.codes.values()), \
         run.codes
