@@ -23,6 +23,7 @@ import pytest
 from lower_body_bringup.netns import TwoHosts, netns_available, run_stack
 from lower_body_bringup.report import read_joint_states, read_recording
 from lower_body_bringup.stack import StackSpec
+from lower_body_runtime.dds_profile import use_stack_dds_profile
 
 from ..support.stack_runs import run_inprocess_recorded
 
@@ -74,6 +75,9 @@ def all_runs(hosts, down_hosts, tmp_path_factory):
     and its bed shares nothing with the first (other namespaces, veth and /30; UDPv4 only,
     so no shared memory), nor with this host's loopback, where the in-process run goes."""
     tmp = tmp_path_factory.mktemp('multihost')
+    # What the in-process run sets in os.environ, set before the control's nodes copy it (as
+    # when the control came after it), not while they do.
+    use_stack_dds_profile()
     down: dict = {}
 
     def control() -> None:
