@@ -453,6 +453,14 @@ else:  # a reader: every sample it gets, until 1.5 s without one after the first
         if len(got) > n:
             last = time.monotonic()
     print(json.dumps({'got': len(got)}))
+# What was measured is out. Fast DDS 2.14 can stay stuck deleting a participant (seen here:
+# a reader that had printed its count and never exited): the nodes' own teardown deadline
+# ends the probe then, with exit code 0, instead of the test's 120 s timeout.
+sys.stdout.flush()
+from lower_body_runtime.node_process import teardown_deadline
+with teardown_deadline(10.0, 0, 'mc_probe_' + role):
+    node.destroy_node()
+    rclpy.shutdown()
 """
 
 
