@@ -268,6 +268,33 @@ def test_killed_slave_is_detected_braked_and_the_leg_stays_put(tmp_path):
     assert np.all(excursion_deg < 3.0), story
 
 
+class SimClock:
+    """The sim's /clock as a node of the test hears it."""
+
+    def __init__(self, node):
+        from lower_body_runtime import qos
+        from rosgraph_msgs.msg import Clock
+
+        self.sim_s = -1.0
+        node.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.CLOCK)
+
+    def _on_clock(self, msg) -> None:
+        self.sim_s = max(self.sim_s, msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def wait_for(self, executor, t_s: float, timeout_s: float) -> float:
+        """Spin until the sim time heard reaches ``t_s`` [s]; the last one heard."""
+        end = time.monotonic() + timeout_s
+        while self.sim_s < t_s and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        return self.sim_s
+
+
+#: How long the master stays frozen, in sim time [s]: the slaves' watchdog runs on it, and
+#: hold (0.1 s after the last set-point expired) and brake (0.2 s later) must both fall in
+#: the 0.4 s checked below, however fast the machine steps the sim.
+FROZEN_SIM_S = 1.0
+
+
 def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
     launcher, log, path = start(tmp_path, 'freeze_master')
     master = child(launcher, 'master')
@@ -276,10 +303,15 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
     node = rclpy.create_node('fault_test', context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    clock = SimClock(node)
     try:
+        assert clock.wait_for(executor, 0.0, 30) >= 0.0, 'no /clock heard in 30 s'
         t_stop = time.time()
         master.process.send_signal(signal.SIGSTOP)
-        time.sleep(3.0)  # > 0.4 s of sim time even at a real-time factor of 0.15
+        frozen_at = clock.sim_s
+        reached = clock.wait_for(executor, frozen_at + FROZEN_SIM_S, 120)
+        assert reached >= frozen_at + FROZEN_SIM_S, (
+            f'sim time {reached:.3f} s after 120 s frozen at {frozen_at:.3f} s')
         t_cont = time.time()
         master.process.send_signal(signal.SIGCONT)
         client = node.create_client(Trigger, topics.MASTER_ENABLE)
