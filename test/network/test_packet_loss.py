@@ -36,11 +36,12 @@ a 1 s lease, so that a busy machine alone does not stop them.
 The RMS ratios are printed (``-s``) for the closing note. Every iptables rule and namespace
 is removed whatever happens.
 
-The three lockstep runs take two beds of their own (two more namespaces and veths, so no
-datagram, rule or counter is shared): the 20 % run, which mostly waits for its re-sends, on
-one while the lossless and the 5 % runs go one after the other on the second. Lockstep is
-bit-identical whatever the load, which is what is asserted of it; the real-time runs, whose
-outcome depends on the machine, still run alone, one after the other, after them.
+The runs take two beds (two pairs of namespaces and veths, so no datagram, rule or counter
+is shared): the 20 % lockstep run, which mostly waits for its re-sends, on one while the
+others go one after the other on the second, except the lossless real-time run, the only
+one whose assertions need the machine to keep up (it must finish, with >= 90 % of its
+steps), which runs alone afterwards. Lockstep is bit-identical whatever the load, which is
+what is asserted of it; a lossy real-time run passes by completing or by stopping safely.
 """
 from __future__ import annotations
 
@@ -94,28 +95,33 @@ def _run(hosts: TwoHosts, clock_mode: str, loss: float, tmp) -> LossRun:
     return res
 
 
+#: Run on the second bed, one after the other, while the 20 % lockstep run goes on the first.
+BESIDE = (('lockstep', 0.0), ('lockstep', LOSSES[0]), ('realtime', LOSSES[0]),
+          ('realtime', LOSSES[1]))
+
+
 @pytest.fixture(scope='module')
 def loss_runs(hosts, second_hosts, tmp_path_factory):
-    """Runs on demand, cached: (clock_mode, loss) -> LossRun. The first lockstep one asked
-    for makes all three: the highest loss on ``hosts`` while the others run on
-    ``second_hosts`` (see the module docstring)."""
+    """Runs on demand, cached: (clock_mode, loss) -> LossRun. The first one asked for, but
+    the lossless real-time run, makes the 20 % lockstep run on ``hosts`` and the
+    :data:`BESIDE` ones on ``second_hosts`` meanwhile (see the module docstring)."""
     tmp = tmp_path_factory.mktemp('packet_loss')
     cache: dict = {}
 
-    def lockstep_runs() -> None:
+    def side_by_side() -> None:
         others: dict = {}
 
         def rest() -> None:
             try:
-                for loss in (0.0, *LOSSES[:-1]):
-                    others[('lockstep', loss)] = _run(second_hosts, 'lockstep', loss, tmp)
+                for clock_mode, loss in BESIDE:
+                    others[clock_mode, loss] = _run(second_hosts, clock_mode, loss, tmp)
             except BaseException as err:  # raised below, in the test that asked
                 others['error'] = err
 
-        thread = threading.Thread(target=rest, name='lockstep-runs')
+        thread = threading.Thread(target=rest, name='beside-runs')
         thread.start()
         try:
-            cache[('lockstep', LOSSES[-1])] = _run(hosts, 'lockstep', LOSSES[-1], tmp)
+            cache['lockstep', LOSSES[-1]] = _run(hosts, 'lockstep', LOSSES[-1], tmp)
         finally:
             thread.join()
         if 'error' in others:
@@ -125,10 +131,10 @@ def loss_runs(hosts, second_hosts, tmp_path_factory):
     def get(clock_mode: str, loss: float) -> LossRun:
         key = (clock_mode, loss)
         if key not in cache:
-            if clock_mode == 'lockstep':
-                lockstep_runs()
-            else:
+            if key == ('realtime', 0.0):
                 cache[key] = _run(hosts, clock_mode, loss, tmp)
+            else:
+                side_by_side()
         return cache[key]
 
     return get
