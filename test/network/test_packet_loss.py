@@ -35,10 +35,18 @@ a 1 s lease, so that a busy machine alone does not stop them.
 
 The RMS ratios are printed (``-s``) for the closing note. Every iptables rule and namespace
 is removed whatever happens.
+
+The runs take two beds (two pairs of namespaces and veths, so no datagram, rule or counter
+is shared): the 20 % lockstep run, which mostly waits for its re-sends, on one while the
+others go one after the other on the second, except the lossless real-time run, the only
+one whose assertions need the machine to keep up (it must finish, with >= 90 % of its
+steps), which runs alone afterwards. Lockstep is bit-identical whatever the load, which is
+what is asserted of it; a lossy real-time run passes by completing or by stopping safely.
 """
 from __future__ import annotations
 
 import signal
+import threading
 
 import numpy as np
 import pytest
@@ -54,12 +62,11 @@ LOSSES = (0.05, 0.20)
 LEASE = {role: {'liveliness_lease_s': 1.0} for role in ('master', 'slave', 'sim')}
 
 
-@pytest.fixture(scope='module')
-def hosts():
+def _bed(salt: int):
     reason = netns_available() or iptables_available()
     if reason:
         pytest.skip(f'packet-loss test bed unavailable: {reason}')
-    bed = TwoHosts(salt=1).open()
+    bed = TwoHosts(salt=salt).open()
     try:
         yield bed
     finally:
@@ -68,20 +75,66 @@ def hosts():
 
 
 @pytest.fixture(scope='module')
-def loss_runs(hosts, tmp_path_factory):
-    """Runs on demand, cached: (clock_mode, loss) -> LossRun."""
+def hosts():
+    yield from _bed(1)
+
+
+@pytest.fixture(scope='module')
+def second_hosts():
+    """A second, separate bed (its own namespaces, veth and rules) for the lockstep runs."""
+    yield from _bed(3)
+
+
+def _run(hosts: TwoHosts, clock_mode: str, loss: float, tmp) -> LossRun:
+    res = run_with_loss(hosts, clock_mode, loss, tmp, LEASE)
+    assert not any(hosts.rules(ns) for ns in (hosts.ns_a, hosts.ns_b))
+    print(f'\n[{clock_mode} {loss:.0%}] finished={res.run.master_finished} '
+          f'timed_out={res.run.timed_out} wall={res.run.wall_s:.1f} s '
+          f'dropped={res.dropped} packets, steps={len(res.q)}, '
+          f'tracking={res.tracking}')
+    return res
+
+
+#: Run on the second bed, one after the other, while the 20 % lockstep run goes on the first.
+BESIDE = (('lockstep', 0.0), ('lockstep', LOSSES[0]), ('realtime', LOSSES[0]),
+          ('realtime', LOSSES[1]))
+
+
+@pytest.fixture(scope='module')
+def loss_runs(hosts, second_hosts, tmp_path_factory):
+    """Runs on demand, cached: (clock_mode, loss) -> LossRun. The first one asked for, but
+    the lossless real-time run, makes the 20 % lockstep run on ``hosts`` and the
+    :data:`BESIDE` ones on ``second_hosts`` meanwhile (see the module docstring)."""
     tmp = tmp_path_factory.mktemp('packet_loss')
     cache: dict = {}
+
+    def side_by_side() -> None:
+        others: dict = {}
+
+        def rest() -> None:
+            try:
+                for clock_mode, loss in BESIDE:
+                    others[clock_mode, loss] = _run(second_hosts, clock_mode, loss, tmp)
+            except BaseException as err:  # raised below, in the test that asked
+                others['error'] = err
+
+        thread = threading.Thread(target=rest, name='beside-runs')
+        thread.start()
+        try:
+            cache['lockstep', LOSSES[-1]] = _run(hosts, 'lockstep', LOSSES[-1], tmp)
+        finally:
+            thread.join()
+        if 'error' in others:
+            raise others['error']
+        cache.update(others)
 
     def get(clock_mode: str, loss: float) -> LossRun:
         key = (clock_mode, loss)
         if key not in cache:
-            res = cache[key] = run_with_loss(hosts, clock_mode, loss, tmp, LEASE)
-            assert not any(hosts.rules(ns) for ns in (hosts.ns_a, hosts.ns_b))
-            print(f'\n[{clock_mode} {loss:.0%}] finished={res.run.master_finished} '
-                  f'timed_out={res.run.timed_out} wall={res.run.wall_s:.1f} s '
-                  f'dropped={res.dropped} packets, steps={len(res.q)}, '
-                  f'tracking={res.tracking}')
+            if key == ('realtime', 0.0):
+                cache[key] = _run(hosts, clock_mode, loss, tmp)
+            else:
+                side_by_side()
         return cache[key]
 
     return get
