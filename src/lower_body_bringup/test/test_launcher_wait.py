@@ -15,7 +15,10 @@ from lower_body_bringup.stack import NodeSpec, StackSpec
 
 
 def _child(role: str, name: str, seconds: float) -> Child:
-    cmd = [sys.executable, '-c', f'import time; time.sleep({seconds})']
+    # Python's own SIGINT handling even where the harness started the tests with SIGINT
+    # ignored (a background job): a node's process handles SIGINT itself (rclpy.init)
+    cmd = [sys.executable, '-c', 'import signal, time; '
+           f'signal.signal(signal.SIGINT, signal.default_int_handler); time.sleep({seconds})']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     reader = threading.Thread(target=proc.stdout.read, daemon=True)
     reader.start()
