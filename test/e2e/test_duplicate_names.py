@@ -116,7 +116,7 @@ def test_two_nodes_started_together_both_report_an_error_and_the_master_stops(co
     peer = rclpy.create_node('diag_listener', context=context)
     peer.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, qos.DIAGNOSTICS)
     start = time.time_ns()
-    twins = [Twin(start), Twin(start + 100_000_000)]  # 0.1 s apart: together
+    twins = [Twin(start), Twin(start + 20_000_000)]  # 20 ms apart: together
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     others = [rclpy.executors.SingleThreadedExecutor(context=t.context) for t in twins]
     try:

@@ -45,8 +45,10 @@ from std_msgs.msg import String
 #: Where every node announces its start (std_msgs/String, a JSON object: :class:`Claim`).
 CLAIMS_TOPIC = '/lower_body/node_starts'
 #: Two nodes of one name whose starts lie at most this far apart [s, wall clock] started
-#: together: neither is clearly the older one. The hosts' clocks must agree far better.
-TOGETHER_S = 0.5
+#: together: neither is clearly the older one. Well below a node's own start-up (its
+#: imports and construction take several tenths of a second), so a node started after
+#: another one announced is always the newcomer; the hosts' clocks must agree better.
+TOGETHER_S = 0.05
 #: How long after its start a node looks at the graph for an unannounced node of its
 #: name [s], and how often.
 GRAPH_CHECK_S = 1.0

@@ -47,7 +47,7 @@ def test_a_node_judges_only_claims_of_its_own_name_each_once_never_its_own():
 
 
 def test_two_starts_together_are_a_conflict_on_both_sides_until_the_graph_has_one_left():
-    a, b = claim('/master', 10.0, 'a'), claim('/master', 10.2, 'b')
+    a, b = claim('/master', 10.0, 'a'), claim('/master', 10.0 + TOGETHER_S / 2, 'b')
     books = {'a': Claims(a, TOGETHER_NS), 'b': Claims(b, TOGETHER_NS)}
     assert books['a'].hear(b) is Verdict.TOGETHER and books['b'].hear(a) is Verdict.TOGETHER
     for book in books.values():
@@ -59,7 +59,8 @@ def test_two_starts_together_are_a_conflict_on_both_sides_until_the_graph_has_on
 
 def test_a_bystander_sees_a_conflict_of_any_name():
     master = Claims(claim('/master', 1.0, 'm'), TOGETHER_NS)
-    for c in (claim('/lower_body_sim', 3.0, 'x'), claim('/lower_body_sim', 3.1, 'y')):
+    for c in (claim('/lower_body_sim', 3.0, 'x'),
+              claim('/lower_body_sim', 3.0 + TOGETHER_S / 2, 'y')):
         assert master.hear(c) is None
     assert set(master.conflicts) == {'/lower_body_sim'}
     # a slave restarted long after its predecessor (e.g. a respawn) is no conflict
