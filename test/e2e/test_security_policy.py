@@ -12,6 +12,7 @@ import xml.etree.ElementTree as ET
 import pytest
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import leg_joints
+from lower_body_runtime.duplicates import CLAIMS_TOPIC
 from lower_body_tools.cli.main import main
 
 pytestmark = pytest.mark.dds
@@ -89,6 +90,8 @@ def test_services_as_the_nodes_have_them(policy):
     every = {SIM, MASTER, RECORDER, *SLAVES.values()}
     assert allowed(policy, 'topics', 'publish', '/rosout') == every
     assert allowed(policy, 'topics', 'publish', topics.DIAGNOSTICS) == every
+    for rule in ('publish', 'subscribe'):  # every node's name claim, announced after a while
+        assert allowed(policy, 'topics', rule, CLAIMS_TOPIC) == every
 
 
 def test_output_file_without_a_recorder(tmp_path):

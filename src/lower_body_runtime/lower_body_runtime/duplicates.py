@@ -49,9 +49,12 @@ CLAIMS_TOPIC = '/lower_body/node_starts'
 #: imports and construction take several tenths of a second), so a node started after
 #: another one announced is always the newcomer; the hosts' clocks must agree better.
 TOGETHER_S = 0.05
+#: How long after its construction a node announces its start and starts hearing the
+#: others' [s]: after the stack's own topics had their start to be discovered.
+ANNOUNCE_AFTER_S = 1.0
 #: How long after its start a node looks at the graph for an unannounced node of its
 #: name [s], and how often.
-GRAPH_CHECK_S = 1.0
+GRAPH_CHECK_S = 2.0
 GRAPH_CHECK_PERIOD_S = 0.25
 #: How often a node in conflict reports it on /diagnostics and re-reads the graph [s].
 CONFLICT_PERIOD_S = 0.5
@@ -196,11 +199,20 @@ class DuplicateGuard:
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._started_s = time.monotonic()
         self._conflict_timer = None
-        self._pub = node.create_publisher(String, CLAIMS_TOPIC, qos.NAME_CLAIM_WRITER)
-        self._pub.publish(String(data=self.claims.own.encode()))
-        node.create_subscription(String, CLAIMS_TOPIC, self._on_claim, qos.NAME_CLAIM_READER)
+        self._pub = None
+        # The claims' endpoints a moment after the start: the stack's own topics are
+        # discovered first (their matching is what a lockstep start waits for).
+        self._announce_timer = node.create_timer(ANNOUNCE_AFTER_S, self._announce,
+                                                 clock=self._steady)
         self._graph_timer = node.create_timer(GRAPH_CHECK_PERIOD_S, self._check_graph,
                                               clock=self._steady)
+
+    def _announce(self) -> None:
+        self._announce_timer.cancel()
+        self._pub = self.node.create_publisher(String, CLAIMS_TOPIC, qos.NAME_CLAIM_WRITER)
+        self._pub.publish(String(data=self.claims.own.encode()))
+        self.node.create_subscription(String, CLAIMS_TOPIC, self._on_claim,
+                                      qos.NAME_CLAIM_READER)
 
     @property
     def own(self) -> Claim:
@@ -235,7 +247,7 @@ class DuplicateGuard:
         self.node.context.try_shutdown()
 
     def _check_graph(self) -> None:
-        """The first second: a node of our name in the graph that announced nothing."""
+        """After GRAPH_CHECK_S: a node of our name in the graph that announced nothing."""
         if time.monotonic() - self._started_s < GRAPH_CHECK_S:
             return
         self._graph_timer.cancel()

@@ -23,7 +23,7 @@ from lower_body_bringup.launcher import enclave
 from lower_body_bringup.stack import StackSpec
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import LowerBodyError
-from lower_body_runtime.duplicates import DuplicateGuard
+from lower_body_runtime.duplicates import CLAIMS_TOPIC, DuplicateGuard
 from lower_body_tools.security.policy import NodeAccess
 from rclpy.clock import Clock, ClockType
 
@@ -32,8 +32,10 @@ READ_TIMEOUT_S = 60.0
 #: How often the graph is checked for completeness [s, wall].
 POLL_PERIOD_S = 0.02
 #: Publishers a node creates only when it needs them, absent from a healthy graph: the
-#: name-claim guard's /diagnostics status, on a name conflict.
-ON_DEMAND_PUBLISHERS = (topics.DIAGNOSTICS,)
+#: name-claim guard's /diagnostics status, on a name conflict; and what the guard creates
+#: a moment after the start, perhaps after the graph was read: its claim, which it also hears.
+ON_DEMAND_PUBLISHERS = (topics.DIAGNOSTICS, CLAIMS_TOPIC)
+ON_DEMAND_SUBSCRIPTIONS = (CLAIMS_TOPIC,)
 
 
 class PolicyGraphError(LowerBodyError):
@@ -117,5 +119,7 @@ def stack_access(spec: StackSpec, timeout_s: float = READ_TIMEOUT_S) -> list[Nod
 
 
 def with_on_demand(access: NodeAccess) -> NodeAccess:
-    """``access`` with :data:`ON_DEMAND_PUBLISHERS` allowed too."""
-    return dataclasses.replace(access, publish=access.publish | set(ON_DEMAND_PUBLISHERS))
+    """``access`` with :data:`ON_DEMAND_PUBLISHERS` and :data:`ON_DEMAND_SUBSCRIPTIONS`
+    allowed too."""
+    return dataclasses.replace(access, publish=access.publish | set(ON_DEMAND_PUBLISHERS),
+                               subscribe=access.subscribe | set(ON_DEMAND_SUBSCRIPTIONS))
