@@ -25,6 +25,7 @@ from lower_body_bringup.report import read_joint_states, read_recording
 from lower_body_bringup.stack import StackSpec
 from lower_body_runtime.dds_profile import use_stack_dds_profile
 
+from ..support.beds import two_host_bed
 from ..support.stack_runs import run_inprocess_recorded
 
 pytestmark = pytest.mark.dds
@@ -33,15 +34,7 @@ MIN_CROSSED_BYTES = 1_000_000
 
 
 def _bed(salt: int):
-    reason = netns_available()
-    if reason:
-        pytest.skip(f'network namespaces unavailable: {reason}')
-    bed = TwoHosts(salt=salt).open()
-    try:
-        yield bed
-    finally:
-        bed.close()
-        assert not bed.exists(), 'network namespaces left behind'
+    return two_host_bed(salt, netns_available, 'network namespaces')
 
 
 @pytest.fixture(scope='module')

@@ -55,6 +55,8 @@ from lower_body_description.limits import load_joint_limits
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_tools.bench.packet_loss import DURATION_S, LossRun, run_with_loss
 
+from ..support.beds import two_host_bed
+
 pytestmark = pytest.mark.dds
 LOSSES = (0.05, 0.20)
 #: A wall-clock liveliness lease long enough that a busy machine does not read as lost
@@ -63,15 +65,8 @@ LEASE = {role: {'liveliness_lease_s': 1.0} for role in ('master', 'slave', 'sim'
 
 
 def _bed(salt: int):
-    reason = netns_available() or iptables_available()
-    if reason:
-        pytest.skip(f'packet-loss test bed unavailable: {reason}')
-    bed = TwoHosts(salt=salt).open()
-    try:
-        yield bed
-    finally:
-        bed.close()
-        assert not bed.exists(), 'network namespaces left behind'
+    return two_host_bed(salt, lambda: netns_available() or iptables_available(),
+                        'packet-loss test bed')
 
 
 @pytest.fixture(scope='module')

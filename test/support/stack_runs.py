@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 from lower_body_bringup.inprocess import run_inprocess
-from lower_body_bringup.launcher import Launcher
+from lower_body_bringup.launcher import Launcher, LogLines
 from lower_body_bringup.report import read_joint_states, read_recording
 from lower_body_bringup.stack import StackSpec
 from lower_body_control.dynamics import RigidBodyDynamics
@@ -21,22 +21,11 @@ def run_inprocess_recorded(tmp: Path, name: str, **spec_args):
     return read_recording(path), read_joint_states(path)
 
 
-class _Lines(list):
-    """A file-like sink keeping the launcher's log lines (its errors, in quiet mode)."""
-
-    def write(self, text: str) -> None:
-        if text.strip():
-            self.append(text.rstrip())
-
-    def flush(self) -> None:
-        pass
-
-
 def run_launcher_recorded(tmp: Path, name: str, **spec_args):
     """The same through the launcher (one process per node); also returns the children and
     the error lines the nodes logged."""
     path = tmp / f'{name}.mcap'
-    errors = _Lines()
+    errors = LogLines()
     launcher = Launcher(StackSpec(record=str(path), **spec_args), quiet=True, log=errors)
     launcher.start()
     code = launcher.wait(timeout_s=300)

@@ -95,23 +95,12 @@ class FlexRun:
     info: dict = field(default_factory=dict)
 
 
-class _Lines(list):
-    """A file-like sink keeping the launcher's log lines (its nodes' errors, quiet)."""
-
-    def write(self, text: str) -> None:
-        if text.strip():
-            self.append(text.rstrip())
-
-    def flush(self) -> None:
-        pass
-
-
 def launch(spec: StackSpec, timeout_s: float) -> tuple[int, list[str]]:
     """Run ``spec`` through the launcher, one process per node, until the master ends the
     task; returns the launcher's exit code and the error lines the nodes logged."""
-    from lower_body_bringup.launcher import Launcher
+    from lower_body_bringup.launcher import Launcher, LogLines
 
-    lines = _Lines()
+    lines = LogLines()
     launcher = Launcher(spec, quiet=True, log=lines)
     launcher.start()
     return launcher.wait(timeout_s=timeout_s), lines

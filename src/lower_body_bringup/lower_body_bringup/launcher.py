@@ -97,6 +97,18 @@ def describe_exit(returncode: int) -> str:
     return f'exit code {returncode}'
 
 
+class LogLines(list):
+    """A file-like sink for :class:`Launcher`'s ``log`` that keeps its lines (in quiet
+    mode: the nodes' errors)."""
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.append(text.rstrip())
+
+    def flush(self) -> None:
+        pass
+
+
 @dataclass
 class Child:
     """A started node process (``command``: its command line, for a respawn)."""
