@@ -380,7 +380,7 @@ static PyObject *serve(PyObject *self, PyObject *args)
         struct timespec now;
         clock_gettime(CLOCK_MONOTONIC, &now);
         long long now_ns = (long long)now.tv_sec * 1000000000LL + now.tv_nsec;
-        if (now_ns >= deadline_ns) {
+        if (now_ns >= deadline_ns || flags->shutdown) { /* shut down: no wait at all */
             Py_RETURN_NONE;
         }
         int timed_out;

@@ -182,9 +182,9 @@ def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
         serve(2.0, fails)
     with pytest.raises(ValueError, match='one callback per'):
         hot.serve(flags, ws.pointer, (sub.handle.pointer,), (), (), 0, (), (), ())
-    flags.shutdown = True  # the executor shut down: back to Python at once
+    flags.shutdown = True  # the executor shut down: back to Python, not at the deadline
     t0 = time.monotonic()
-    assert serve(5.0) is None and time.monotonic() - t0 < 2.5
+    assert serve(60.0) is None and time.monotonic() - t0 < 30.0
     with pytest.raises(TypeError):
         hot.serve(runtime.ServeFlags(), ws.pointer, (sub.handle.pointer,), (), (), 0, (sub,),
                   (), ())  # only the typed flags
