@@ -41,8 +41,12 @@ $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
 
 install: $(STAMP)
 
+# Each test file runs whole on one of as many worker processes as cores (at most 4): the
+# stacks under test spend much of their time waiting (lockstep, discovery), which another
+# worker's tests fill.
+# Each worker has a ROS domain of its own (conftest.py). One file: .venv/bin/python -m pytest F.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --numprocesses=auto --maxprocesses=4 --dist=loadfile
 
 demo: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS)

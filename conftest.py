@@ -1,7 +1,8 @@
 """Test-session isolation: a ROS domain of its own and localhost-only discovery.
 
 Every test session that may start DDS participants gets a ROS_DOMAIN_ID no other test session
-on the machine holds, so parallel runs never see each other.
+on the machine holds, so parallel runs never see each other; each of pytest-xdist's workers
+(`make test` runs several) is a session of its own.
 """
 import os
 

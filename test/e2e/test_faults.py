@@ -65,9 +65,11 @@ class Capture:
         return False
 
 
-def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
+def start(tmp_path, name: str, healthy: bool = True,
+          **extra) -> tuple[Launcher, Capture, str]:
     """The stack, ready and tracking for 1 s (mid-trajectory), with no supervision event
-    yet. On this 2-core machine under a full test run a 50 ms lease can lapse on its own
+    yet (with ``healthy=False``, whatever happened in that second: for a fault whose
+    outcome an earlier lapse does not change). On this 2-core machine under a full test run a 50 ms lease can lapse on its own
     (the supervisors then stop the motion, by design); a fault injected after that would
     not start from a healthy stack, so the start is tried again (three in all), and said so;
     so is a start where a slave's liveliness never reaches the master
@@ -83,7 +85,7 @@ def start(tmp_path, name: str, **extra) -> tuple[Launcher, Capture, str]:
         time.sleep(1.0)  # mid-trajectory
         lapses = [line.strip() for line in log.lines
                   if ' lost' in line or 'no effort command yet' in line]
-        if not lapses:
+        if not lapses or not healthy:
             return launcher, log, path
         launcher.stop()
         (tmp_path / f'launcher_{attempt}.log').write_text(''.join(log.lines))
@@ -384,7 +386,9 @@ def test_frozen_master_slaves_hold_then_brake_and_resume_after_enable(tmp_path):
 def kill_sim_once(tmp_path, name: str):
     """Kill the sim; (the launcher, the slaves that reported it within 5 s, every slave,
     the native stacks of those that did not, the log tail)."""
-    launcher, log, _path = start(tmp_path, name)
+    # A lease that lapsed before the kill stops the motion, not the slaves' sensor watchdog:
+    # every slave must still report the sim gone.
+    launcher, log, _path = start(tmp_path, name, healthy=False)
 
     def reporters() -> set[str]:
         return {line.split(']')[0].strip('[ ') for line in log.lines

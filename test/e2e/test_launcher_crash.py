@@ -105,7 +105,11 @@ def kill_a_slave_under_wait(tmp_path, clock_mode: str):
     for attempt in (1, 2, 3):
         path = tmp_path / f'{clock_mode}_{attempt}.mcap'
         log = TimedCapture()
-        launcher = Launcher(StackSpec(clock_mode=clock_mode, record=str(path)), log=log)
+        # The safe stop takes sim time (hold, brake, settle): in lockstep on a loaded machine
+        # that can be many seconds of wall time, so the launcher's wait after the death is
+        # given a minute; what is checked is that the master ends the run, not how fast.
+        launcher = Launcher(StackSpec(clock_mode=clock_mode, record=str(path)), log=log,
+                            crash_wait_s=60.0)
         clock = ClockWatch()
         launcher.start()
         try:
