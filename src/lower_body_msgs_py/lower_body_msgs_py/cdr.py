@@ -249,6 +249,15 @@ _U32_BE = struct.Struct('>I')
 _F64_LE, _F64_BE = struct.Struct('<d'), struct.Struct('>d')
 
 
+def _little_endian(raw: bytes) -> bool:
+    """True for plain CDR little endian (``00 01``), False for big endian (``00 00``).
+    :raises ValueError: on any other encapsulation (parameter lists, XCDR2: not what rmw
+        sends for these messages, and laid out otherwise)."""
+    if len(raw) < 4 or raw[0] != 0 or raw[1] > 1:
+        raise ValueError(f'not a plain CDR encapsulation: {bytes(raw[:2]).hex() or "none"}')
+    return raw[1] == 1
+
+
 def header_stamp_ns_from_cdr(raw: bytes) -> int:
     """``header.stamp`` [ns] of a serialized message whose first field is a
     ``std_msgs/Header`` (JointState, JointTrajectory, ...), without deserializing it.
@@ -257,11 +266,15 @@ def header_stamp_ns_from_cdr(raw: bytes) -> int:
     ``int32 sec``, ``uint32 nanosec``. For a subscription created with ``raw=True`` that only
     needs the stamp of most messages (the master skips 4 of 5 ``/joint_states`` between task
     ticks); decode the rest with ``rclpy.serialization.deserialize_message``.
-    :raises InvalidInputError: on a buffer too short to hold a header stamp.
+    :raises InvalidInputError: on a buffer too short to hold a header stamp, or not plain CDR.
     """
     if len(raw) < 12:
         raise InvalidInputError(f'serialized message of {len(raw)} bytes has no header stamp')
-    sec, nanosec = (_CDR_LE if raw[1] == 1 else _CDR_BE).unpack_from(raw, 4)
+    try:
+        little = _little_endian(raw)
+    except ValueError as err:
+        raise InvalidInputError(f'serialized message: {err}') from err
+    sec, nanosec = (_CDR_LE if little else _CDR_BE).unpack_from(raw, 4)
     return sec * NS_PER_S + nanosec
 
 
@@ -314,6 +327,9 @@ class JointStateView:
     ``velocity``, ``effort`` (lazy float64 sequences: ``len`` and indexing, bit-identical
     values). The layout of the names is parsed once and reused while the bytes from the
     frame id to the last name are unchanged (``cache``: a dict the caller keeps).
+    Stricter than rmw's deserializer in four ways, each a malformed message: an
+    encapsulation other than plain CDR, a string whose last byte is not its NUL or that holds
+    another NUL, a name that is not UTF-8 (rclpy would substitute U+FFFD).
     :raises InvalidInputError: on a truncated or malformed buffer.
     """
 
@@ -326,7 +342,7 @@ class JointStateView:
             raise InvalidInputError(f'malformed serialized JointState: {err}') from err
 
     def _parse(self, raw: bytes, cache: dict) -> None:
-        little = raw[1] == 1
+        little = _little_endian(raw)
         u32 = _U32_LE if little else _U32_BE
         f64 = _F64_LE if little else _F64_BE
         sec, nanosec = (_CDR_LE if little else _CDR_BE).unpack_from(raw, 4)
@@ -355,7 +371,9 @@ class JointStateView:
     def _names(raw: bytes, u32: struct.Struct) -> tuple[list[str], int]:
         """The names and the payload offset just after them (CDR alignment from byte 4)."""
         o = 8
-        o += 4 + u32.unpack_from(raw, 4 + o)[0]          # frame_id (length includes NUL)
+        length = u32.unpack_from(raw, 4 + o)[0]          # frame_id (length includes NUL)
+        _terminated(raw, 4 + o + 4, length)
+        o += 4 + length
         o = (o + 3) & ~3
         count = u32.unpack_from(raw, 4 + o)[0]
         o += 4
@@ -363,11 +381,22 @@ class JointStateView:
         for _ in range(count):
             o = (o + 3) & ~3
             length = u32.unpack_from(raw, 4 + o)[0]
-            if length < 1 or 4 + o + 4 + length > len(raw):
-                raise ValueError('string beyond the end of the buffer')
+            _terminated(raw, 4 + o + 4, length)
             names.append(raw[4 + o + 4:4 + o + 4 + length - 1].decode())
             o += 4 + length
         return names, o
+
+
+def _terminated(raw: bytes, start: int, length: int) -> None:
+    """A CDR string of ``length`` bytes at ``start``: within the buffer, NUL its last byte
+    and no other (rmw would cut the string at an inner one).
+    :raises ValueError: otherwise."""
+    if start + length > len(raw):
+        raise ValueError('string beyond the end of the buffer')
+    if length < 1 or raw[start + length - 1] != 0:  # 0: not even the NUL
+        raise ValueError('string without its terminating NUL')
+    if raw.find(b'\0', start, start + length - 1) >= 0:
+        raise ValueError('string with a NUL inside')
 
 
 class JointEntry:
