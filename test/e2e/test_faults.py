@@ -69,8 +69,9 @@ def start(tmp_path, name: str, healthy: bool = True,
           **extra) -> tuple[Launcher, Capture, str]:
     """The stack, ready and tracking for 1 s (mid-trajectory), with no supervision event
     yet (with ``healthy=False``, whatever happened in that second: for a fault whose
-    outcome an earlier lapse does not change). On this 2-core machine under a full test run a 50 ms lease can lapse on its own
-    (the supervisors then stop the motion, by design); a fault injected after that would
+    outcome an earlier lapse does not change). On this 2-core machine under a full test
+    run a 50 ms lease can lapse on its own (the supervisors then stop the motion, by
+    design); a fault injected after that would
     not start from a healthy stack, so the start is tried again (three in all), and said so;
     so is a start where a slave's liveliness never reaches the master
     (:data:`LIVELINESS_NEVER_SEEN`) or a slave never commands (the sim names it: its
