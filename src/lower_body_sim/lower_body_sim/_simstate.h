@@ -88,6 +88,7 @@ static inline Py_ssize_t ring_slot(long long step)
 
 static inline void probe_published(ProbeRingObject *p, long long step, long long now_ns)
 {
+    if (step < 0) { return; } /* no step before 0: -1 marks a slot never published */
     Py_ssize_t slot = ring_slot(step);
     if (p->step_of[slot] == step) { return; } /* a re-send keeps the first time */
     p->step_of[slot] = step;
@@ -104,6 +105,7 @@ static inline void probe_published(ProbeRingObject *p, long long step, long long
 static inline void probe_answered(ProbeRingObject *p, long long stamp_ns, long long now_ns)
 {
     long long step = floor_div(stamp_ns, p->dt_ns);
+    if (step < 0) { return; } /* stamped before step 0: no step of the ring */
     Py_ssize_t slot = ring_slot(step);
     if (p->step_of[slot] != step) { return; }
     if (++p->answers[slot] == p->n_driven) {

@@ -57,7 +57,10 @@ class ProbeRing:
     last_wall_ns = property(lambda self: self._last_wall_ns, doc='its time')
 
     def published(self, step: int, now_ns: int) -> None:
-        """Step ``step`` was published at ``now_ns`` (a re-send keeps the first time)."""
+        """Step ``step`` was published at ``now_ns`` (a re-send keeps the first time); a
+        negative step is none (-1 marks a slot never published)."""
+        if step < 0:
+            return
         slot = step % _RING
         if self._step_of[slot] == step:
             return
@@ -68,8 +71,10 @@ class ProbeRing:
 
     def answered(self, stamp_ns: int, now_ns: int) -> None:
         """A command stamped ``stamp_ns`` arrived at ``now_ns``; the step's last answer
-        takes a latency sample."""
+        takes a latency sample. A command stamped before step 0 answers no step."""
         step = stamp_ns // self._dt_ns
+        if step < 0:
+            return
         slot = step % _RING
         if self._step_of[slot] != step:
             return

@@ -109,6 +109,19 @@ def test_the_probe_twins_agree_on_random_sequences(seed):
     assert len(ref.ring()[0]) == _RING
 
 
+def test_a_command_stamped_before_step_0_takes_no_latency_sample():
+    """A never-published slot holds step -1: a command stamped in [-dt, 0) must not count as
+    its answer (that gave a sample with no publish time)."""
+    for probe in _twin_probes(1, 1_000_000, 4):
+        probe.published(-1, 5)
+        probe.answered(-1, 10**9)
+        probe.answered(-1_000_000, 10**9)
+        assert probe.samples == 0 and probe.first_step == -1
+        probe.published(0, 100)
+        probe.answered(999_999, 350)
+        assert probe.samples == 1 and (probe.at_ns[0], probe.lat_ns[0]) == (100, 250)
+
+
 def test_the_probe_twins_refuse_the_same_arrays():
     for make in (ProbeRing, C.ProbeRing):
         with pytest.raises(TypeError):
