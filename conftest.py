@@ -4,7 +4,11 @@ Every test session that may start DDS participants gets a ROS_DOMAIN_ID no other
 on the machine holds, so parallel runs never see each other; each of pytest-xdist's workers
 (`make test` runs several) is a session of its own.
 """
+import contextlib
+import fcntl
 import os
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -35,3 +39,33 @@ def context():
     rclpy.init(context=ctx)
     yield ctx
     ctx.try_shutdown()
+
+
+@contextlib.contextmanager
+def _machine(exclusive: bool):
+    """Under pytest-xdist, hold this run's machine lock for one test: shared by ordinary
+    tests, exclusive for a ``realtime`` one, which then has the machine to itself (its
+    stack keeps wall-clock deadlines; the other workers wait between two of their tests).
+    A turnstile keeps a waiting exclusive test from being overtaken by shared ones."""
+    run = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+    if run is None:  # one process: nothing runs beside the test
+        yield
+        return
+    folder = Path(tempfile.gettempdir())
+    with open(folder / f'lower_body_tests_{run}.turnstile', 'a') as turnstile, \
+            open(folder / f'lower_body_tests_{run}.lock', 'a') as lock:
+        fcntl.flock(turnstile, fcntl.LOCK_EX)
+        fcntl.flock(lock, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        fcntl.flock(turnstile, fcntl.LOCK_UN)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Setup, call and teardown of every test under :func:`_machine` (a module's fixtures
+    are set up in its first test's setup and torn down in its last one's teardown)."""
+    with _machine(item.get_closest_marker('realtime') is not None):
+        yield

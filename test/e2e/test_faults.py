@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-pytestmark = pytest.mark.dds
+pytestmark = [pytest.mark.dds, pytest.mark.realtime]
 LOG_TIME = re.compile(r'\[(ERROR|WARN|INFO)\] \[(\d+\.\d+)\]')
 
 

@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 
 from .test_faults import Capture, servo_modes
 
-pytestmark = pytest.mark.dds
+pytestmark = [pytest.mark.dds, pytest.mark.realtime]
 VICTIM = 'right_knee_pitch'
 LATCHED = 4.0  # ServoMode.LATCHED in the servo state's servo_mode field
 #: What the nodes log once the stack is tracking (lockstep starts without waiting for the

@@ -139,7 +139,9 @@ def _ratio(lossy: LossRun, base: LossRun) -> float:
     return lossy.tracking.rms_rad / base.tracking.rms_rad
 
 
-@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
+# The lossless real-time run must keep up with the wall clock: alone on the machine.
+@pytest.mark.parametrize('clock_mode', ['lockstep', pytest.param('realtime',
+                                                                 marks=pytest.mark.realtime)])
 def test_lossless_baseline_completes(loss_runs, clock_mode):
     base = loss_runs(clock_mode, 0.0)
     assert base.run.master_finished, base.run.logs()[-3000:]

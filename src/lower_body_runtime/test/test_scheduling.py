@@ -15,6 +15,9 @@ import time
 import pytest
 from lower_body_runtime import scheduling
 
+#: SCHED_FIFO threads at 1 kHz would starve a test beside them, and be starved by it.
+pytestmark = pytest.mark.realtime
+
 
 def _kernel_grants_fifo(priority: int = 20) -> bool:
     """Asked of the kernel by a child (root without CAP_SYS_NICE is refused too)."""
