@@ -288,8 +288,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--legs', choices=('right', 'left', 'both'), default='right')
     p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd')
     p.add_argument('--clock-mode', choices=('lockstep', 'realtime'), default='lockstep')
-    p.add_argument('--task', choices=('paper', 'walk', 'turn', 'hold', 'none'),
-                   default='paper')
+    p.add_argument('--task', choices=('paper', 'walk', 'turn', 'ground_walk', 'hold', 'none'),
+                   default='paper',
+                   help='ground_walk: walk on the ground (needs --legs both and --base '
+                        'planarized or floating)')
+    p.add_argument('--base', choices=('fixed', 'planarized', 'floating'), default='fixed',
+                   help="the sim's base: fixed (in the air), planarized (on the ground, "
+                        'the pelvis on a planarizer: x, z, pitch), floating (free)')
     p.add_argument('--paper-start', action='store_true',
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
     p.add_argument('--duration', type=float, default=5.0,
@@ -316,6 +321,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help='real-time mode: run the 1 kHz loop (sim and slaves) under SCHED_FIFO '
                         'at this priority (needs CAP_SYS_NICE or RLIMIT_RTPRIO; 0: off)')
     args = p.parse_args(argv)
+    if args.task == 'ground_walk' and (args.base == 'fixed' or args.legs != 'both'):
+        p.error('--task ground_walk walks on the ground: it needs --legs both and --base '
+                'planarized or floating')
     problem = check_rt_priority(args)
     if problem:
         p.error(problem)
@@ -360,7 +368,8 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
     return StackSpec(legs=a.legs, mode=a.mode, clock_mode=a.clock_mode, task=a.task,
                      paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
-                     foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority)
+                     foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority,
+                     base=a.base)
 
 
 def main(argv: list[str] | None = None) -> int:

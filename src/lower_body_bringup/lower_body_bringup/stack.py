@@ -18,6 +18,10 @@ from lower_body_msgs_py.rates import SIM_DT_S, TASK_RATE_HZ
 
 #: Tasks whose duration_s is the walk's duration (ramps included).
 GAIT_TASKS = ('walk', 'turn')
+#: The walk on the ground: its length is its steps' (the master's walk_steps), not duration_s.
+GROUND_TASKS = ('ground_walk',)
+#: The sim's base modes (lower_body_description.base.BASE_MODES).
+BASES = ('fixed', 'planarized', 'floating')
 #: The recorder holds its /joint_states reader (the sim's start gate) until it hears every
 #: other topic of the loop, at most this long [s] (``hold_joint_states_s``).
 RECORDER_HOLD_S = 10.0
@@ -36,7 +40,8 @@ class NodeSpec:
 @dataclass(frozen=True)
 class StackSpec:
     """A run: the driven legs, the control mode, clock mode and task (``duration_s``: the
-    paper trajectory's or the walk's duration)."""
+    paper trajectory's or the walk's duration), the sim's base (``fixed``: in the air, as
+    always; ``planarized`` or ``floating``: on the ground, docs/walking.md)."""
 
     legs: str = 'right'
     mode: str = 'ppd'
@@ -63,8 +68,17 @@ class StackSpec:
     #: has: the master gets too little of what is left to send its set-points
     #: (the launcher refuses that combination there, see launcher.check_rt_priority).
     realtime_priority: int = 0
+    base: str = 'fixed'
     #: role -> parameter overrides; 'slave:<joint>' overrides one slave's (after 'slave').
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.base not in BASES:
+            raise ValueError(f'base must be one of {BASES}, got {self.base!r}')
+        if self.task in GROUND_TASKS and (self.base == 'fixed' or self.legs != 'both'):
+            raise ValueError(f'task {self.task!r} walks on the ground: it needs legs=both and '
+                             f'a base planarized or floating, got legs={self.legs!r}, '
+                             f'base={self.base!r}')
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -85,6 +99,11 @@ class StackSpec:
         if self.task in GAIT_TASKS:  # a walk starts (and ends) standing
             for joint, value in zip(self.joints, start_posture(self.joints)):
                 q0[ALL_JOINTS.index(joint)] = value
+        if self.task in GROUND_TASKS:  # standing, the CoM over the soles
+            from lower_body_control.ground_walk import GroundWalkParams
+            from lower_body_control.ground_walk import start_posture as ground_start
+
+            q0 = [float(v) for v in ground_start(GroundWalkParams())]
         if self.task == 'paper' and not self.paper_start:
             start = paper_experiment(joints=self.joints, duration_s=self.duration_s).sample(0.0)[0]
             for joint, value in zip(self.joints, start):
@@ -95,7 +114,8 @@ class StackSpec:
         """What the recording remembers of this run."""
         return {'legs': self.legs, 'joints': list(self.joints), 'mode': self.mode,
                 'clock_mode': self.clock_mode, 'task': self.task,
-                'paper_start': self.paper_start, 'duration_s': self.duration_s}
+                'paper_start': self.paper_start, 'duration_s': self.duration_s,
+                **({'base': self.base} if self.base != 'fixed' else {})}
 
     def task_state_period_steps(self) -> int:
         """Sim steps per master task period if the master reads the task-rate feed (0: it
@@ -123,6 +143,7 @@ class StackSpec:
             'joints': joints, 'clock_mode': self.clock_mode,
             'initial_positions': self.initial_positions(),
             'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed, **loop,
+            **({'base': self.base} if self.base != 'fixed' else {}),  # fixed: as before
             **self.extra.get('sim', {})})]
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,

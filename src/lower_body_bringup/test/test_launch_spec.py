@@ -60,3 +60,23 @@ def test_in_lockstep_only_the_tools_follow_clock_and_the_loop_runs_on_the_state_
         assert params[name]['use_sim_time'] is True, name
     realtime = _params(['--clock-mode', 'realtime', '--record', 'run.mcap'])
     assert realtime['recorder']['use_sim_time'] is False
+
+
+def test_the_base_goes_to_the_sim_only_off_the_fixed_base():
+    """The default (fixed) leaves every node's parameters as they were; --base planarized
+    gives the sim its base, and the ground walk starts from its own standing posture."""
+    assert 'base' not in _params([])['sim']
+    params = _params(['--legs', 'both', '--base', 'planarized', '--task', 'ground_walk'])
+    assert params['sim']['base'] == 'planarized'
+    assert params['master']['task'] == 'ground_walk'
+    knees = [params['sim']['initial_positions'][k] for k in (3, 8)]
+    assert knees[0] == knees[1] and 0.5 < knees[0] < 0.7  # bent, the feet flat
+
+
+@pytest.mark.parametrize('argv', [['--task', 'ground_walk', '--legs', 'both'],
+                                  ['--task', 'ground_walk', '--base', 'planarized']])
+def test_the_ground_walk_without_a_ground_or_both_legs_is_a_usage_error(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        parse_args(argv)
+    assert exc.value.code == 2
+    assert 'needs --legs both and --base planarized or floating' in capsys.readouterr().err

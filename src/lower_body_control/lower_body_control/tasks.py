@@ -31,6 +31,9 @@ def make_task(name: str, settings, q_all: np.ndarray | None):
     """The task called ``name`` for the driven joints, or None for 'hold'/'none'."""
     if name == 'paper':
         return paper_experiment(joints=settings.joints, duration_s=settings.duration_s)
+    if name == 'ground_walk':
+        from lower_body_control.ground_walk import GroundWalkTask
+        return GroundWalkTask(settings.joints, settings.ground_walk)
     if name in ('walk', 'turn'):
         turns = (settings.turn_time_s,) if name == 'turn' else ()
         return GaitTask(settings.joints, settings.gait, limits=settings.limits,

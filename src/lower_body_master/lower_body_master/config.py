@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lower_body_control.gait import GaitParams, GaitTask
+from lower_body_control.ground_walk import GroundWalkParams, walk_table
 from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
@@ -14,7 +15,7 @@ from lower_body_runtime import params, qos
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
 
-TASKS = ('paper', 'walk', 'turn', 'hold', 'none')
+TASKS = ('paper', 'walk', 'turn', 'ground_walk', 'hold', 'none')
 
 # How far the master believes the joint states' stamps (lower_body_master.stamps,
 # lower_body_master.task_tick); see docs/supervision.md, "Inputs the master refuses".
@@ -60,6 +61,7 @@ class MasterSettings:
     turn_time_s: float
     setpoint_lookahead: int
     joint_states_topic: str
+    ground_walk: GroundWalkParams | None = None
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -76,7 +78,9 @@ def declare_and_load(node: Node) -> MasterSettings:
                                'Must match the sim and the slaves.')
     task = params.choice(node, 'task', 'paper', TASKS,
                          'paper: the 5-s experiment; walk: the gait; turn: walk with a '
-                         'sudden turn at turn_time_s; hold: stay; none: wait for a trajectory.')
+                         'sudden turn at turn_time_s; ground_walk: walk on the ground (sim '
+                         'base planarized or floating; both legs); hold: stay; none: wait '
+                         'for a trajectory.')
     rate = params.number(node, 'task_rate_hz', TASK_RATE_HZ, 'Set-point rate [Hz].',
                          strictly_positive=True)
     if rate < MIN_TASK_RATE_HZ:  # a set-point is valid one period; slaves bound validity
@@ -112,6 +116,7 @@ def declare_and_load(node: Node) -> MasterSettings:
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
     gait, turn_time = _declare_gait(node, joints)
+    ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns)
     lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
                           'Liveliness lease of the set-points and of the slaves\' states [s] '
                           f'(default {qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
@@ -138,7 +143,38 @@ def declare_and_load(node: Node) -> MasterSettings:
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
-                          joint_states_topic=states_topic)
+                          joint_states_topic=states_topic, ground_walk=ground_walk)
+
+
+def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,
+                         period_ns: int) -> GroundWalkParams | None:
+    """The ground walk's parameters (task 'ground_walk'); its IK is solved here, before the
+    node spins, so that the task's ticks only read it (lower_body_control.ground_walk)."""
+    steps = params.integer(node, 'walk_steps', GroundWalkParams.n_steps,
+                           "Task 'ground_walk': steps before the closing step.", minimum=1)
+    length = params.number(node, 'step_length_m', GroundWalkParams.step_length_m,
+                           "Task 'ground_walk': step length [m].", minimum=0.0)
+    clearance = params.number(node, 'swing_clearance_m', GroundWalkParams.clearance_m,
+                              "Task 'ground_walk': the swing sole's height at mid-flight [m].",
+                              minimum=0.0)
+    lateral = params.flag(node, 'lateral_sway', GroundWalkParams.lateral,
+                          "Task 'ground_walk': sway the CoM over the stance foot (false on "
+                          'the planarizer, which holds the pelvis laterally).')
+    if task != 'ground_walk':
+        return None
+    src = f'parameters of node {node.get_fully_qualified_name()}'
+    if sorted(joints) != sorted(ALL_JOINTS):
+        raise ConfigError(src, 'joints', "both legs (all ten joints) for task 'ground_walk'",
+                          list(joints))
+    try:
+        walk = GroundWalkParams(gait_period_s=gait_period_s, n_steps=steps,
+                                step_length_m=length, clearance_m=clearance, lateral=lateral,
+                                dt_s=period_ns * 1e-9)
+        walk_table(walk)
+    except InvalidInputError as err:
+        raise ConfigError(src, 'walk_steps/step_length_m/swing_clearance_m/gait_period_s',
+                          'a walk within the legs\' reach and limits', str(err)) from None
+    return walk
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:

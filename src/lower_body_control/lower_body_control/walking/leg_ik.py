@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from lower_body_control.walking.standing import robot_com
 from lower_body_description.base import FEET, sole
 from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
 from lower_body_msgs_py.errors import InvalidInputError
@@ -95,8 +96,9 @@ class LegIk:
         return self.data.oMf[self.frame[side]].copy()
 
     def com_in_pelvis(self, q_all: np.ndarray) -> np.ndarray:
-        """The whole robot's centre of mass in the pelvis frame [m]."""
-        return np.array(self._pin.centerOfMass(self.model, self.data, np.asarray(q_all, float)))
+        """The whole robot's centre of mass in the pelvis frame [m] (the pelvis's own mass
+        included: :func:`.standing.robot_com`)."""
+        return robot_com(self.model, self.data, q_all)
 
     # --- inverse kinematics ------------------------------------------------------------------
 

@@ -23,6 +23,18 @@ STANDING_PITCH_RAD = {'hip_pitch': -0.3, 'knee_pitch': 0.6, 'ankle_pitch': -0.3}
 GRAVITY_M_S2 = 9.81
 
 
+def robot_com(model, data, q: np.ndarray) -> np.ndarray:
+    """The whole robot's centre of mass [m] in the pelvis frame on the fixed-base Pinocchio
+    model. ``pinocchio.centerOfMass`` of a fixed-base model sums the bodies of the joints
+    only: the root link's own inertia (here the pelvis, 20.93 of the 35 kg, the upper body)
+    sits on the universe (``model.inertias[0]``) and is left out, so it is added here."""
+    pin = import_pinocchio()
+    legs = np.array(pin.centerOfMass(model, data, np.asarray(q, float)))
+    m_legs = float(data.mass[0])
+    root = model.inertias[0]
+    return (m_legs * legs + root.mass * np.array(root.lever)) / (m_legs + root.mass)
+
+
 def standing_posture(pitch_rad: Mapping[str, float] | None = None) -> np.ndarray:
     """The ten joint angles [rad] (:data:`ALL_JOINTS` order) of the standing posture."""
     pitch = dict(STANDING_PITCH_RAD if pitch_rad is None else pitch_rad)
@@ -66,7 +78,7 @@ def standing_geometry(posture_rad: np.ndarray | None = None) -> StandingGeometry
     if q.shape != (len(ALL_JOINTS),):
         raise InvalidInputError(f'a posture has {len(ALL_JOINTS)} angles, got {q.shape}')
     model, data = build_pinocchio_model()
-    com = np.array(pin.centerOfMass(model, data, q))
+    com = robot_com(model, data, q)
     pin.framesForwardKinematics(model, data, q)
     soles = {}
     for side in LEGS:

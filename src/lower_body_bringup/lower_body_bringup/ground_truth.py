@@ -1,0 +1,213 @@
+"""What a walk on the ground did, measured from the sim's physics (ground truth: for tests,
+reports and demos only, never for a controller).
+
+:class:`GroundTruthLog` hooks the sim node's physics step and keeps, after every step, the
+pelvis's pose, each foot's contact wrench and sole pose, and which other links touch the
+ground. :func:`walk_metrics` turns that into the walk's figures: steps, distance, falls,
+slip, the ZMP's margin in the support polygon.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from lower_body_control.walking.stabilizer import TouchdownDetector
+from lower_body_msgs_py.joints import LEGS
+
+#: A fall: the pelvis below this fraction of its standing height.
+FALL_HEIGHT_FRACTION = 0.8
+#: A foot carries weight (slip and support polygon) above this vertical force [N].
+LOADED_N = 50.0
+#: A touchdown is a step if the foot was off the ground this long before it [s]: shorter
+#: lift-offs are the landing's bounces.
+MIN_FLIGHT_S = 0.1
+
+
+@dataclass
+class GroundTruthLog:
+    """Per sim step: time [s], pelvis position (3) and pitch [rad], each foot's wrench in
+    its sole frame (force, torque about the sole centre), sole centre and corners in the
+    world, and the links other than the feet touching the ground."""
+
+    dt_s: float
+    standing_height_m: float = math.nan
+    t_s: list = field(default_factory=list)
+    pelvis: list = field(default_factory=list)
+    pitch: list = field(default_factory=list)
+    force: dict = field(default_factory=lambda: {s: [] for s in LEGS})
+    torque: dict = field(default_factory=lambda: {s: [] for s in LEGS})
+    sole_center: dict = field(default_factory=lambda: {s: [] for s in LEGS})
+    sole_rotation: dict = field(default_factory=lambda: {s: [] for s in LEGS})
+    corners: dict = field(default_factory=lambda: {s: [] for s in LEGS})
+    other_contacts: list = field(default_factory=list)  # (t, pybullet link index)
+
+    @classmethod
+    def attach(cls, sim_node) -> GroundTruthLog:
+        """Record every step of ``sim_node``'s ground physics from now on."""
+        physics = sim_node.physics
+        log = cls(physics.dt_s, physics.standing_height_m)
+        step = physics.step
+        feet = set(physics._foot_index.values())
+
+        def recording_step(torque):
+            result = step(torque)
+            log._record(physics, feet)
+            return result
+        physics.step = recording_step
+        return log
+
+    def _record(self, physics, feet) -> None:
+        p, cid = physics._p, physics._client
+        self.t_s.append(len(self.t_s) * self.dt_s + self.dt_s)
+        s = physics.base_state()
+        self.pelvis.append(s.position.copy())
+        r = s.rotation
+        self.pitch.append(math.atan2(-r[2, 0], r[2, 2]))
+        for side in LEGS:
+            w = physics.foot_wrench(side)
+            self.force[side].append(w.force)
+            self.torque[side].append(w.torque)
+            origin, rot = physics._link_frame(physics._foot_index[side])
+            sole = physics.soles[side]
+            self.sole_center[side].append(origin + rot @ np.array(sole.center))
+            self.sole_rotation[side].append(rot)
+            self.corners[side].append([origin + rot @ np.array(c) for c in sole.corners()])
+        for c in p.getContactPoints(bodyA=physics._body, bodyB=physics._ground,
+                                    physicsClientId=cid):
+            if c[3] not in feet:
+                self.other_contacts.append((self.t_s[-1], c[3]))
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """The convex hull (counter-clockwise) of 2-D points (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, np.round(points, 12)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    lower, upper = [], []
+    for pt in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
+            lower.pop()
+        lower.append(pt)
+    for pt in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
+            upper.pop()
+        upper.append(pt)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(point: np.ndarray, hull: np.ndarray) -> float:
+    """Signed distance [m] of ``point`` to the edges of the convex polygon ``hull``
+    (counter-clockwise): positive inside."""
+    margin = math.inf
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        edge = b - a
+        normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # inward (CCW)
+        margin = min(margin, float(np.dot(point - a, normal)))
+    return margin
+
+
+@dataclass(frozen=True)
+class WalkMetrics:
+    """A ground walk's figures (see :func:`walk_metrics`)."""
+
+    steps: int                  # landings of either foot after a flight (MIN_FLIGHT_S)
+    distance_m: float           # pelvis x, end minus start
+    duration_s: float
+    fell: bool
+    fall_reason: str
+    min_height_fraction: float  # lowest pelvis height / standing height
+    max_pitch_rad: float
+    max_slip_m: float           # worst sole-centre drift over one stance (loaded)
+    slip_per_step_m: list
+    zmp_margin_m: float         # smallest margin of the ZMP in the support polygon (2-D)
+    zmp_margin_x_m: float       # the same along x only (the sagittal plane)
+    zmp_margin_single_m: float  # smallest 2-D margin in single support (one foot loaded)
+    touchdowns_s: dict          # side -> landing times
+    zmp_t_s: np.ndarray = field(repr=False, default=None)
+    zmp_margins_m: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def speed_m_s(self) -> float:
+        return self.distance_m / self.duration_s
+
+
+def measured_zmp_world(log: GroundTruthLog, k: int) -> tuple[np.ndarray | None, list[str]]:
+    """The ZMP (x, y) of step ``k`` from the feet's wrenches (each CoP to the world, weighted
+    by its vertical force) and the loaded feet."""
+    total, acc, loaded = 0.0, np.zeros(2), []
+    for side in LEGS:
+        f, tq = log.force[side][k], log.torque[side][k]
+        if f[2] < LOADED_N:
+            continue
+        rot, center = log.sole_rotation[side][k], log.sole_center[side][k]
+        cop = center + rot @ np.array([-tq[1] / f[2], tq[0] / f[2], 0.0])
+        fz = float((rot @ f)[2])
+        acc += fz * cop[:2]
+        total += fz
+        loaded.append(side)
+    return (acc / total if total > 0 else None), loaded
+
+
+def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
+    """The figures of the walk in ``log`` from ``start_s`` on (the sim's time)."""
+    t = np.array(log.t_s)
+    pelvis = np.array(log.pelvis)
+    pitch = np.array(log.pitch)
+    first = int(np.searchsorted(t, start_s))
+    h0 = log.standing_height_m
+    low = float(pelvis[first:, 2].min() / h0)
+    reason = ''
+    if low < FALL_HEIGHT_FRACTION:
+        k = first + int(np.argmax(pelvis[first:, 2] < FALL_HEIGHT_FRACTION * h0))
+        reason = f'pelvis below {FALL_HEIGHT_FRACTION:.0%} of standing at {t[k]:.3f} s'
+    others = [(tc, link) for tc, link in log.other_contacts if tc >= start_s]
+    if others:
+        reason += ('; ' if reason else '') + \
+            f'link {others[0][1]} touched the ground at {others[0][0]:.3f} s'
+    touchdowns, slips = {}, []
+    for side in LEGS:
+        det = TouchdownDetector()
+        fz = np.array(log.force[side])[:, 2]
+        center = np.array(log.sole_center[side])
+        anchor, lifted, worst, landings = None, -math.inf, 0.0, []
+        for k in range(len(t)):
+            event = det.update(t[k], fz[k])
+            if event == 'touchdown' and t[k] - lifted >= MIN_FLIGHT_S:
+                if anchor is not None and landings and landings[-1] > start_s:
+                    slips.append(worst)  # the stance before this flight
+                anchor, worst = center[k, :2], 0.0
+                landings.append(float(t[k]))
+            elif event == 'liftoff':
+                lifted = t[k]
+            if anchor is not None and fz[k] >= LOADED_N:
+                worst = max(worst, float(np.linalg.norm(center[k, :2] - anchor)))
+        if anchor is not None and landings and landings[-1] > start_s:
+            slips.append(worst)
+        touchdowns[side] = [x for x in landings if x > start_s]
+    margin, margin_x, single = math.inf, math.inf, math.inf
+    zmp_t, margins = [], []
+    for k in range(first, len(t)):
+        zmp, loaded = measured_zmp_world(log, k)
+        if zmp is None:
+            continue
+        pts = np.array([c[:2] for side in loaded for c in log.corners[side][k]])
+        m = polygon_margin(zmp, _convex_hull(pts))
+        zmp_t.append(t[k])
+        margins.append(m)
+        margin = min(margin, m)
+        if len(loaded) == 1:
+            single = min(single, m)
+        xs = pts[:, 0]
+        margin_x = min(margin_x, float(min(zmp[0] - xs.min(), xs.max() - zmp[0])))
+    return WalkMetrics(
+        steps=sum(len(v) for v in touchdowns.values()),
+        distance_m=float(pelvis[-1, 0] - pelvis[first, 0]), duration_s=float(t[-1] - t[first]),
+        fell=bool(reason), fall_reason=reason, min_height_fraction=low,
+        max_pitch_rad=float(np.abs(pitch[first:]).max()),
+        max_slip_m=max(slips) if slips else 0.0, slip_per_step_m=slips,
+        zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
+        touchdowns_s=touchdowns, zmp_t_s=np.array(zmp_t), zmp_margins_m=np.array(margins))

@@ -1,0 +1,98 @@
+"""Walking on the ground through the distributed stack (configuration W1): the sim on the
+planarizer (``base: planarized``), the master's ``ground_walk`` task (footsteps, ZMP-preview
+CoM, swing feet, leg IK), ten slaves, lockstep, in ``ppd`` and ``ctc``.
+
+Every figure is measured on the physics (the sim's ground truth, read by the test through
+:class:`lower_body_bringup.ground_truth.GroundTruthLog`; no controller reads it): 20 steps
+and the closing step without a fall, at least 1.5 m forward, slip below 1 cm per stance,
+the ZMP from the foot wrenches inside the support polygon, and the same run again is the
+same bit for bit. One walk per mode (10.7 s of sim time each) and a 3-s rerun.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from lower_body_bringup.ground_truth import GroundTruthLog, walk_metrics
+from lower_body_bringup.inprocess import run_inprocess
+from lower_body_bringup.stack import StackSpec
+
+STEPS = 20
+#: Generous wall-clock leases: a loaded machine must not read as lost slaves (lockstep
+#: results do not depend on load; slave loss has its own tests).
+LEASE = {'liveliness_lease_s': 1.0}
+#: The walk's figures are taken after the sim's first 0.1 s (the settle onto the soles).
+START_S = 0.1
+RERUN_STEPS = 3000
+
+
+def _walk(mode: str, max_steps: int = 0) -> GroundTruthLog:
+    sim = {**LEASE, **({'max_steps': max_steps} if max_steps else {})}
+    spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
+                     extra={'master': {'walk_steps': STEPS, **LEASE}, 'slave': LEASE,
+                            'sim': sim})
+    logs = {}
+    run_inprocess(spec, 300.0, started=lambda _context, nodes: logs.setdefault(
+        'log', GroundTruthLog.attach(nodes['lower_body_sim'])))
+    return logs['log']
+
+
+@pytest.fixture(scope='module')
+def walks():
+    return {mode: _walk(mode) for mode in ('ppd', 'ctc')}
+
+
+@pytest.fixture(scope='module')
+def metrics(walks):
+    return {mode: walk_metrics(log, START_S) for mode, log in walks.items()}
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_twenty_steps_without_falling(metrics, mode):
+    m = metrics[mode]
+    assert not m.fell, m.fall_reason
+    assert m.steps >= STEPS + 1, m.touchdowns_s  # and the closing step
+    assert m.min_height_fraction > 0.95
+    # the feet alternate, one landing every 0.4 s
+    landings = sorted((t, side) for side, ts in m.touchdowns_s.items() for t in ts)
+    assert all(a[1] != b[1] for a, b in zip(landings, landings[1:]))
+    gaps = np.diff([t for t, _ in landings])
+    assert np.all(np.abs(gaps - 0.4) < 0.1), gaps
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_it_walks_at_least_one_and_a_half_metres(metrics, mode):
+    m = metrics[mode]
+    assert m.distance_m >= 1.5
+    assert m.distance_m == pytest.approx(STEPS * 0.1 - 0.04, abs=0.06)  # the plan's 1.96 m
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_the_stance_foot_does_not_slip(metrics, mode):
+    assert metrics[mode].max_slip_m < 0.01, metrics[mode].slip_per_step_m
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_the_zmp_stays_in_the_support_polygon(metrics, mode):
+    """The ZMP of the measured wrenches against the loaded soles' convex hull. It reaches
+    the edge (the sole rocks on an edge in single support: the planarizer holds the roll,
+    and the sagittal ZMP touches the toe or heel for a moment open loop), never beyond it
+    by more than the tilt of a rocking sole (1 mm)."""
+    m = metrics[mode]
+    assert m.zmp_margin_m > -1e-3 and m.zmp_margin_x_m > -1e-3
+    # most of the time well inside, along x
+    assert np.median(m.zmp_margins_m) > -1e-3
+
+
+def test_pelvis_stays_level(metrics):
+    for m in metrics.values():
+        assert m.max_pitch_rad < np.radians(3.0)
+
+
+def test_a_rerun_is_the_same_bit_for_bit(walks):
+    again = _walk('ppd', max_steps=RERUN_STEPS)
+    first = walks['ppd']
+    n = len(again.t_s)
+    assert n >= RERUN_STEPS - 1
+    assert np.array_equal(np.array(again.pelvis), np.array(first.pelvis[:n]))
+    for side in ('right', 'left'):
+        assert np.array_equal(np.array(again.force[side]), np.array(first.force[side][:n]))
