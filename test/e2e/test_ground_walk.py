@@ -1,6 +1,7 @@
 """Walking on the ground through the distributed stack (configuration W1): the sim on the
 planarizer (``base: planarized``), the master's ``ground_walk`` task (footsteps, ZMP-preview
-CoM, swing feet, leg IK), ten slaves, lockstep, in ``ppd`` and ``ctc``.
+CoM, swing feet, leg IK), ten slaves, lockstep, in ``ppd`` and ``ctc`` (its feed-forward
+from the planarized floating-base model with the pattern's contact wrenches).
 
 Every figure is measured on the physics (the sim's ground truth, read by the test through
 :class:`lower_body_bringup.ground_truth.GroundTruthLog`; no controller reads it): 20 steps
@@ -25,20 +26,26 @@ START_S = 0.1
 RERUN_STEPS = 3000
 
 
-def _walk(mode: str, max_steps: int = 0) -> GroundTruthLog:
+def _walk(mode: str, max_steps: int = 0) -> tuple[GroundTruthLog, object]:
+    """The ground truth of one walk, and the master (destroyed; its counters readable)."""
     sim = {**LEASE, **({'max_steps': max_steps} if max_steps else {})}
     spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
                      extra={'master': {'walk_steps': STEPS, **LEASE}, 'slave': LEASE,
                             'sim': sim})
     logs = {}
-    run_inprocess(spec, 300.0, started=lambda _context, nodes: logs.setdefault(
+    nodes = run_inprocess(spec, 300.0, started=lambda _context, nodes: logs.setdefault(
         'log', GroundTruthLog.attach(nodes['lower_body_sim'])))
-    return logs['log']
+    return logs['log'], nodes['master']
 
 
 @pytest.fixture(scope='module')
-def walks():
+def runs():
     return {mode: _walk(mode) for mode in ('ppd', 'ctc')}
+
+
+@pytest.fixture(scope='module')
+def walks(runs):
+    return {mode: log for mode, (log, _master) in runs.items()}
 
 
 @pytest.fixture(scope='module')
@@ -47,16 +54,20 @@ def metrics(walks):
 
 
 @pytest.mark.parametrize('mode', ['ppd', 'ctc'])
-def test_twenty_steps_without_falling(metrics, mode):
+def test_twenty_steps_without_falling(metrics, runs, mode):
     m = metrics[mode]
     assert not m.fell, m.fall_reason
     assert m.steps >= STEPS + 1, m.touchdowns_s  # and the closing step
     assert m.min_height_fraction > 0.95
-    # the feet alternate, one landing every 0.4 s
+    # the feet alternate, each landing (the sole's load through 50 N) near its planned
+    # touchdown on the pattern's clock (phase resets included): from the touchdown to the
+    # other foot's lift-off 80 ms later, or just after
     landings = sorted((t, side) for side, ts in m.touchdowns_s.items() for t in ts)
     assert all(a[1] != b[1] for a, b in zip(landings, landings[1:]))
-    gaps = np.diff([t for t, _ in landings])
-    assert np.all(np.abs(gaps - 0.4) < 0.1), gaps
+    task = runs[mode][1].planner.task
+    for t, side in landings:
+        planned = [s.touchdown_s for s in task.pattern.plan.swings if s.side == side]
+        assert min(abs(task.pattern_time(t) - p) for p in planned) < 0.12, (t, side)
 
 
 @pytest.mark.parametrize('mode', ['ppd', 'ctc'])
@@ -76,9 +87,10 @@ def test_the_zmp_stays_in_the_support_polygon(metrics, mode):
     """The ZMP of the measured wrenches against the loaded soles' convex hull. It reaches
     the edge (the sole rocks on an edge in single support: the planarizer holds the roll,
     and the sagittal ZMP touches the toe or heel for a moment open loop), never beyond it
-    by more than the tilt of a rocking sole (1 mm)."""
+    by more than the tilt of a rocking sole moves its edge from the flat corners the
+    polygon is made of (2 mm)."""
     m = metrics[mode]
-    assert m.zmp_margin_m > -1e-3 and m.zmp_margin_x_m > -1e-3
+    assert m.zmp_margin_m > -2e-3 and m.zmp_margin_x_m > -2e-3
     # most of the time well inside, along x
     assert np.median(m.zmp_margins_m) > -1e-3
 
@@ -88,11 +100,31 @@ def test_pelvis_stays_level(metrics):
         assert m.max_pitch_rad < np.radians(3.0)
 
 
-def test_a_rerun_is_the_same_bit_for_bit(walks):
-    again = _walk('ppd', max_steps=RERUN_STEPS)
+def test_a_rerun_is_the_same_bit_for_bit(walks, runs):
+    """ppd again, its first 3 s. The master reads the IMU and the wrenches of one task
+    period before each tick (the phase reset, ctc's pitch): there at every tick, so what it
+    computes does not depend on when they arrived."""
+    assert all(master.ground.late == 0 for _log, master in runs.values())
+    again, _ = _walk('ppd', max_steps=RERUN_STEPS)
     first = walks['ppd']
     n = len(again.t_s)
     assert n >= RERUN_STEPS - 1
     assert np.array_equal(np.array(again.pelvis), np.array(first.pelvis[:n]))
     for side in ('right', 'left'):
         assert np.array_equal(np.array(again.force[side]), np.array(first.force[side][:n]))
+
+
+@pytest.mark.parametrize('mode', ['ppd', 'ctc'])
+def test_the_phase_is_reset_at_touchdown_and_the_remaining_steps_move(runs, mode):
+    """Each landing the wrenches report within 60 ms of its planned touchdown moves the
+    pattern's clock by half its timing error; the rest of the walk moves with it."""
+    _log, master = runs[mode]
+    events = master.phase_reset.events
+    assert len(events) >= 10
+    errors = np.array([e for _t, _side, e, _d in events])
+    assert np.all(np.abs(errors) <= 0.06)
+    delays = np.array([d for *_rest, d in events])
+    np.testing.assert_allclose(np.diff(delays), 0.5 * errors[1:], atol=1e-12)
+    task = master.planner.task
+    assert task.shifts[-1].after_s == pytest.approx(delays[-1])
+    assert task.end_time == pytest.approx(task.table.t_s[-1] + delays[-1])

@@ -19,9 +19,12 @@ from lower_body_msgs_py.joints import LEGS
 FALL_HEIGHT_FRACTION = 0.8
 #: A foot carries weight (slip and support polygon) above this vertical force [N].
 LOADED_N = 50.0
-#: A touchdown is a step if the foot was off the ground this long before it [s]: shorter
-#: lift-offs are the landing's bounces.
-MIN_FLIGHT_S = 0.1
+#: A touchdown is a step if the foot was off the ground this long before it [s] (the
+#: planned flight is 0.32 s): shorter lift-offs are bounces, or the lift after a swing sole
+#: touched the ground early (a scuff).
+MIN_FLIGHT_S = 0.2
+#: A contact this long [s] is a stance (its slip counts); shorter ones are scuffs.
+MIN_STANCE_S = 0.1
 
 
 @dataclass
@@ -122,11 +125,13 @@ class WalkMetrics:
     min_height_fraction: float  # lowest pelvis height / standing height
     max_pitch_rad: float
     max_slip_m: float           # worst sole-centre drift over one stance (loaded)
+    #   (from each touchdown, bounces included, to its lift-off)
     slip_per_step_m: list
     zmp_margin_m: float         # smallest margin of the ZMP in the support polygon (2-D)
     zmp_margin_x_m: float       # the same along x only (the sagittal plane)
     zmp_margin_single_m: float  # smallest 2-D margin in single support (one foot loaded)
     touchdowns_s: dict          # side -> landing times
+    scuffs: int                 # other touchdowns: bounces, a swing sole touching early
     zmp_t_s: np.ndarray = field(repr=False, default=None)
     zmp_margins_m: np.ndarray = field(repr=False, default=None)
 
@@ -168,7 +173,7 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
     if others:
         reason += ('; ' if reason else '') + \
             f'link {others[0][1]} touched the ground at {others[0][0]:.3f} s'
-    touchdowns, slips = {}, []
+    touchdowns, slips, scuffs = {}, [], 0
     for side in LEGS:
         det = TouchdownDetector()
         fz = np.array(log.force[side])[:, 2]
@@ -176,18 +181,20 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         anchor, lifted, worst, landings = None, -math.inf, 0.0, []
         for k in range(len(t)):
             event = det.update(t[k], fz[k])
-            if event == 'touchdown' and t[k] - lifted >= MIN_FLIGHT_S:
-                if anchor is not None and landings and landings[-1] > start_s:
-                    slips.append(worst)  # the stance before this flight
-                anchor, worst = center[k, :2], 0.0
-                landings.append(float(t[k]))
+            if event == 'touchdown':
+                if t[k] - lifted >= MIN_FLIGHT_S:
+                    landings.append(float(t[k]))
+                anchor, worst, since = center[k, :2], 0.0, t[k]
             elif event == 'liftoff':
-                lifted = t[k]
+                if anchor is not None and t[k] - since >= MIN_STANCE_S and t[k] > start_s:
+                    slips.append(worst)
+                lifted, anchor = t[k], None
             if anchor is not None and fz[k] >= LOADED_N:
                 worst = max(worst, float(np.linalg.norm(center[k, :2] - anchor)))
-        if anchor is not None and landings and landings[-1] > start_s:
+        if anchor is not None and t[-1] - since >= MIN_STANCE_S:
             slips.append(worst)
         touchdowns[side] = [x for x in landings if x > start_s]
+        scuffs += len([x for x in det.touchdowns_s if x > start_s]) - len(touchdowns[side])
     margin, margin_x, single = math.inf, math.inf, math.inf
     zmp_t, margins = [], []
     for k in range(first, len(t)):
@@ -210,4 +217,5 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         max_pitch_rad=float(np.abs(pitch[first:]).max()),
         max_slip_m=max(slips) if slips else 0.0, slip_per_step_m=slips,
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
-        touchdowns_s=touchdowns, zmp_t_s=np.array(zmp_t), zmp_margins_m=np.array(margins))
+        touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
+        zmp_margins_m=np.array(margins))

@@ -151,6 +151,7 @@ class StackSpec:
             'exit_when_done': self.exit_when_done,
             'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
             **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
+            **({'base': self.base} if self.base != 'fixed' else {}),
             **self.extra.get('master', {})}))
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {

@@ -95,13 +95,16 @@ class GroundWalkParams:
 class WalkTable:
     """The solved walk on the pattern's grid ``t_s`` (n,): the ten joints' ``q``, ``v``,
     ``a`` (n, 10) [rad, rad/s, rad/s²] (:data:`ALL_JOINTS` order), the pelvis origin
-    ``pelvis_m`` (n, 3) in the pattern's world, and the pattern itself."""
+    ``pelvis_m`` (n, 3) in the pattern's world, its velocity and acceleration (central
+    differences), and the pattern itself."""
 
     t_s: np.ndarray
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
     pelvis_m: np.ndarray
+    pelvis_v: np.ndarray
+    pelvis_a: np.ndarray
     pattern: object = field(repr=False)
 
 
@@ -177,11 +180,8 @@ def walk_table(params: GroundWalkParams) -> WalkTable:
     for k, t_k in enumerate(t):
         guess, q = _solve(ik, pattern, float(t_k), q, guess)
         q_all[k], pelvis[k] = q, guess
-    h = params.dt_s
-    v = np.zeros_like(q_all)
-    a = np.zeros_like(q_all)
-    v[1:-1] = (q_all[2:] - q_all[:-2]) / (2 * h)
-    a[1:-1] = (q_all[2:] - 2 * q_all[1:-1] + q_all[:-2]) / (h * h)
+    v, a = _differences(q_all, params.dt_s)
+    pelvis_v, pelvis_a = _differences(pelvis, params.dt_s)
     limits = load_joint_limits()
     for j, name in enumerate(ALL_JOINTS):
         peak = float(np.abs(v[:, j]).max())
@@ -189,9 +189,18 @@ def walk_table(params: GroundWalkParams) -> WalkTable:
             raise InvalidInputError(f'the walk needs {peak:.2f} rad/s at {name}, above its '
                                     f'limit {limits[name].velocity_rad_s} rad/s: shorten the '
                                     'steps or lengthen the gait period')
-    for arr in (q_all, v, a, pelvis):
+    for arr in (q_all, v, a, pelvis, pelvis_v, pelvis_a):
         arr.setflags(write=False)
-    return WalkTable(t, q_all, v, a, pelvis, pattern)
+    return WalkTable(t, q_all, v, a, pelvis, pelvis_v, pelvis_a, pattern)
+
+
+def _differences(x: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Central first and second differences of the rows of ``x`` (0 at both ends: the
+    walk starts and ends at rest)."""
+    v, a = np.zeros_like(x), np.zeros_like(x)
+    v[1:-1] = (x[2:] - x[:-2]) / (2 * h)
+    a[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
+    return v, a
 
 
 def _hermite5(h: float, y0, v0, a0, y1, v1, a1, s: float):
@@ -291,17 +300,43 @@ class GroundWalkTask:
         c = self._cols
         return q[c], v[c], a[c]
 
-    def _at(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def phase(self, t_s: float) -> np.ndarray:
+        """The gait's phases (right, left) [rad, unwrapped] at task time ``t_s``: 2π per gait
+        period of the pattern's clock, 0 at the first swing's lift-off, the legs π apart."""
+        plan = self.pattern.plan
+        first = plan.swings[0]
+        right = 2 * math.pi * (self.pattern_time(t_s) - first.lift_off_s) \
+            / self.params.gait_period_s + (0.0 if first.side == 'right' else math.pi)
+        return np.array([right, right + math.pi])
+
+    def pattern_sample(self, t_s: float):
+        """The walking pattern (:class:`.walking.pattern.WalkingSample`) at task time
+        ``t_s`` (its clock shifts applied; its rates are the pattern's own)."""
+        return self.pattern.sample(self.pattern_time(t_s))
+
+    def pelvis_motion(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The planned pelvis origin's position, velocity and acceleration (3,) at task time
+        ``t_s`` (in the pattern's world; the walk's own plan, not a measurement)."""
+        d, dd, ddd = self.delay(t_s)
         tab = self.table
+        p, v, a = self._at(t_s - d, tab.pelvis_m, tab.pelvis_v, tab.pelvis_a)
+        rate = 1.0 - dd
+        return p, v * rate, a * rate * rate - v * ddd
+
+    def _at(self, tau: float, q=None, v=None, a=None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a) of the table's rows at pattern time ``tau`` (default the joints)."""
+        tab = self.table
+        if q is None:
+            q, v, a = tab.q, tab.v, tab.a
         h = self.params.dt_s
         n = len(tab.t_s)
         x = tau / h
         k = int(round(x))
         if tau <= 0.0 or k >= n - 1 and x >= n - 1:
             k = 0 if tau <= 0.0 else n - 1
-            return tab.q[k].copy(), np.zeros(len(ALL_JOINTS)), np.zeros(len(ALL_JOINTS))
+            return q[k].copy(), np.zeros(q.shape[1]), np.zeros(q.shape[1])
         if abs(x - k) < 1e-6:  # on the grid
-            return tab.q[k].copy(), tab.v[k].copy(), tab.a[k].copy()
+            return q[k].copy(), v[k].copy(), a[k].copy()
         k = int(math.floor(x))
-        return _hermite5(h, tab.q[k], tab.v[k], tab.a[k], tab.q[k + 1], tab.v[k + 1],
-                         tab.a[k + 1], x - k)
+        return _hermite5(h, q[k], v[k], a[k], q[k + 1], v[k + 1], a[k + 1], x - k)

@@ -125,6 +125,9 @@ class Planner:
         self.last_desired = q_d
         ff = None
         if self.mode == 'ctc':
+            at_task_time = getattr(self.dynamics, 'at_task_time', None)
+            if at_task_time is not None:  # a model that follows the task (on the ground)
+                at_task_time(self.task, max(self.task_time_s(t_ns), 0.0))
             q_at, v_at = self._predicted_state(t_ns, q_all, v_all, measured_ns, q_d, v_d)
             ff = self._feedforward(q_at, v_at, q_d, v_d, a_d)
         sps = [Setpoint(t_ns, float(q_d[k]), float(v_d[k]), float(a_d[k]),

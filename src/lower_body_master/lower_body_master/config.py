@@ -62,6 +62,8 @@ class MasterSettings:
     setpoint_lookahead: int
     joint_states_topic: str
     ground_walk: GroundWalkParams | None = None
+    base: str = 'fixed'
+    phase_reset: bool = False
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -117,6 +119,23 @@ def declare_and_load(node: Node) -> MasterSettings:
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
     gait, turn_time = _declare_gait(node, joints)
     ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns)
+    base = params.choice(node, 'base', 'fixed', ('fixed', 'planarized', 'floating'),
+                         "The sim's base (its parameter 'base'): on the ground the walk's "
+                         'ctc feed-forward comes from the planarized model with the measured '
+                         'foot wrenches.')
+    contacts = params.choice(node, 'ground_contacts', 'planned', ('planned', 'measured'),
+                             "Task 'ground_walk', ctc: the contact wrenches of the feed-forward "
+                             "(the floating-base model's): the walking pattern's, or the foot "
+                             'sensors\' (one task period old).')
+    phase_reset = params.flag(node, 'touchdown_phase_reset', True,
+                              "Task 'ground_walk': re-synchronise the gait's phase (the "
+                              "pattern's clock) with each touchdown the foot wrenches report.")
+    if task == 'ground_walk' and base == 'fixed':
+        raise ConfigError(src, 'base', "planarized or floating for task 'ground_walk' (it "
+                          'walks on the ground)', base)
+    if task == 'ground_walk' and mode == 'ctc' and base == 'floating':
+        raise ConfigError(src, 'mode', "ppd for task 'ground_walk' on the floating base (the "
+                          "ctc ground model is the planarizer's)", mode)
     lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
                           'Liveliness lease of the set-points and of the slaves\' states [s] '
                           f'(default {qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
@@ -132,7 +151,10 @@ def declare_and_load(node: Node) -> MasterSettings:
     if '{joint}' not in name_format:
         raise ConfigError(src, 'slave_name_format', 'a format containing {joint}', name_format)
     dynamics = None
-    if mode == 'ctc':
+    if mode == 'ctc' and task == 'ground_walk':
+        from lower_body_control.walking.ground_dynamics import PlanarizedInverseDynamics
+        dynamics = PlanarizedInverseDynamics(contacts)
+    elif mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
         dynamics = RigidBodyDynamics.from_urdf()
     return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
@@ -143,7 +165,8 @@ def declare_and_load(node: Node) -> MasterSettings:
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
-                          joint_states_topic=states_topic, ground_walk=ground_walk)
+                          joint_states_topic=states_topic, ground_walk=ground_walk, base=base,
+                          phase_reset=phase_reset)
 
 
 def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,

@@ -23,12 +23,16 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from lower_body_control.ground_walk import GroundWalkTask
 from lower_body_control.planner import Planner
 from lower_body_control.tasks import make_task
+from lower_body_control.walking.phase_reset import PhaseReset
 from lower_body_master import config, rejections
 from lower_body_master.commands import Commands, trigger_handler
 from lower_body_master.config import declare_and_load
 from lower_body_master.diagnostics import master_diagnostics, master_status
+from lower_body_master.ground_sensors import GroundSensors, pitch_from_quaternion
 from lower_body_master.rejections import Rejections
 from lower_body_master.run_end import RunEnd
 from lower_body_master.slave_graph import RosSlaveGraph
@@ -46,7 +50,7 @@ from lower_body_runtime.supervision import KeepAlive
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -96,6 +100,16 @@ class MasterNode(Node):
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         self.slaves.watch_heartbeats(s.lease_s, self._on_slave_liveliness)
+        self.ground = None  # the IMU and the foot wrenches, for the walk on the ground
+        self.phase_reset = None  # the gait's phase reset at touchdown (a ground walk's)
+        if s.task == 'ground_walk':
+            self.ground = GroundSensors(s.task_period_ns)
+            self._ground_subs = [self.create_subscription(Imu, topics.IMU, self._on_imu,
+                                                          qos.CONTROL)]
+            for side, topic in topics.FOOT_WRENCH.items():
+                self._ground_subs.append(self.create_subscription(
+                    WrenchStamped, topic, lambda msg, side=side: self._on_wrench(side, msg),
+                    qos.CONTROL))
         for topic, decide in ((topics.MASTER_START, c.start), (topics.MASTER_STOP, c.stop),
                               (topics.MASTER_HOLD, c.hold), (topics.MASTER_TURN, c.turn),
                               (topics.MASTER_ENABLE, lambda: c.enable(time.monotonic()))):
@@ -153,6 +167,8 @@ class MasterNode(Node):
             self._start_task(t)
         if self.supervisor.brake_due(t):
             self.supervisor.set_active(False)
+        if self.ground is not None:
+            self._feed_ground(t)
         self.ticker.tick(t)
         self.run_end.check(t, self.planner, self.supervisor)
 
@@ -180,12 +196,54 @@ class MasterNode(Node):
                                     f'nodes named {sorted(self.supervisor.conflicts)}')
             return
         task = make_task(self.settings.task, self.settings, self.ticker.q)
+        if isinstance(task, GroundWalkTask) and self.settings.phase_reset:
+            self.phase_reset = PhaseReset.of_plan(task.pattern.plan)
         if task is not None:
             self.planner.run(task, t, self.settings.task)
             self.run_end.restart()
             self._publish_diagnostics()  # the task's start (sim time) on record at once
             self.get_logger().info(f'master: task {self.settings.task!r} started at '
                                    f'{t * 1e-9:.3f} s')
+
+    # --- the ground sensors ------------------------------------------------------------------
+
+    def _on_imu(self, msg: Imu) -> None:
+        o = msg.orientation
+        self.ground.add_imu(stamp_ns(msg.header.stamp), pitch_from_quaternion(o.x, o.y, o.z, o.w),
+                            msg.angular_velocity.y)
+
+    def _on_wrench(self, side: str, msg: WrenchStamped) -> None:
+        f, m = msg.wrench.force, msg.wrench.torque
+        self.ground.add_wrench(side, stamp_ns(msg.header.stamp), [f.x, f.y, f.z, m.x, m.y, m.z])
+
+    def _feed_ground(self, t: int) -> None:
+        """Hand the tick's IMU and wrench readings to the model that uses them (and to the
+        phase reset). First take what the readers hold and the executor has not handed out
+        yet: the tick's readings are a period old, but the executor may be behind."""
+        for sub in self._ground_subs:
+            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                sub.callback(taken[0])
+        reading = self.ground.for_tick(t)
+        if reading is None:
+            return
+        measure = getattr(self.planner.dynamics, 'measure', None)
+        if measure is not None:
+            try:
+                measure(reading.pitch_rad, reading.pitch_rate_rad_s, reading.wrenches)
+            except InvalidInputError as err:
+                self._reject(rejections.STATES, f'ground sensors: {err}')
+        task = self.planner.task
+        if self.phase_reset is None or not isinstance(task, GroundWalkTask):
+            return
+        at = self.planner.task_time_s(reading.stamp_ns)
+        delay = self.phase_reset.update(at, task.pattern_time(at), task.delay(at)[0],
+                                        {side: w[2] for side, w in reading.wrenches.items()})
+        if delay is not None:
+            try:  # from the first set-point not sent yet
+                task.shift(self.planner.task_time_s(self.ticker.next_change_ns), delay,
+                           self.phase_reset.params.blend_s)
+            except InvalidInputError as err:
+                self.get_logger().warning(f'master: phase reset refused: {err}')
 
     # --- inputs ----------------------------------------------------------------------------
 
