@@ -20,7 +20,8 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-paper-start demo-walk demo-turn analysis bench bench-quick lint live \
+.PHONY: install test demo demo-paper-start demo-walk demo-walk-fixed demo-turn demo-turn-fixed \
+	analysis bench bench-quick lint live \
 	docker-build docker-up clean
 
 $(STAMP): requirements.txt constraints.txt $(PKG_FILES)
@@ -50,11 +51,19 @@ demo: $(STAMP)
 demo-paper-start: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --paper-start
 
+# The walk on the ground (docs/walking.md): the planarizer, ten slaves, ppd and ctc.
 demo-walk: $(STAMP)
+	$(BIN)/python -m lower_body_bringup.demo_ground_walk --out $(RUNS)
+
+# The CPG gait with the pelvis bolted in the air (no ground), and its sudden turn: the
+# planarizer holds the yaw, so a turn on the ground waits for the free 3-D walk.
+demo-walk-fixed: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --task walk
 
-demo-turn: $(STAMP)
+demo-turn-fixed: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --task turn
+
+demo-turn: demo-turn-fixed
 
 # Flexible joints (docs/flexible-links.md): the resonance bound and the gear ratio, tested.
 .PHONY: demo-resonance demo-gear-ratio

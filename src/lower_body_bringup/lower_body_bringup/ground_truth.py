@@ -135,8 +135,11 @@ class WalkMetrics:
     zmp_t_s: np.ndarray = field(repr=False, default=None)
     zmp_margins_m: np.ndarray = field(repr=False, default=None)
 
+    step_speed_m_s: float = math.nan  # the pelvis's mean speed from the first landing to the last
+
     @property
     def speed_m_s(self) -> float:
+        """The mean speed over the whole run (the start hold and the settle included)."""
         return self.distance_m / self.duration_s
 
 
@@ -210,6 +213,11 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
             single = min(single, m)
         xs = pts[:, 0]
         margin_x = min(margin_x, float(min(zmp[0] - xs.min(), xs.max() - zmp[0])))
+    landed = sorted(x for side in LEGS for x in touchdowns[side])
+    step_speed = math.nan
+    if len(landed) >= 2:
+        a, b = (int(np.searchsorted(t, x)) for x in (landed[0], landed[-1]))
+        step_speed = float((pelvis[b, 0] - pelvis[a, 0]) / (t[b] - t[a]))
     return WalkMetrics(
         steps=sum(len(v) for v in touchdowns.values()),
         distance_m=float(pelvis[-1, 0] - pelvis[first, 0]), duration_s=float(t[-1] - t[first]),
@@ -218,4 +226,4 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         max_slip_m=max(slips) if slips else 0.0, slip_per_step_m=slips,
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
         touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
-        zmp_margins_m=np.array(margins))
+        zmp_margins_m=np.array(margins), step_speed_m_s=step_speed)

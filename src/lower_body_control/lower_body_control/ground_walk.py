@@ -249,6 +249,11 @@ class GroundWalkTask:
         self.pattern = self.table.pattern
         self.shifts: list[ClockShift] = []
         self.end_time = float(self.table.t_s[-1])
+        #: A correction [m] (x, y) added to the pattern's CoM from now on (a stabiliser's):
+        #: while it is not zero, each sample's IK is solved again around the table's.
+        self.com_offset = np.zeros(2)
+        self._ik = None
+        self._last = None  # (pattern sample index, corrected q): the warm start
 
     # --- the pattern's clock ------------------------------------------------------------------
 
@@ -291,8 +296,34 @@ class GroundWalkTask:
         """Desired (q, q̇, q̈) of all ten joints at task time ``t_s``."""
         d, dd, ddd = self.delay(t_s)
         q, v, a = self._at(t_s - d)
+        if np.any(self.com_offset != 0.0):
+            q = self._corrected(t_s - d, q)
         rate = 1.0 - dd
         return q, v * rate, a * rate * rate - v * ddd
+
+    def _corrected(self, tau: float, q_table: np.ndarray) -> np.ndarray:
+        """The IK at pattern time ``tau`` with the CoM moved by :attr:`com_offset`, from
+        the table's solution (q̇, q̈ stay the table's: the offset changes slowly)."""
+        from lower_body_control.walking.leg_ik import LegIk, sole_pose
+        from lower_body_description.robot_model import import_pinocchio
+
+        pin = import_pinocchio()
+        if self._ik is None:
+            self._ik = LegIk()
+        tab = self.table
+        k = min(max(int(round(tau / self.params.dt_s)), 0), len(tab.t_s) - 1)
+        guess_q = q_table if self._last is None else self._last
+        shift = np.append(self.com_offset, 0.0)
+        pelvis = tab.pelvis_m[k] + shift
+        sample = self.pattern.sample(min(max(tau, 0.0), self.pattern.end_s))
+        soles = {side: sole_pose(*sample.soles[side].pose) for side in LEGS}
+        _, q, legs = self._ik.solve_com(sample.com + shift,
+                                        pin.utils.rotate('z', sample.heading_rad), soles,
+                                        guess_q, pelvis, tol_m=1e-6, max_iter=8)
+        if not all(leg.reached for leg in legs.values()):
+            return q_table
+        self._last = q
+        return q
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired (q, q̇, q̈) of the driven joints at task time ``t_s``."""

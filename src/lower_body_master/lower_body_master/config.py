@@ -64,6 +64,7 @@ class MasterSettings:
     ground_walk: GroundWalkParams | None = None
     base: str = 'fixed'
     phase_reset: bool = False
+    zmp_feedback: tuple[float, float] | None = None  # (k_zmp, k_com) [1/s], or off
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -130,6 +131,21 @@ def declare_and_load(node: Node) -> MasterSettings:
     phase_reset = params.flag(node, 'touchdown_phase_reset', True,
                               "Task 'ground_walk': re-synchronise the gait's phase (the "
                               "pattern's clock) with each touchdown the foot wrenches report.")
+    k_zmp = params.number(node, 'zmp_feedback_k_zmp', 0.0,
+                          "Task 'ground_walk': the CoM-ZMP feedback's ZMP gain [1/s] (0: off).",
+                          minimum=0.0)
+    k_com = params.number(node, 'zmp_feedback_k_com', 0.0,
+                          "Task 'ground_walk': the CoM-ZMP feedback's CoM gain [1/s], "
+                          'above the ZMP gain.', minimum=0.0)
+    zmp_feedback = None
+    if k_zmp > 0.0 or k_com > 0.0:
+        from lower_body_control.walking.stabilizer import ZmpFeedback
+        try:
+            ZmpFeedback(k_zmp, k_com)
+        except InvalidInputError as err:
+            raise ConfigError(src, 'zmp_feedback_k_zmp/zmp_feedback_k_com',
+                              'k_com > k_zmp > 0', str(err)) from None
+        zmp_feedback = (k_zmp, k_com)
     if task == 'ground_walk' and base == 'fixed':
         raise ConfigError(src, 'base', "planarized or floating for task 'ground_walk' (it "
                           'walks on the ground)', base)
@@ -166,7 +182,7 @@ def declare_and_load(node: Node) -> MasterSettings:
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
                           joint_states_topic=states_topic, ground_walk=ground_walk, base=base,
-                          phase_reset=phase_reset)
+                          phase_reset=phase_reset, zmp_feedback=zmp_feedback)
 
 
 def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,

@@ -102,6 +102,8 @@ class MasterNode(Node):
         self.slaves.watch_heartbeats(s.lease_s, self._on_slave_liveliness)
         self.ground = None  # the IMU and the foot wrenches, for the walk on the ground
         self.phase_reset = None  # the gait's phase reset at touchdown (a ground walk's)
+        self.com_feedback = None  # its CoM-ZMP feedback (stabilizer.ComOffset)
+        self._stance_ik = None
         if s.task == 'ground_walk':
             self.ground = GroundSensors(s.task_period_ns)
             self._ground_subs = [self.create_subscription(Imu, topics.IMU, self._on_imu,
@@ -198,6 +200,12 @@ class MasterNode(Node):
         task = make_task(self.settings.task, self.settings, self.ticker.q)
         if isinstance(task, GroundWalkTask) and self.settings.phase_reset:
             self.phase_reset = PhaseReset.of_plan(task.pattern.plan)
+        if isinstance(task, GroundWalkTask) and self.settings.zmp_feedback:
+            from lower_body_control.walking.leg_ik import LegIk
+            from lower_body_control.walking.stabilizer import ComOffset, ZmpFeedback
+            self.com_feedback = ComOffset(ZmpFeedback(*self.settings.zmp_feedback),
+                                          self.settings.task_period_ns * 1e-9)
+            self._stance_ik = LegIk()
         if task is not None:
             self.planner.run(task, t, self.settings.task)
             self.run_end.restart()
@@ -233,9 +241,13 @@ class MasterNode(Node):
             except InvalidInputError as err:
                 self._reject(rejections.STATES, f'ground sensors: {err}')
         task = self.planner.task
-        if self.phase_reset is None or not isinstance(task, GroundWalkTask):
+        if not isinstance(task, GroundWalkTask):
             return
         at = self.planner.task_time_s(reading.stamp_ns)
+        if self.com_feedback is not None:
+            self._stabilise(task, at, reading)
+        if self.phase_reset is None:
+            return
         delay = self.phase_reset.update(at, task.pattern_time(at), task.delay(at)[0],
                                         {side: w[2] for side, w in reading.wrenches.items()})
         if delay is not None:
@@ -244,6 +256,30 @@ class MasterNode(Node):
                            self.phase_reset.params.blend_s)
             except InvalidInputError as err:
                 self.get_logger().warning(f'master: phase reset refused: {err}')
+
+    def _stabilise(self, task: GroundWalkTask, at: float, reading) -> None:
+        """The CoM-ZMP feedback (stabilizer.ComOffset): the measured ZMP and the CoM the
+        stance leg's kinematics and the IMU give, against the pattern's."""
+        from lower_body_control.walking.leg_ik import sole_pose
+        from lower_body_control.walking.stabilizer import measured_zmp, stance_com
+        from lower_body_description.robot_model import import_pinocchio
+
+        pin = import_pinocchio()
+        tau = task.pattern_time(at)
+        plan = task.pattern.plan
+        soles = {side: sole_pose((f := plan.footstep(side, tau)).x_m, f.y_m, 0.0, f.yaw_rad)
+                 for side in reading.wrenches}
+        wrenches = {side: (w[:3], w[3:]) for side, w in reading.wrenches.items()}
+        stance = max(reading.wrenches, key=lambda side: reading.wrenches[side][2])
+        if reading.wrenches[stance][2] < 50.0:
+            return  # in the air: nothing to correct against
+        zmp = measured_zmp(soles, wrenches)
+        pattern = task.pattern_sample(at)
+        com = stance_com(self._stance_ik, self.ticker.q, pin.utils.rotate('y', reading.pitch_rad),
+                         stance, soles[stance])
+        axes = (0,) if self.settings.base == 'planarized' else (0, 1)
+        task.com_offset = self.com_feedback.update(zmp, pattern.zmp, com, pattern.com,
+                                                   axes).copy()
 
     # --- inputs ----------------------------------------------------------------------------
 

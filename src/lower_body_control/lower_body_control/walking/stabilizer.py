@@ -120,3 +120,35 @@ class TouchdownDetector:
     @property
     def touchdowns_s(self) -> list[float]:
         return [t for t, kind in self.events if kind == 'touchdown']
+
+
+def stance_com(ik, q_all: np.ndarray, pelvis_rotation: np.ndarray, side: str,
+               sole_world: Any) -> np.ndarray:
+    """The whole robot's CoM [m] in the world estimated from the stance leg: the ``side``
+    sole flat where it was put (``sole_world``, SE3), the joints' encoders ``q_all`` and the
+    pelvis's orientation from the IMU (no ground truth): the pelvis sits where the leg's
+    kinematics hold it above that sole."""
+    sole_in_pelvis = ik.sole_in_pelvis(side, q_all)
+    position = np.asarray(sole_world.translation, float) \
+        - pelvis_rotation @ np.asarray(sole_in_pelvis.translation, float)
+    return position + pelvis_rotation @ ik.com_in_pelvis(q_all)
+
+
+@dataclass
+class ComOffset:
+    """The CoM correction of :class:`ZmpFeedback` integrated at the task rate: the offset
+    [m] (horizontal axes) added to the pattern's CoM, Δx += Δẋ T, bounded by ``limit_m``."""
+
+    feedback: ZmpFeedback
+    dt_s: float
+    limit_m: float = 0.03
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def update(self, zmp_m, zmp_ref_m, com_m, com_ref_m, axes=(0, 1)) -> np.ndarray:
+        """Integrate one period (only ``axes``); returns the new offset."""
+        rate = self.feedback.velocity_correction(np.asarray(zmp_m, float)[:2], zmp_ref_m[:2],
+                                                 np.asarray(com_m, float)[:2], com_ref_m[:2])
+        for a in axes:
+            self.offset[a] = float(np.clip(self.offset[a] + rate[a] * self.dt_s,
+                                           -self.limit_m, self.limit_m))
+        return self.offset
