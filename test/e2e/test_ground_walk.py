@@ -74,7 +74,7 @@ def test_twenty_steps_without_falling(metrics, runs, mode):
 def test_it_walks_at_least_one_and_a_half_metres(metrics, mode):
     m = metrics[mode]
     assert m.distance_m >= 1.5
-    assert m.distance_m == pytest.approx(STEPS * 0.1 - 0.04, abs=0.06)  # the plan's 1.96 m
+    assert m.distance_m == pytest.approx(STEPS * 0.1, abs=0.05)  # the plan's pelvis: 2.0 m
 
 
 @pytest.mark.parametrize('mode', ['ppd', 'ctc'])
@@ -91,8 +91,13 @@ def test_the_zmp_stays_in_the_support_polygon(metrics, mode):
     polygon is made of (2 mm)."""
     m = metrics[mode]
     assert m.zmp_margin_m > -2e-3 and m.zmp_margin_x_m > -2e-3
-    # most of the time well inside, along x
-    assert np.median(m.zmp_margins_m) > -1e-3
+    assert np.median(m.zmp_margins_m) > -1e-3  # laterally on the edge: the planarizer's
+    # along x well inside most of the time (with the CoM-ZMP feedback): the sole rolls
+    # onto its toe at the end of some single supports in ppd, hardly ever in ctc
+    low, median = np.percentile(m.zmp_margins_x_m, [5, 50])
+    assert median > 0.04
+    if mode == 'ctc':
+        assert low > 0.02
 
 
 def test_pelvis_stays_level(metrics):

@@ -39,7 +39,9 @@ def run_mode(mode: str, args: argparse.Namespace) -> tuple[GroundTruthLog, objec
     lease = {'liveliness_lease_s': 1.0}
     master = {'walk_steps': args.steps, 'step_length_m': args.step_length,
               'gait_period_s': args.gait_period,
-              'touchdown_phase_reset': not args.no_phase_reset, **lease}
+              'touchdown_phase_reset': not args.no_phase_reset, **lease,
+              **({'zmp_feedback_k_zmp': 0.0, 'zmp_feedback_k_com': 0.0}
+                 if args.no_zmp_feedback else {})}
     spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
                      extra={'master': master, 'slave': lease, 'sim': lease})
     logs = {}
@@ -132,7 +134,8 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
     lines = ['# Walking on the ground: W1 (planarizer, ten slaves, lockstep)', '',
              f'{args.steps} steps of {args.step_length} m and a closing step, gait period '
              f'{args.gait_period} s (0.4 s per step); phase reset at touchdown '
-             f'{"off" if args.no_phase_reset else "on"}. Figures from the sim\'s ground '
+             f'{"off" if args.no_phase_reset else "on"}, CoM-ZMP feedback '
+             f'{"off" if args.no_zmp_feedback else "on"}. Figures from the sim\'s ground '
              f'truth after t = {START_S} s.', '',
              '| figure | ' + ' | '.join(results) + ' |', '| --- |' + ' --- |' * len(results)]
     rows = [
@@ -146,6 +149,9 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
         ('smallest ZMP margin along x [mm]', lambda m, r: f'{m.zmp_margin_x_m * 1e3:.2f}'),
         ('median ZMP margin, 2-D [mm]',
          lambda m, r: f'{np.median(m.zmp_margins_m) * 1e3:.2f}'),
+        ('ZMP margin along x: 1st / 5th percentile, median [mm]',
+         lambda m, r: ' / '.join(f'{v * 1e3:.1f}' for v in
+                                 np.percentile(m.zmp_margins_x_m, [1, 5, 50]))),
         ('lowest pelvis / standing', lambda m, r: f'{m.min_height_fraction:.3f}'),
         ('max pelvis pitch [deg]', lambda m, r: f'{math.degrees(m.max_pitch_rad):.2f}'),
         ('scuffs and bounces', lambda m, r: f'{m.scuffs}'),
@@ -174,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--step-length', type=float, default=0.1)
     p.add_argument('--gait-period', type=float, default=0.8)
     p.add_argument('--no-phase-reset', action='store_true')
+    p.add_argument('--no-zmp-feedback', action='store_true')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
     args = p.parse_args(argv)
     folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H%M%S}-ground-walk'

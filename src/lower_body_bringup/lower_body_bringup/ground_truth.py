@@ -134,6 +134,7 @@ class WalkMetrics:
     scuffs: int                 # other touchdowns: bounces, a swing sole touching early
     zmp_t_s: np.ndarray = field(repr=False, default=None)
     zmp_margins_m: np.ndarray = field(repr=False, default=None)
+    zmp_margins_x_m: np.ndarray = field(repr=False, default=None)
 
     step_speed_m_s: float = math.nan  # the pelvis's mean speed from the first landing to the last
 
@@ -199,7 +200,7 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         touchdowns[side] = [x for x in landings if x > start_s]
         scuffs += len([x for x in det.touchdowns_s if x > start_s]) - len(touchdowns[side])
     margin, margin_x, single = math.inf, math.inf, math.inf
-    zmp_t, margins = [], []
+    zmp_t, margins, margins_x = [], [], []
     for k in range(first, len(t)):
         zmp, loaded = measured_zmp_world(log, k)
         if zmp is None:
@@ -212,7 +213,8 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         if len(loaded) == 1:
             single = min(single, m)
         xs = pts[:, 0]
-        margin_x = min(margin_x, float(min(zmp[0] - xs.min(), xs.max() - zmp[0])))
+        margins_x.append(float(min(zmp[0] - xs.min(), xs.max() - zmp[0])))
+        margin_x = min(margin_x, margins_x[-1])
     landed = sorted(x for side in LEGS for x in touchdowns[side])
     step_speed = math.nan
     if len(landed) >= 2:
@@ -226,4 +228,5 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         max_slip_m=max(slips) if slips else 0.0, slip_per_step_m=slips,
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
         touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
-        zmp_margins_m=np.array(margins), step_speed_m_s=step_speed)
+        zmp_margins_m=np.array(margins), zmp_margins_x_m=np.array(margins_x),
+        step_speed_m_s=step_speed)

@@ -98,3 +98,32 @@ def test_touchdown_and_liftoff_have_hysteresis():
     assert det.touchdowns_s == [3.0, 12.0] and not det.in_contact
     with pytest.raises(InvalidInputError):
         TouchdownDetector(on_n=10.0, off_n=20.0)
+
+
+def test_the_stance_leg_gives_the_com_where_the_kinematics_put_it():
+    """A pelvis pitched and moved, the sole where forward kinematics put it: the estimate
+    from that sole, the encoders and the pitch is the model's CoM, to 1e-12 m."""
+    pin = pytest.importorskip('pinocchio')
+    from lower_body_control.walking.leg_ik import LegIk
+    from lower_body_control.walking.stabilizer import stance_com
+    from lower_body_control.walking.standing import standing_posture
+
+    ik = LegIk()
+    q = standing_posture() + 0.05
+    pelvis = pin.SE3(pin.utils.rotate('y', 0.03), np.array([0.4, 0.0, 0.7]))
+    sole = pelvis.act(ik.sole_in_pelvis('left', q))
+    flat = pin.SE3(np.eye(3), sole.translation)  # the sole frame's origin is what counts
+    com = stance_com(ik, q, pelvis.rotation, 'left', flat)
+    np.testing.assert_allclose(com, pelvis.act(ik.com_in_pelvis(q)), atol=1e-12)
+
+
+def test_the_com_offset_integrates_the_feedback_and_is_bounded():
+    from lower_body_control.walking.stabilizer import ComOffset, ZmpFeedback
+
+    off = ComOffset(ZmpFeedback(1.0, 3.0), dt_s=0.005, limit_m=0.01)
+    # the ZMP 2 cm ahead of its reference, the CoM 1 cm ahead: Δẋ = 0.02 − 0.03 per s
+    out = off.update([0.02, 0.0], np.zeros(2), [0.01, 0.05], np.zeros(2), axes=(0,))
+    np.testing.assert_allclose(out, [-0.01 * 0.005, 0.0], atol=1e-15)  # y not an axis
+    for _ in range(10000):
+        off.update([0.0, 0.0], np.zeros(2), [0.1, 0.0], np.zeros(2))
+    np.testing.assert_allclose(off.offset, [-0.01, 0.0])

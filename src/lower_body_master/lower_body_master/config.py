@@ -32,6 +32,9 @@ STREAM_CONFIRM_STATES = 10
 #: The largest gap [task periods] between two ticks that keeps the tick grid of the first
 #: tick; after a longer one the grid restarts at the state (lower_body_master.task_tick).
 MAX_CATCH_UP_PERIODS = 200
+#: The ground walk's CoM-ZMP feedback gains (k_zmp, k_com) [1/s] (docs/walking.md: tried
+#: (1, 3), (2, 6), (4, 10) on the planarizer; (1, 3) gave the widest ZMP margins).
+ZMP_FEEDBACK = (1.0, 3.0)
 #: A refused input of one kind is logged at most once per this period [s, wall time]; its
 #: count and last reason are on /diagnostics (lower_body_master.rejections).
 REJECTION_LOG_PERIOD_S = 1.0
@@ -131,10 +134,10 @@ def declare_and_load(node: Node) -> MasterSettings:
     phase_reset = params.flag(node, 'touchdown_phase_reset', True,
                               "Task 'ground_walk': re-synchronise the gait's phase (the "
                               "pattern's clock) with each touchdown the foot wrenches report.")
-    k_zmp = params.number(node, 'zmp_feedback_k_zmp', 0.0,
-                          "Task 'ground_walk': the CoM-ZMP feedback's ZMP gain [1/s] (0: off).",
-                          minimum=0.0)
-    k_com = params.number(node, 'zmp_feedback_k_com', 0.0,
+    k_zmp = params.number(node, 'zmp_feedback_k_zmp', ZMP_FEEDBACK[0],
+                          "Task 'ground_walk': the CoM-ZMP feedback's ZMP gain [1/s] (both "
+                          'gains 0: off).', minimum=0.0)
+    k_com = params.number(node, 'zmp_feedback_k_com', ZMP_FEEDBACK[1],
                           "Task 'ground_walk': the CoM-ZMP feedback's CoM gain [1/s], "
                           'above the ZMP gain.', minimum=0.0)
     zmp_feedback = None
