@@ -22,6 +22,10 @@ quintic Hermite interpolation of (q, q̇, q̈) keeps the set-points C².
 while walking (the CPG's phase reset at touchdown): the task then samples the pattern at
 τ = t − δ(t), each change of δ blended in with a quintic smoothstep, so the set-points stay
 C²; the remaining footsteps move in time with it.
+
+**CoM correction** (:attr:`GroundWalkTask.com_offset`, a stabiliser's): an offset added to
+the pattern's CoM; while it is not zero each sample's IK is solved again, warm-started
+around the table's solution (a few Broyden iterations); q̇ and q̈ stay the table's.
 """
 from __future__ import annotations
 
