@@ -30,6 +30,7 @@ from pathlib import Path
 import pytest
 import yaml
 from lower_body_description.paths import description_dir
+from lower_body_msgs_py.joints import ALL_JOINTS
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 120.0
@@ -105,6 +106,15 @@ CASES: dict[str, Case] = {
     'master_rate_too_slow': Case('master', 'master:\n  ros__parameters:\n'
                                            '    task_rate_hz: 2.0\n',
                                  ('task_rate_hz', 'at least 10 Hz', '0.1 s')),
+    'master_ground_walk_in_the_air': Case(
+        'master', 'master:\n  ros__parameters:\n    task: ground_walk\n'
+                  f'    joints: [{", ".join(ALL_JOINTS)}]\n',
+        ("'base'", "planarized or floating for task 'ground_walk'", 'fixed')),
+    'master_ground_walk_beyond_the_legs': Case(
+        'master', 'master:\n  ros__parameters:\n    task: ground_walk\n    base: planarized\n'
+                  f'    joints: [{", ".join(ALL_JOINTS)}]\n'
+                  '    step_length_m: 0.3\n    swing_clearance_m: 0.1\n',
+        ('step_length_m', 'beyond the legs', 'shorten the steps')),
     # --- the actuator YAML (lower_body_description) -> ConfigError naming the file ----------
     'actuators_missing_key': Case(
         'slave', GOOD_SLAVE,
