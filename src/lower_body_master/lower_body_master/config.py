@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lower_body_control.gait import GaitParams, GaitTask
+from lower_body_control.ground_walk import GroundWalkParams, walk_table
 from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
@@ -14,7 +15,7 @@ from lower_body_runtime import params, qos
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
 
-TASKS = ('paper', 'walk', 'turn', 'hold', 'none')
+TASKS = ('paper', 'walk', 'turn', 'ground_walk', 'hold', 'none')
 
 # How far the master believes the joint states' stamps (lower_body_master.stamps,
 # lower_body_master.task_tick); see docs/supervision.md, "Inputs the master refuses".
@@ -31,6 +32,9 @@ STREAM_CONFIRM_STATES = 10
 #: The largest gap [task periods] between two ticks that keeps the tick grid of the first
 #: tick; after a longer one the grid restarts at the state (lower_body_master.task_tick).
 MAX_CATCH_UP_PERIODS = 200
+#: The ground walk's CoM-ZMP feedback gains (k_zmp, k_com) [1/s] (docs/walking.md: tried
+#: (1, 3), (2, 6), (4, 10) on the planarizer; (1, 3) gave the widest ZMP margins).
+ZMP_FEEDBACK = (1.0, 3.0)
 #: A refused input of one kind is logged at most once per this period [s, wall time]; its
 #: count and last reason are on /diagnostics (lower_body_master.rejections).
 REJECTION_LOG_PERIOD_S = 1.0
@@ -60,6 +64,10 @@ class MasterSettings:
     turn_time_s: float
     setpoint_lookahead: int
     joint_states_topic: str
+    ground_walk: GroundWalkParams | None = None
+    base: str = 'fixed'
+    phase_reset: bool = False
+    zmp_feedback: tuple[float, float] | None = None  # (k_zmp, k_com) [1/s], or off
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -76,7 +84,9 @@ def declare_and_load(node: Node) -> MasterSettings:
                                'Must match the sim and the slaves.')
     task = params.choice(node, 'task', 'paper', TASKS,
                          'paper: the 5-s experiment; walk: the gait; turn: walk with a '
-                         'sudden turn at turn_time_s; hold: stay; none: wait for a trajectory.')
+                         'sudden turn at turn_time_s; ground_walk: walk on the ground (sim '
+                         'base planarized or floating; both legs); hold: stay; none: wait '
+                         'for a trajectory.')
     rate = params.number(node, 'task_rate_hz', TASK_RATE_HZ, 'Set-point rate [Hz].',
                          strictly_positive=True)
     if rate < MIN_TASK_RATE_HZ:  # a set-point is valid one period; slaves bound validity
@@ -112,6 +122,39 @@ def declare_and_load(node: Node) -> MasterSettings:
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
     gait, turn_time = _declare_gait(node, joints)
+    ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns)
+    base = params.choice(node, 'base', 'fixed', ('fixed', 'planarized', 'floating'),
+                         "The sim's base (its parameter 'base'): on the ground the walk's "
+                         'ctc feed-forward comes from the planarized model with the measured '
+                         'foot wrenches.')
+    contacts = params.choice(node, 'ground_contacts', 'planned', ('planned', 'measured'),
+                             "Task 'ground_walk', ctc: the contact wrenches of the feed-forward "
+                             "(the floating-base model's): the walking pattern's, or the foot "
+                             'sensors\' (one task period old).')
+    phase_reset = params.flag(node, 'touchdown_phase_reset', True,
+                              "Task 'ground_walk': re-synchronise the gait's phase (the "
+                              "pattern's clock) with each touchdown the foot wrenches report.")
+    k_zmp = params.number(node, 'zmp_feedback_k_zmp', ZMP_FEEDBACK[0],
+                          "Task 'ground_walk': the CoM-ZMP feedback's ZMP gain [1/s] (both "
+                          'gains 0: off).', minimum=0.0)
+    k_com = params.number(node, 'zmp_feedback_k_com', ZMP_FEEDBACK[1],
+                          "Task 'ground_walk': the CoM-ZMP feedback's CoM gain [1/s], "
+                          'above the ZMP gain.', minimum=0.0)
+    zmp_feedback = None
+    if k_zmp > 0.0 or k_com > 0.0:
+        from lower_body_control.walking.stabilizer import ZmpFeedback
+        try:
+            ZmpFeedback(k_zmp, k_com)
+        except InvalidInputError as err:
+            raise ConfigError(src, 'zmp_feedback_k_zmp/zmp_feedback_k_com',
+                              'k_com > k_zmp > 0', str(err)) from None
+        zmp_feedback = (k_zmp, k_com)
+    if task == 'ground_walk' and base == 'fixed':
+        raise ConfigError(src, 'base', "planarized or floating for task 'ground_walk' (it "
+                          'walks on the ground)', base)
+    if task == 'ground_walk' and mode == 'ctc' and base == 'floating':
+        raise ConfigError(src, 'mode', "ppd for task 'ground_walk' on the floating base (the "
+                          "ctc ground model is the planarizer's)", mode)
     lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
                           'Liveliness lease of the set-points and of the slaves\' states [s] '
                           f'(default {qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
@@ -127,7 +170,10 @@ def declare_and_load(node: Node) -> MasterSettings:
     if '{joint}' not in name_format:
         raise ConfigError(src, 'slave_name_format', 'a format containing {joint}', name_format)
     dynamics = None
-    if mode == 'ctc':
+    if mode == 'ctc' and task == 'ground_walk':
+        from lower_body_control.walking.ground_dynamics import PlanarizedInverseDynamics
+        dynamics = PlanarizedInverseDynamics(contacts)
+    elif mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
         dynamics = RigidBodyDynamics.from_urdf()
     return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
@@ -138,7 +184,39 @@ def declare_and_load(node: Node) -> MasterSettings:
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
-                          joint_states_topic=states_topic)
+                          joint_states_topic=states_topic, ground_walk=ground_walk, base=base,
+                          phase_reset=phase_reset, zmp_feedback=zmp_feedback)
+
+
+def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,
+                         period_ns: int) -> GroundWalkParams | None:
+    """The ground walk's parameters (task 'ground_walk'); its IK is solved here, before the
+    node spins, so that the task's ticks only read it (lower_body_control.ground_walk)."""
+    steps = params.integer(node, 'walk_steps', GroundWalkParams.n_steps,
+                           "Task 'ground_walk': steps before the closing step.", minimum=1)
+    length = params.number(node, 'step_length_m', GroundWalkParams.step_length_m,
+                           "Task 'ground_walk': step length [m].", minimum=0.0)
+    clearance = params.number(node, 'swing_clearance_m', GroundWalkParams.clearance_m,
+                              "Task 'ground_walk': the swing sole's height at mid-flight [m].",
+                              minimum=0.0)
+    lateral = params.flag(node, 'lateral_sway', GroundWalkParams.lateral,
+                          "Task 'ground_walk': sway the CoM over the stance foot (false on "
+                          'the planarizer, which holds the pelvis laterally).')
+    if task != 'ground_walk':
+        return None
+    src = f'parameters of node {node.get_fully_qualified_name()}'
+    if sorted(joints) != sorted(ALL_JOINTS):
+        raise ConfigError(src, 'joints', "both legs (all ten joints) for task 'ground_walk'",
+                          list(joints))
+    try:
+        walk = GroundWalkParams(gait_period_s=gait_period_s, n_steps=steps,
+                                step_length_m=length, clearance_m=clearance, lateral=lateral,
+                                dt_s=period_ns * 1e-9)
+        walk_table(walk)
+    except InvalidInputError as err:
+        raise ConfigError(src, 'walk_steps/step_length_m/swing_clearance_m/gait_period_s',
+                          'a walk within the legs\' reach and limits', str(err)) from None
+    return walk
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:
