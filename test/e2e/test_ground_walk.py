@@ -109,7 +109,7 @@ def test_a_rerun_is_the_same_bit_for_bit(walks, runs):
     """ppd again, its first 3 s. The master reads the IMU and the wrenches of one task
     period before each tick (the phase reset, ctc's pitch): there at every tick, so what it
     computes does not depend on when they arrived."""
-    assert all(master.ground.late == 0 for _log, master in runs.values())
+    assert all(master.ground.sensors.late == 0 for _log, master in runs.values())
     again, _ = _walk('ppd', max_steps=RERUN_STEPS)
     first = walks['ppd']
     n = len(again.t_s)
@@ -124,7 +124,7 @@ def test_the_phase_is_reset_at_touchdown_and_the_remaining_steps_move(runs, mode
     """Each landing the wrenches report within 60 ms of its planned touchdown moves the
     pattern's clock by half its timing error; the rest of the walk moves with it."""
     _log, master = runs[mode]
-    events = master.phase_reset.events
+    events = master.ground.phase_reset.events
     assert len(events) >= 10
     errors = np.array([e for _t, _side, e, _d in events])
     assert np.all(np.abs(errors) <= 0.06)

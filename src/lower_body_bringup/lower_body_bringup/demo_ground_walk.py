@@ -156,9 +156,9 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
         ('max pelvis pitch [deg]', lambda m, r: f'{math.degrees(m.max_pitch_rad):.2f}'),
         ('scuffs and bounces', lambda m, r: f'{m.scuffs}'),
         ('phase resets; final clock shift [ms]',
-         lambda m, r: '-' if r[1].phase_reset is None else
-         f'{len(r[1].phase_reset.events)}; {r[1].planner.task.delay(1e9)[0] * 1e3:.1f}'),
-        ('ticks with late sensor readings', lambda m, r: f'{r[1].ground.late}'),
+         lambda m, r: '-' if r[1].ground.phase_reset is None else
+         f'{len(r[1].ground.phase_reset.events)}; {r[1].planner.task.delay(1e9)[0] * 1e3:.1f}'),
+        ('ticks with late sensor readings', lambda m, r: f'{r[1].ground.sensors.late}'),
         ('wall time [s]', lambda m, r: f'{r[2]:.1f}'),
     ]
     for name, cell in rows:

@@ -24,15 +24,13 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from lower_body_control.ground_walk import GroundWalkTask
 from lower_body_control.planner import Planner
 from lower_body_control.tasks import make_task
-from lower_body_control.walking.phase_reset import PhaseReset
 from lower_body_master import config, rejections
 from lower_body_master.commands import Commands, trigger_handler
 from lower_body_master.config import declare_and_load
 from lower_body_master.diagnostics import master_diagnostics, master_status
-from lower_body_master.ground_sensors import GroundSensors, pitch_from_quaternion
+from lower_body_master.ground_loop import GroundLoop
 from lower_body_master.rejections import Rejections
 from lower_body_master.run_end import RunEnd
 from lower_body_master.slave_graph import RosSlaveGraph
@@ -100,18 +98,16 @@ class MasterNode(Node):
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         self.slaves.watch_heartbeats(s.lease_s, self._on_slave_liveliness)
-        self.ground = None  # the IMU and the foot wrenches, for the walk on the ground
-        self.phase_reset = None  # the gait's phase reset at touchdown (a ground walk's)
-        self.com_feedback = None  # its CoM-ZMP feedback (stabilizer.ComOffset)
-        self._stance_ik = None
+        self.ground = None  # a ground walk's loops on the IMU and the foot wrenches
         if s.task == 'ground_walk':
-            self.ground = GroundSensors(s.task_period_ns)
-            self._ground_subs = [self.create_subscription(Imu, topics.IMU, self._on_imu,
+            self.ground = GroundLoop(s, lambda why: self._reject(rejections.STATES, why),
+                                     self.get_logger().warning)
+            self._ground_subs = [self.create_subscription(Imu, topics.IMU, self.ground.on_imu,
                                                           qos.CONTROL)]
             for side, topic in topics.FOOT_WRENCH.items():
                 self._ground_subs.append(self.create_subscription(
-                    WrenchStamped, topic, lambda msg, side=side: self._on_wrench(side, msg),
-                    qos.CONTROL))
+                    WrenchStamped, topic,
+                    lambda msg, side=side: self.ground.on_wrench(side, msg), qos.CONTROL))
         for topic, decide in ((topics.MASTER_START, c.start), (topics.MASTER_STOP, c.stop),
                               (topics.MASTER_HOLD, c.hold), (topics.MASTER_TURN, c.turn),
                               (topics.MASTER_ENABLE, lambda: c.enable(time.monotonic()))):
@@ -198,14 +194,8 @@ class MasterNode(Node):
                                     f'nodes named {sorted(self.supervisor.conflicts)}')
             return
         task = make_task(self.settings.task, self.settings, self.ticker.q)
-        if isinstance(task, GroundWalkTask) and self.settings.phase_reset:
-            self.phase_reset = PhaseReset.of_plan(task.pattern.plan)
-        if isinstance(task, GroundWalkTask) and self.settings.zmp_feedback:
-            from lower_body_control.walking.leg_ik import LegIk
-            from lower_body_control.walking.stabilizer import ComOffset, ZmpFeedback
-            self.com_feedback = ComOffset(ZmpFeedback(*self.settings.zmp_feedback),
-                                          self.settings.task_period_ns * 1e-9)
-            self._stance_ik = LegIk()
+        if self.ground is not None:
+            self.ground.start(task)
         if task is not None:
             self.planner.run(task, t, self.settings.task)
             self.run_end.restart()
@@ -213,73 +203,14 @@ class MasterNode(Node):
             self.get_logger().info(f'master: task {self.settings.task!r} started at '
                                    f'{t * 1e-9:.3f} s')
 
-    # --- the ground sensors ------------------------------------------------------------------
-
-    def _on_imu(self, msg: Imu) -> None:
-        o = msg.orientation
-        self.ground.add_imu(stamp_ns(msg.header.stamp), pitch_from_quaternion(o.x, o.y, o.z, o.w),
-                            msg.angular_velocity.y)
-
-    def _on_wrench(self, side: str, msg: WrenchStamped) -> None:
-        f, m = msg.wrench.force, msg.wrench.torque
-        self.ground.add_wrench(side, stamp_ns(msg.header.stamp), [f.x, f.y, f.z, m.x, m.y, m.z])
-
     def _feed_ground(self, t: int) -> None:
-        """Hand the tick's IMU and wrench readings to the model that uses them (and to the
-        phase reset). First take what the readers hold and the executor has not handed out
-        yet: the tick's readings are a period old, but the executor may be behind."""
+        """The ground loops' tick. First take what the sensors' readers hold and the
+        executor has not handed out yet: the tick's readings are a period old, but the
+        executor may be behind."""
         for sub in self._ground_subs:
             while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
                 sub.callback(taken[0])
-        reading = self.ground.for_tick(t)
-        if reading is None:
-            return
-        measure = getattr(self.planner.dynamics, 'measure', None)
-        if measure is not None:
-            try:
-                measure(reading.pitch_rad, reading.pitch_rate_rad_s, reading.wrenches)
-            except InvalidInputError as err:
-                self._reject(rejections.STATES, f'ground sensors: {err}')
-        task = self.planner.task
-        if not isinstance(task, GroundWalkTask):
-            return
-        at = self.planner.task_time_s(reading.stamp_ns)
-        if self.com_feedback is not None:
-            self._stabilise(task, at, reading)
-        if self.phase_reset is None:
-            return
-        delay = self.phase_reset.update(at, task.pattern_time(at), task.delay(at)[0],
-                                        {side: w[2] for side, w in reading.wrenches.items()})
-        if delay is not None:
-            try:  # from the first set-point not sent yet
-                task.shift(self.planner.task_time_s(self.ticker.next_change_ns), delay,
-                           self.phase_reset.params.blend_s)
-            except InvalidInputError as err:
-                self.get_logger().warning(f'master: phase reset refused: {err}')
-
-    def _stabilise(self, task: GroundWalkTask, at: float, reading) -> None:
-        """The CoM-ZMP feedback (stabilizer.ComOffset): the measured ZMP and the CoM the
-        stance leg's kinematics and the IMU give, against the pattern's."""
-        from lower_body_control.walking.leg_ik import sole_pose
-        from lower_body_control.walking.stabilizer import measured_zmp, stance_com
-        from lower_body_description.robot_model import import_pinocchio
-
-        pin = import_pinocchio()
-        tau = task.pattern_time(at)
-        plan = task.pattern.plan
-        soles = {side: sole_pose((f := plan.footstep(side, tau)).x_m, f.y_m, 0.0, f.yaw_rad)
-                 for side in reading.wrenches}
-        wrenches = {side: (w[:3], w[3:]) for side, w in reading.wrenches.items()}
-        stance = max(reading.wrenches, key=lambda side: reading.wrenches[side][2])
-        if reading.wrenches[stance][2] < 50.0:
-            return  # in the air: nothing to correct against
-        zmp = measured_zmp(soles, wrenches)
-        pattern = task.pattern_sample(at)
-        com = stance_com(self._stance_ik, self.ticker.q, pin.utils.rotate('y', reading.pitch_rad),
-                         stance, soles[stance])
-        axes = (0,) if self.settings.base == 'planarized' else (0, 1)
-        task.com_offset = self.com_feedback.update(zmp, pattern.zmp, com, pattern.com,
-                                                   axes).copy()
+        self.ground.tick(t, self.planner, self.ticker.q, self.ticker.next_change_ns)
 
     # --- inputs ----------------------------------------------------------------------------
 
