@@ -34,7 +34,10 @@ _prefix = _ros_prefix()
 _fast_tick = Extension(
     f'{package_name}._fasttick',
     sources=[f'{package_name}/_fasttick.c', f'{package_name}/_loopstate.c'],
-    include_dirs=sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
+    # lower_body_runtime's _writerset.h: the interface of the WriterSet the tick checks
+    include_dirs=[str(Path(__file__).resolve().parent.parent / 'lower_body_runtime'
+                      / 'lower_body_runtime')]
+    + sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
     library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
     libraries=['rcl', 'rmw', 'rcutils'],
     extra_compile_args=['-O2', '-std=c11', '-ffp-contract=off'], optional=True)

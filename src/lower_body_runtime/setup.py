@@ -46,6 +46,14 @@ _rx_calls = Extension(
     runtime_library_dirs=_hot_path.runtime_library_dirs, libraries=['rcl', 'rmw', 'rcutils'],
     extra_compile_args=['-O2', '-std=gnu11', '-ffp-contract=off'], optional=True)
 
+# The writers a reader takes samples from (lower_body_runtime/_writers.c, writers.py), checked
+# by the compiled takes above and the slave's tick; rcl for its wake guard condition.
+_writers = Extension(
+    f'{package_name}._writers', sources=[f'{package_name}/_writers.c'],
+    include_dirs=_hot_path.include_dirs, library_dirs=_hot_path.library_dirs,
+    runtime_library_dirs=_hot_path.runtime_library_dirs, libraries=['rcl', 'rmw', 'rcutils'],
+    extra_compile_args=['-O2', '-std=gnu11'], optional=True)
+
 # The exit deadline of a node's DDS teardown (lower_body_runtime/_deadline.c, runtime.py
 # arm_teardown_deadline): plain C and pthreads. Optional too (faulthandler stands in).
 _deadline = Extension(
@@ -54,7 +62,7 @@ _deadline = Extension(
 
 setup(
     name=package_name,
-    ext_modules=[_hot_path, _rx_calls, _deadline],
+    ext_modules=[_hot_path, _rx_calls, _writers, _deadline],
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,

@@ -33,6 +33,10 @@
 #include <rcutils/allocator.h>
 #include <rmw/serialized_message.h>
 
+#include "_writerset.h" /* lower_body_runtime's: the WriterSet check of each sample */
+
+static const WriterSetApi *writers_api = NULL; /* bind_writers() */
+
 /* The servo's constants, as fast_tick.constants() returns them (order matters). */
 enum {
     K_ETA, K_I_EFF, K_B_EFF, K_Q_MIN, K_Q_MAX, K_V_MAX, K_A_MAX, K_PEAK, K_USE_FF, K_KP, K_KD,
@@ -139,6 +143,8 @@ typedef struct {
     int sp_filed;                             /* armed_snap->sp changed since resume() */
     Queue sp_queue;                           /* for Python (take_setpoints) */
     long long rx_filed, rx_duplicates, sp_handoffs, sp_dropped;
+    /* the WriterSets (or NULL) the samples of each reader must pass (attach()) */
+    PyObject *rx_writers, *sp_writers;
 } FastTick;
 
 /* ServoMode.TRACK (servo.py): the only mode a tick taken here is in. */
@@ -698,7 +704,7 @@ static void rx_handle(FastTick *self, const unsigned char *buf, size_t len)
 /* Take what the reader has (at most 64 at a time: rmw calls again for the rest) and handle
  * each, self->lock held. */
 static void rx_take(FastTick *self, const rcl_subscription_t *const *sub,
-                    rcl_serialized_message_t *msg,
+                    rcl_serialized_message_t *msg, PyObject *const *writers,
                     void (*handle)(FastTick *, const unsigned char *, size_t))
 {
     pthread_mutex_lock(&self->lock);
@@ -712,6 +718,9 @@ static void rx_take(FastTick *self, const rcl_subscription_t *const *sub,
             }
             break;
         }
+        if (*writers != NULL && !writers_api->admit(*writers, info.publisher_gid.data)) {
+            continue; /* a foreign writer's sample: dropped, counted in the WriterSet */
+        }
         handle(self, msg->buffer, msg->buffer_length);
     }
     pthread_mutex_unlock(&self->lock);
@@ -721,14 +730,14 @@ static void rx_on_message(const void *user_data, size_t number_of_events)
 {
     FastTick *self = (FastTick *)user_data;
     (void)number_of_events;
-    rx_take(self, &self->rx_sub, &self->rx_msg, rx_handle);
+    rx_take(self, &self->rx_sub, &self->rx_msg, &self->rx_writers, rx_handle);
 }
 
 static void rx_on_setpoint(const void *user_data, size_t number_of_events)
 {
     FastTick *self = (FastTick *)user_data;
     (void)number_of_events;
-    rx_take(self, &self->sp_sub, &self->sp_msg, rx_handle_setpoint);
+    rx_take(self, &self->sp_sub, &self->sp_msg, &self->sp_writers, rx_handle_setpoint);
 }
 
 /* SetpointWriter.layout(): (length, segments, stamp_at, values_at, duration_at), into
@@ -763,8 +772,13 @@ static void read_setpoint_layout(FastTick *self, PyObject *layout)
 
 static PyObject *FastTick_attach(FastTick *self, PyObject *args)
 {
-    PyObject *sub_ptr, *guard_ptr, *sp_ptr = Py_None;
-    if (!PyArg_ParseTuple(args, "OO|O", &sub_ptr, &guard_ptr, &sp_ptr)) { return NULL; }
+    PyObject *sub_ptr, *guard_ptr, *sp_ptr = Py_None, *rx_w = Py_None, *sp_w = Py_None;
+    PyObject *rx_writers, *sp_writers;
+    if (!PyArg_ParseTuple(args, "OO|OOO", &sub_ptr, &guard_ptr, &sp_ptr, &rx_w, &sp_w)
+            || !writerset_arg(writers_api, rx_w, &rx_writers)
+            || !writerset_arg(writers_api, sp_w, &sp_writers)) {
+        return NULL;
+    }
     if (self->attached) { Py_RETURN_TRUE; }
     const rcl_subscription_t *sub = PyLong_AsVoidPtr(sub_ptr);
     const rcl_guard_condition_t *guard = PyLong_AsVoidPtr(guard_ptr);
@@ -795,6 +809,8 @@ static PyObject *FastTick_attach(FastTick *self, PyObject *args)
     self->rx_sub = sub;
     self->sp_sub = sp_sub;
     self->rx_guard = guard;
+    Py_XSETREF(self->rx_writers, Py_XNewRef(rx_writers));
+    Py_XSETREF(self->sp_writers, Py_XNewRef(sp_writers));
     self->armed = 0;
     self->attached = 1; /* before the callbacks: rmw calls them at once for waiting messages */
     pthread_mutex_unlock(&self->lock);
@@ -843,7 +859,11 @@ static PyObject *FastTick_detach(FastTick *self, PyObject *unused)
     self->armed = 0;
     self->rx_sub = self->sp_sub = NULL;
     self->rx_guard = NULL;
+    PyObject *rx_writers = self->rx_writers, *sp_writers = self->sp_writers;
+    self->rx_writers = self->sp_writers = NULL;
     pthread_mutex_unlock(&self->lock);
+    Py_XDECREF(rx_writers);
+    Py_XDECREF(sp_writers);
     if (rmw_serialized_message_fini(&self->rx_msg) != RMW_RET_OK) { rcl_reset_error(); }
     if (rmw_serialized_message_fini(&self->sp_msg) != RMW_RET_OK) { rcl_reset_error(); }
     Py_DECREF(self);
@@ -1101,6 +1121,7 @@ static int FastTick_clear(FastTick *self)
     Py_CLEAR(self->loop); Py_CLEAR(self->fallback); Py_CLEAR(self->make_reading);
     Py_CLEAR(self->make_output); Py_CLEAR(self->error_type); Py_CLEAR(self->effort_pointer);
     Py_CLEAR(self->state_pointer);
+    if (!self->attached) { Py_CLEAR(self->rx_writers); Py_CLEAR(self->sp_writers); }
     return 0;
 }
 
@@ -1274,9 +1295,22 @@ static PyTypeObject FastTickType = {
     .tp_methods = FastTick_methods,
 };
 
+static PyObject *bind_writers(PyObject *self, PyObject *arg)
+{
+    if (!writerset_bind(&writers_api, arg)) { return NULL; }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef module_methods[] = {
+    {"bind_writers", bind_writers, METH_O,
+     "bind_writers(api): the WriterSet type and check attach() uses (lower_body_runtime's "
+     "_writers.API)."},
+    {NULL, NULL, 0, NULL},
+};
+
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_fasttick", "A slave's nominal servo tick in C (fast_tick.py).",
-    -1, NULL,
+    -1, module_methods,
 };
 
 PyMODINIT_FUNC PyInit__fasttick(void)

@@ -13,12 +13,13 @@ from lower_body_control.servo import ServoMode, ServoOutput
 def slave_status(joint: str, out: ServoOutput | None, *, latched: bool, latched_reason: str,
                  ticks: int, rejected: int, saturated_ticks: int, master_lost: bool,
                  sensor_lost: bool, receive_thread_ticks: int,
-                 last_rejection: str = '') -> DiagnosticStatus:
+                 last_rejection: str = '', senders: dict | None = None,
+                 foreign_writers: bool = False) -> DiagnosticStatus:
     """The status of ``joint``'s slave after its last tick's output ``out`` (None before
-    the first)."""
+    the first); ``senders``: the sender checks' values, ERROR once ``foreign_writers``."""
     mode = out.mode if out else ServoMode.HOLD
     level = DiagnosticStatus.OK if mode is ServoMode.TRACK else DiagnosticStatus.WARN
-    if master_lost or sensor_lost or latched:
+    if master_lost or sensor_lost or latched or foreign_writers:
         level = DiagnosticStatus.ERROR
     values = {
         'mode': mode.name, 'latched_reason': latched_reason, 'ticks': ticks,
@@ -28,6 +29,7 @@ def slave_status(joint: str, out: ServoOutput | None, *, latched: bool, latched_
         'receive_thread_ticks': receive_thread_ticks,
         'error_rad': out.state.error_rad if out else 0.0,
         'current_a': out.state.current_a if out else 0.0,
+        **(senders or {}),
     }
     return DiagnosticStatus(
         level=level, name=f'joint_slave: {joint}', hardware_id=joint, message=mode.name.lower(),

@@ -44,11 +44,12 @@ from lower_body_control.servo import (
 )
 from lower_body_msgs_py.conversions import MAX_SETPOINT_VALIDITY_NS
 from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState, Setpoint
-from lower_body_runtime import acceleration
+from lower_body_runtime import acceleration, writers
 from lower_body_runtime.executor import RCLError, publisher_pointer
 
 try:
     from joint_slave import _fasttick
+    _fasttick.bind_writers(writers.api())
 except ImportError:  # not built (no compiler): the Python tick
     _fasttick = None
 else:
@@ -184,8 +185,11 @@ class ReceiveThreadTick:
         if self.tick.attached:
             return True
         states, setpoints = self.subscriptions
+        allowed = (writers.writers_of(states), writers.writers_of(setpoints))
+        if any(w is not None and not writers.is_compiled(w) for w in allowed):
+            return False  # the Python twin: the executor takes and checks
         return self.tick.attach(states.handle.pointer, self._guard.handle.pointer,
-                                setpoints.handle.pointer)
+                                setpoints.handle.pointer, *allowed)
 
     def detach(self, deliver: bool = True) -> None:
         """Unregister it (waits for a callback under way); the ticks and set-points it took

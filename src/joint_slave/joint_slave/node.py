@@ -34,6 +34,7 @@ from lower_body_msgs_py.conversions import time_msg
 from lower_body_runtime import qos, scheduling
 from lower_body_runtime.executor import RCLError, executor_kind, hot_path, raw_publish, set_lazy
 from lower_body_runtime.node_process import run_node
+from lower_body_runtime.senders import SenderGuard, expected_writer
 from lower_body_runtime.supervision import writer_left
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -91,6 +92,16 @@ class SlaveNode(LifecycleNode):
             JointTrajectory, topics.setpoint(self.joint), self.loop.on_setpoint_raw,
             qos.setpoint_reader(s.lease_s, self.lockstep), raw=True,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
+        # /joint_states only from the sim's writer, set-points only from the master's
+        # (senders.py; checked in every take, in C on the compiled paths).
+        self.senders = SenderGuard(self)
+        for sub, writer in (
+                (joint_states, expected_writer(self, 'sim_node_name', 'lower_body_sim',
+                                               '/joint_states')),
+                (self._setpoint_sub, expected_writer(self, 'master_node_name', 'master',
+                                                     "This joint's set-points"))):
+            if writer:
+                self.senders.restrict(sub, [writer])
         # Under LeanExecutor the compiled tick and the set-points' filing run in Fast DDS's
         # receive thread (fast_tick.py): the executor then takes neither reader.
         self.receive_thread_ticks = (
@@ -207,6 +218,7 @@ class SlaveNode(LifecycleNode):
     def destroy_node(self):
         for tick in self.receive_thread_ticks:  # before rmw frees the reader it runs in
             tick.detach(deliver=False)
+        self.senders.close()
         return super().destroy_node()
 
     # --- reporting -------------------------------------------------------------------------
@@ -219,7 +231,8 @@ class SlaveNode(LifecycleNode):
             saturated_ticks=state.saturated_ticks, master_lost=state.master_lost,
             sensor_lost=state.sensor_lost,
             receive_thread_ticks=sum(t.tick.rx_counts[0] for t in self.receive_thread_ticks),
-            last_rejection=loop.last_rejection)
+            last_rejection=loop.last_rejection, senders=self.senders.values(),
+            foreign_writers=self.senders.error)
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = (time_msg(max(state.last_stamp, 0)) if self.lockstep
                             else self.get_clock().now().to_msg())  # the sensor's time

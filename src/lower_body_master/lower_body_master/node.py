@@ -42,6 +42,7 @@ from lower_body_msgs_py.errors import InvalidInputError
 from lower_body_runtime import qos, scheduling
 from lower_body_runtime.executor import RCLError
 from lower_body_runtime.node_process import run_node
+from lower_body_runtime.senders import SenderGuard, expected_writer
 from lower_body_runtime.supervision import KeepAlive
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -91,8 +92,14 @@ class MasterNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
         self._state_layout: dict = {}  # the names' layout JointStateView reuses
-        self.create_subscription(JointState, s.joint_states_topic, self._on_joint_states_raw,
-                                 qos.master_state_reader(lockstep), raw=True)
+        states = self.create_subscription(JointState, s.joint_states_topic,
+                                          self._on_joint_states_raw,
+                                          qos.master_state_reader(lockstep), raw=True)
+        # the states only from the sim's writer (senders.py)
+        self.senders = SenderGuard(self)
+        sim = expected_writer(self, 'sim_node_name', 'lower_body_sim', 'The joint states')
+        if sim:
+            self.senders.restrict(states, [sim])
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.TRAJECTORY)
         self.slaves.watch_heartbeats(s.lease_s, self._on_slave_liveliness)
@@ -258,7 +265,8 @@ class MasterNode(Node):
                                rejections=self.rejections,
                                grid_restarts=self.ticker.grid_restarts,
                                silent=sup.watch.silent, lost=sup.lost, braked=sup.braked,
-                               conflicts=sup.conflicts)
+                               conflicts=sup.conflicts, senders=self.senders.values(),
+                               foreign_writers=self.senders.error)
         stamp = (time_msg(max(self.ticker.last_tick_ns, 0))  # the states' time
                  if self.settings.clock_mode == 'lockstep' else self.get_clock().now().to_msg())
         self.pub_diag.publish(master_diagnostics(stamp, status))

@@ -28,6 +28,10 @@
 #include <rmw/serialized_message.h>
 #include <time.h>
 
+#include "_writerset.h"
+
+static const WriterSetApi *writers_api = NULL; /* bind_writers() */
+
 static PyObject *rcl_error_type = NULL; /* rclpy's RCLError, set by set_error_type() */
 
 static PyObject *raise_rcl(const char *what)
@@ -250,11 +254,13 @@ static rcl_serialized_message_t take_buffer;
 static int take_buffer_ready = 0;
 
 PyDoc_STRVAR(take_doc,
-"take(subscription_ptr) -> bytes | None\n\n"
-"Take one serialized message from the subscription (None if it has none).");
+"take(subscription_ptr[, writers]) -> bytes | None\n\n"
+"Take one serialized message from the subscription (None if it has none); with writers\n"
+"(a WriterSet), of the writers it admits: the others' samples are taken and dropped.");
 
-/* One serialized message of the subscription as bytes; Py_None if it has none. */
-static PyObject *take_bytes(rcl_subscription_t *sub)
+/* One serialized message of the subscription as bytes, of a writer that writers (NULL:
+ * any) admits; Py_None if it has none. */
+static PyObject *take_bytes(rcl_subscription_t *sub, PyObject *writers)
 {
     if (!take_buffer_ready) {
         take_buffer = rmw_get_zero_initialized_serialized_message();
@@ -264,26 +270,36 @@ static PyObject *take_bytes(rcl_subscription_t *sub)
         }
         take_buffer_ready = 1;
     }
-    rmw_message_info_t info = rmw_get_zero_initialized_message_info();
-    rcl_ret_t ret = rcl_take_serialized_message(sub, &take_buffer, &info, NULL);
-    if (ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED) {
-        rcl_reset_error();
-        Py_RETURN_NONE;
-    }
-    if (ret != RCL_RET_OK) {
-        return raise_rcl("rcl_take_serialized_message");
+    for (;;) {
+        rmw_message_info_t info = rmw_get_zero_initialized_message_info();
+        rcl_ret_t ret = rcl_take_serialized_message(sub, &take_buffer, &info, NULL);
+        if (ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED) {
+            rcl_reset_error();
+            Py_RETURN_NONE;
+        }
+        if (ret != RCL_RET_OK) {
+            return raise_rcl("rcl_take_serialized_message");
+        }
+        if (writers == NULL || writers_api->admit(writers, info.publisher_gid.data)) {
+            break;
+        }
     }
     return PyBytes_FromStringAndSize((const char *)take_buffer.buffer,
                                      (Py_ssize_t)take_buffer.buffer_length);
 }
 
-static PyObject *take_serialized(PyObject *self, PyObject *arg)
+static PyObject *take_serialized(PyObject *self, PyObject *args)
 {
-    rcl_subscription_t *sub = as_pointer(arg);
+    PyObject *ptr, *writers_arg = Py_None, *writers;
+    if (!PyArg_ParseTuple(args, "O|O", &ptr, &writers_arg)
+            || !writerset_arg(writers_api, writers_arg, &writers)) {
+        return NULL;
+    }
+    rcl_subscription_t *sub = as_pointer(ptr);
     if (sub == NULL) {
         return NULL;
     }
-    return take_bytes(sub);
+    return take_bytes(sub, writers);
 }
 
 /* What ends serve(), set from Python: the executor's ServeFlags (executor.py, whose
@@ -314,10 +330,10 @@ static PyTypeObject ServeFlagsType = {
 /* Take one message (or all, if drain) of sub and call back; 1 go on, 0 stop (the entities
  * changed), -1 error. */
 static int take_and_call(const ServeFlags *flags, rcl_subscription_t *sub, PyObject *callback,
-                         int drain)
+                         PyObject *writers, int drain)
 {
     do {
-        PyObject *msg = take_bytes(sub);
+        PyObject *msg = take_bytes(sub, writers);
         if (msg == NULL) {
             return -1;
         }
@@ -338,16 +354,35 @@ static int take_and_call(const ServeFlags *flags, rcl_subscription_t *sub, PyObj
     return 1;
 }
 
-/* take_and_call() on the subscription whose rcl pointer is item. */
-static int serve_reader(const ServeFlags *flags, PyObject *item, PyObject *callback, int drain)
+/* take_and_call() on the subscription whose rcl pointer is item, its writers (None: any)
+ * checked by writers_args() before the loop. */
+static int serve_reader(const ServeFlags *flags, PyObject *item, PyObject *callback,
+                        PyObject *writers, int drain)
 {
     rcl_subscription_t *sub = as_pointer(item);
-    return sub == NULL ? -1 : take_and_call(flags, sub, callback, drain);
+    return sub == NULL ? -1 : take_and_call(flags, sub, callback,
+                                            writers == Py_None ? NULL : writers, drain);
+}
+
+/* Every item of writers is None or a bound WriterSet, one per subscription. */
+static int writers_args(PyObject *writers, Py_ssize_t n)
+{
+    if (PyTuple_GET_SIZE(writers) != n) {
+        PyErr_SetString(PyExc_ValueError, "one writer set (or None) per subscription");
+        return 0;
+    }
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        PyObject *w;
+        if (!writerset_arg(writers_api, PyTuple_GET_ITEM(writers, i), &w)) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 PyDoc_STRVAR(serve_doc,
 "serve(flags, wait_set_ptr, subscriptions, timers, guards, deadline_ns, callbacks,\n"
-"      lazy, lazy_callbacks) -> (subs, timers, guards) | None\n\n"
+"      lazy, lazy_callbacks[, writers, lazy_writers]) -> (subs, timers, guards) | None\n\n"
 "The hot wait of wait(), repeated until the executor has to act in Python. After each\n"
 "wait the lazy readers (rcl pointers) are drained into their callbacks, then each ready\n"
 "subscription gives one message to its callback (callbacks: aligned with subscriptions;\n"
@@ -355,18 +390,25 @@ PyDoc_STRVAR(serve_doc,
 "served, when a timer or a guard condition is ready or a ready subscription has no\n"
 "callback here; None at deadline_ns (CLOCK_MONOTONIC, time.monotonic_ns), when\n"
 "flags.shutdown, or when a callback set flags.stop (the executor's entities or its lazy\n"
-"readers changed); flags is a ServeFlags.");
+"readers changed); flags is a ServeFlags. writers and lazy_writers: per subscription\n"
+"the WriterSet its samples are checked against (as take() does), or None.");
 
 static PyObject *serve(PyObject *self, PyObject *args)
 {
     PyObject *flags_obj, *subs, *timers, *guards, *callbacks, *lazy, *lazy_callbacks;
+    PyObject *writers = NULL, *lazy_writers = NULL;
     unsigned long long ws_ptr;
     long long deadline_ns;
-    if (!PyArg_ParseTuple(args, "O!KO!O!O!LO!O!O!", &ServeFlagsType, &flags_obj, &ws_ptr,
+    if (!PyArg_ParseTuple(args, "O!KO!O!O!LO!O!O!|O!O!", &ServeFlagsType, &flags_obj, &ws_ptr,
                           &PyTuple_Type, &subs,
                           &PyTuple_Type, &timers, &PyTuple_Type, &guards, &deadline_ns,
                           &PyTuple_Type, &callbacks, &PyTuple_Type, &lazy, &PyTuple_Type,
-                          &lazy_callbacks)) {
+                          &lazy_callbacks, &PyTuple_Type, &writers, &PyTuple_Type,
+                          &lazy_writers)) {
+        return NULL;
+    }
+    if ((writers != NULL && !writers_args(writers, PyTuple_GET_SIZE(subs)))
+            || (lazy_writers != NULL && !writers_args(lazy_writers, PyTuple_GET_SIZE(lazy)))) {
         return NULL;
     }
     if (PyTuple_GET_SIZE(callbacks) != PyTuple_GET_SIZE(subs)
@@ -407,7 +449,9 @@ static PyObject *serve(PyObject *self, PyObject *args)
         }
         for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(lazy); ++i) {
             int r = serve_reader(flags, PyTuple_GET_ITEM(lazy, i),
-                                 PyTuple_GET_ITEM(lazy_callbacks, i), 1);
+                                 PyTuple_GET_ITEM(lazy_callbacks, i),
+                                 lazy_writers ? PyTuple_GET_ITEM(lazy_writers, i) : Py_None,
+                                 1);
             if (r < 0) {
                 return NULL;
             }
@@ -430,7 +474,8 @@ static PyObject *serve(PyObject *self, PyObject *args)
         }
         for (Py_ssize_t k = 0; k < count; ++k) {
             int r = serve_reader(flags, PyTuple_GET_ITEM(subs, ready[k]),
-                                 PyTuple_GET_ITEM(callbacks, ready[k]), 0);
+                                 PyTuple_GET_ITEM(callbacks, ready[k]),
+                                 writers ? PyTuple_GET_ITEM(writers, ready[k]) : Py_None, 0);
             if (r < 0) {
                 return NULL;
             }
@@ -456,10 +501,22 @@ static PyObject *set_error_type(PyObject *self, PyObject *arg)
     Py_RETURN_NONE;
 }
 
+PyDoc_STRVAR(bind_writers_doc,
+"bind_writers(api)\n\nThe WriterSet type and check take() and serve() use (_writers.API).");
+
+static PyObject *bind_writers(PyObject *self, PyObject *arg)
+{
+    if (!writerset_bind(&writers_api, arg)) {
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"wait", hot_wait, METH_VARARGS, wait_doc},
     {"poll", cold_poll, METH_VARARGS, poll_doc},
-    {"take", take_serialized, METH_O, take_doc},
+    {"take", take_serialized, METH_VARARGS, take_doc},
+    {"bind_writers", bind_writers, METH_O, bind_writers_doc},
     {"serve", serve, METH_VARARGS, serve_doc},
     {"set_error_type", set_error_type, METH_O, set_error_type_doc},
     {NULL, NULL, 0, NULL},

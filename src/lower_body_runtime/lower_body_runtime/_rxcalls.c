@@ -32,6 +32,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "_writerset.h"
+
 #define MAX_READERS 64
 #define QUEUE 512   /* messages kept while paused; the oldest is dropped beyond (counted) */
 #define LOCAL 1024  /* bytes copied on the stack; larger messages are copied to the heap */
@@ -42,9 +44,12 @@ typedef struct {
     Calls *owner;
     const rcl_subscription_t *sub;
     PyObject *callback;              /* bytes -> None */
+    PyObject *writers;               /* the WriterSet its samples must pass, or NULL */
     rcl_serialized_message_t msg;    /* rcl's take buffer of this reader (self->lock held) */
     int index;
 } Reader;
+
+static const WriterSetApi *writers_api = NULL; /* bind_writers() */
 
 typedef struct {
     int reader;
@@ -159,6 +164,10 @@ static void on_message(const void *user_data, size_t number_of_events)
             pthread_mutex_unlock(&self->lock);
             return;
         }
+        if (r->writers != NULL && !writers_api->admit(r->writers, info.publisher_gid.data)) {
+            pthread_mutex_unlock(&self->lock); /* a foreign writer's: dropped, counted there */
+            continue;
+        }
         size_t len = r->msg.buffer_length;
         if (self->paused || self->failed || in_callback || _Py_IsFinalizing()) {
             /* paused: resume() calls it back. Within a callback of this thread (a publish
@@ -210,7 +219,10 @@ static PyObject *Calls_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
 
 static int Calls_traverse(Calls *self, visitproc visit, void *arg)
 {
-    for (int i = 0; i < self->n; ++i) { Py_VISIT(self->readers[i].callback); }
+    for (int i = 0; i < self->n; ++i) {
+        Py_VISIT(self->readers[i].callback);
+        Py_VISIT(self->readers[i].writers);
+    }
     Py_VISIT(self->failure);
     return 0;
 }
@@ -218,7 +230,10 @@ static int Calls_traverse(Calls *self, visitproc visit, void *arg)
 static int Calls_clear(Calls *self)
 {
     if (!self->attached) {
-        for (int i = 0; i < self->n; ++i) { Py_CLEAR(self->readers[i].callback); }
+        for (int i = 0; i < self->n; ++i) {
+            Py_CLEAR(self->readers[i].callback);
+            Py_CLEAR(self->readers[i].writers);
+        }
     }
     Py_CLEAR(self->failure);
     return 0;
@@ -233,6 +248,7 @@ static void release_readers(Calls *self)
         }
         r->msg = rmw_get_zero_initialized_serialized_message();
         Py_CLEAR(r->callback);
+        Py_CLEAR(r->writers);
     }
     self->n = 0;
 }
@@ -261,23 +277,29 @@ static void unregister(Calls *self, int upto)
 }
 
 PyDoc_STRVAR(attach_doc,
-"attach(subscription_ptrs, callbacks, guard_ptr) -> bool\n\n"
+"attach(subscription_ptrs, callbacks, guard_ptr[, writers]) -> bool\n\n"
 "Run each reader's callback (bytes -> None) in the receive thread from now on; False if\n"
-"rmw cannot (nothing attached then). The readers must outlive detach().");
+"rmw cannot (nothing attached then). The readers must outlive detach(). writers: per\n"
+"reader a WriterSet (bind_writers) whose check its samples must pass, or None.");
 
 static PyObject *Calls_attach(Calls *self, PyObject *args)
 {
-    PyObject *subs, *callbacks, *guard_ptr;
-    if (!PyArg_ParseTuple(args, "O!O!O", &PyTuple_Type, &subs, &PyTuple_Type, &callbacks,
-                          &guard_ptr)) {
+    PyObject *subs, *callbacks, *guard_ptr, *writers = NULL;
+    if (!PyArg_ParseTuple(args, "O!O!O|O!", &PyTuple_Type, &subs, &PyTuple_Type, &callbacks,
+                          &guard_ptr, &PyTuple_Type, &writers)) {
         return NULL;
     }
     if (self->attached) { Py_RETURN_TRUE; }
     Py_ssize_t n = PyTuple_GET_SIZE(subs);
-    if (n < 1 || n > MAX_READERS || PyTuple_GET_SIZE(callbacks) != n) {
-        PyErr_Format(PyExc_ValueError, "attach() takes 1 to %d readers and one callback each",
-                     MAX_READERS);
+    if (n < 1 || n > MAX_READERS || PyTuple_GET_SIZE(callbacks) != n
+            || (writers != NULL && PyTuple_GET_SIZE(writers) != n)) {
+        PyErr_Format(PyExc_ValueError, "attach() takes 1 to %d readers and one callback "
+                     "(and writer set) each", MAX_READERS);
         return NULL;
+    }
+    for (Py_ssize_t i = 0; writers != NULL && i < n; ++i) {
+        PyObject *w;
+        if (!writerset_arg(writers_api, PyTuple_GET_ITEM(writers, i), &w)) { return NULL; }
     }
     const rcl_guard_condition_t *guard = PyLong_AsVoidPtr(guard_ptr);
     if (guard == NULL) {
@@ -306,6 +328,10 @@ static PyObject *Calls_attach(Calls *self, PyObject *args)
         r->msg = rmw_get_zero_initialized_serialized_message();
         Py_INCREF(cb);
         r->callback = cb;
+        r->writers = NULL;
+        if (writers != NULL && PyTuple_GET_ITEM(writers, i) != Py_None) {
+            r->writers = Py_NewRef(PyTuple_GET_ITEM(writers, i));
+        }
         self->n = (int)i + 1;
         if (rmw_serialized_message_init(&r->msg, 256, &alloc) != RMW_RET_OK) {
             rcl_reset_error();
@@ -499,6 +525,20 @@ static PyGetSetDef Calls_getset[] = {
     {NULL},
 };
 
+PyDoc_STRVAR(bind_writers_doc,
+"bind_writers(api)\n\nThe WriterSet type and check attach() uses (_writers.API).");
+
+static PyObject *bind_writers(PyObject *self, PyObject *arg)
+{
+    if (!writerset_bind(&writers_api, arg)) { return NULL; }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef module_methods[] = {
+    {"bind_writers", bind_writers, METH_O, bind_writers_doc},
+    {NULL, NULL, 0, NULL},
+};
+
 static PyMethodDef Calls_methods[] = {
     {"attach", (PyCFunction)Calls_attach, METH_VARARGS, attach_doc},
     {"detach", (PyCFunction)Calls_detach, METH_NOARGS, detach_doc},
@@ -527,7 +567,7 @@ static PyTypeObject CallsType = {
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_rxcalls",
     "Raw readers' Python callbacks in Fast DDS's receive thread (receive_thread.py).", -1,
-    NULL,
+    module_methods,
 };
 
 PyMODINIT_FUNC PyInit__rxcalls(void)

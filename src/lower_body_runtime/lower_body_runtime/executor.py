@@ -7,7 +7,7 @@ from contextlib import ExitStack
 
 import rclpy
 import rclpy.executors
-from lower_body_runtime import acceleration
+from lower_body_runtime import acceleration, writers
 
 # rclpy's error of a failed rcl call: it is only exposed by rclpy's private binding, so the
 # rest of the stack imports it from here.
@@ -24,6 +24,7 @@ from rclpy.waitable import NumberOfEntities
 try:  # the hot wait over rcl's C API (_rclhot.c), built by setup.py where a compiler is
     from lower_body_runtime import _rclhot
     _rclhot.set_error_type(RCLError)
+    _rclhot.bind_writers(writers.api())
 except ImportError:
     _rclhot = None
 
@@ -177,9 +178,14 @@ class LeanExecutor(rclpy.executors.Executor):
         self._hot_timer_ptrs = tuple(entry[0].pointer for entry in self._hot_timers)
         self._hot_guard_ptrs = tuple(h.pointer for h in self._hot_guards)
         self._guard_index = len(self._hot_guards) - 2
+        # The writers each reader takes from (writers.restrict; None: anyone), checked at
+        # every take: in C where the set is the compiled one, else writers.take_checked.
+        self._hot_writers = tuple(writers.writers_of(s) for s in subs)
         # A subscription of bytes and no message info is taken by _rclhot.take (rclpy's
         # take builds a dict of message-info timestamps per message and throws it away).
-        self._hot_raw_takes = tuple(entry[2] and not entry[4] for entry in self._hot_subs)
+        self._hot_raw_takes = tuple(entry[2] and not entry[4]
+                                    and (w is None or writers.is_compiled(w))
+                                    for entry, w in zip(self._hot_subs, self._hot_writers))
         self._arrange_lazy(subs)
         # The cold tier in C, where every requested waitable is a QoS event handler (rclpy
         # 7.1's EventHandler, its rcl event a private attribute) and the C path is on.
@@ -272,9 +278,14 @@ class LeanExecutor(rclpy.executors.Executor):
         # takes), and the lazy readers, which it serves only if all take bytes.
         self._serve_callbacks = tuple(self._hot_subs[i][3] if self._hot_raw_takes[i] else None
                                       for i in self._hot_wait_idx)
+        # (to C only the compiled sets: Python takes where the set is the Python twin)
+        self._serve_writers = tuple(self._hot_writers[i] if self._hot_raw_takes[i] else None
+                                    for i in self._hot_wait_idx)
         raw_lazy = all(self._hot_raw_takes[i] for i in self._hot_lazy_idx)
         self._serve_lazy_args = ((tuple(self._hot_sub_ptrs[i] for i in self._hot_lazy_idx),
-                                  tuple(self._hot_subs[i][3] for i in self._hot_lazy_idx))
+                                  tuple(self._hot_subs[i][3] for i in self._hot_lazy_idx),
+                                  self._serve_writers,
+                                  tuple(self._hot_writers[i] for i in self._hot_lazy_idx))
                                  if raw_lazy else None)
 
     def _serve_lazy(self) -> None:
@@ -288,12 +299,14 @@ class LeanExecutor(rclpy.executors.Executor):
         bytes through ``_rclhot.take`` on the C path."""
         handle, msg_type, raw, callback, with_info = self._hot_subs[i]
         if self._hot_path_rcl and self._hot_raw_takes[i]:
-            msg = _rclhot.take(self._hot_sub_ptrs[i])
+            msg = _rclhot.take(self._hot_sub_ptrs[i], self._hot_writers[i])
             if msg is None:
                 return False
             callback(msg)
         else:
-            taken = handle.take_message(msg_type, raw)
+            allowed = self._hot_writers[i]
+            taken = (handle.take_message(msg_type, raw) if allowed is None
+                     else writers.take_checked(self._lists[0][i], allowed))
             if taken is None:
                 return False
             if with_info:
@@ -576,7 +589,7 @@ class LeanExecutor(rclpy.executors.Executor):
             for p in ready_subs:
                 sub = by_ptr[p]
                 with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
-                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                while (taken := _take(sub)) is not None:
                     if with_info:
                         sub.callback(*taken)
                     else:
@@ -657,6 +670,36 @@ class LeanExecutor(rclpy.executors.Executor):
         self._run_events(data)
 
 
+def _take(sub):
+    """rclpy's take of ``sub``, or of its allowed writers only (:func:`writers.restrict`)."""
+    allowed = writers.writers_of(sub)
+    if allowed is None:
+        return sub.handle.take_message(sub.msg_type, sub.raw)
+    return writers.take_checked(sub, allowed)
+
+
+class CheckedSingleThreadedExecutor(rclpy.executors.SingleThreadedExecutor):
+    """rclpy's SingleThreadedExecutor whose takes check a restricted reader's writers
+    (:func:`writers.restrict`), as :class:`LeanExecutor`'s do."""
+
+    def _take_subscription(self, sub):
+        allowed = writers.writers_of(sub)
+        if allowed is None:
+            return super()._take_subscription(sub)
+        try:
+            taken = writers.take_checked(sub, allowed)
+        except InvalidHandle:
+            return None
+        if taken is None:
+            return None
+        args = (taken[0],) if sub._callback_type is Subscription.CallbackType.MessageOnly \
+            else taken
+
+        async def _execute():
+            await rclpy.executors.await_or_execute(sub.callback, *args)
+        return _execute
+
+
 def tighten_timer_slack() -> None:
     """Let the kernel end this thread's timed waits on time (``PR_SET_TIMERSLACK``, 1 ns).
 
@@ -684,8 +727,9 @@ def _is_default_event_handler(waitable) -> bool:
 
 def take_raw(subscription: Subscription):
     """The next waiting message of a raw ``subscription`` as (bytes, message info), or None:
-    what its callback is handed, taken outside the executor (rclpy's binding)."""
-    return subscription.handle.take_message(subscription.msg_type, True)
+    what its callback is handed, taken outside the executor (rclpy's binding; of its allowed
+    writers only where it is restricted)."""
+    return _take(subscription)
 
 
 def set_lazy(node: Node, subscription, lazy: bool) -> None:
@@ -752,7 +796,7 @@ def make_executor(context=None):
     selects the stock executor.
     """
     if executor_kind() == 'single':
-        return rclpy.executors.SingleThreadedExecutor(context=context)
+        return CheckedSingleThreadedExecutor(context=context)
     return LeanExecutor(context=context)
 
 

@@ -24,10 +24,11 @@ callbacks use).
 """
 from __future__ import annotations
 
-from lower_body_runtime import acceleration
+from lower_body_runtime import acceleration, writers
 
 try:
     from lower_body_runtime import _rxcalls
+    _rxcalls.bind_writers(writers.api())
 except ImportError:  # not built (no compiler): the executor takes the readers
     _rxcalls = None
 
@@ -62,10 +63,14 @@ class ReceiveThreadCallbacks:
                         self._calls.counts, strict=True))
 
     def attach(self) -> bool:
-        """Register the callbacks with rmw (False where it cannot)."""
+        """Register the callbacks with rmw (False where it cannot, or where a reader's writer
+        set is not the compiled one: the executor takes those)."""
+        allowed = tuple(writers.writers_of(s) for s in self.subscriptions)
+        if any(w is not None and not writers.is_compiled(w) for w in allowed):
+            return False
         return self._calls.attach(tuple(s.handle.pointer for s in self.subscriptions),
                                   tuple(s.callback for s in self.subscriptions),
-                                  self._guard.handle.pointer)
+                                  self._guard.handle.pointer, allowed)
 
     def detach(self, deliver: bool = True) -> None:
         """Unregister them (waits for a callback under way); the messages queued meanwhile

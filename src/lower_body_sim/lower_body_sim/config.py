@@ -9,6 +9,7 @@ from lower_body_msgs_py.errors import ConfigError
 from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
 from lower_body_msgs_py.rates import SIM_DT_S
 from lower_body_runtime import params, qos
+from lower_body_runtime.senders import expected_writer
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
 
@@ -40,6 +41,7 @@ class SimSettings:
     wait_for_subscribers: int
     wait_for_nodes: tuple[str, ...]
     probe_output: str
+    slave_name_format: str = '{joint}_slave'
     links: str = 'rigid'
     structural_damping_ratio: float = 0.02
     flexible_substeps: int = 2
@@ -124,6 +126,11 @@ def declare_and_load(node: Node) -> SimSettings:
         'Also wait until each of these nodes (by name) subscribes to the joint states, on '
         'either topic: a reader a killed process left on the graph (until its lease ends) '
         'raises the count, not the name of a node still missing.')
+    slave_format = expected_writer(node, 'slave_name_format', '{joint}_slave',
+                                   "A joint's effort command ({joint} is replaced)")
+    if slave_format and '{joint}' not in slave_format:
+        raise ConfigError(src, 'slave_name_format', 'a format containing {joint}, or empty',
+                          slave_format)
     probe_output = params.text(node, 'probe_output', '',
                                'Write the loop-timing samples (.npz) here at exit '
                                '(benchmark); empty = do not.')
@@ -163,6 +170,7 @@ def declare_and_load(node: Node) -> SimSettings:
         resend_max_s=resend_max, max_steps=max_steps, command_timeout_s=command_timeout,
         brake_damping_nm_s_rad=brake_damping, brake_stiffness_nm_rad=brake_stiffness,
         lease_s=lease, lockstep_grace_s=grace, wait_for_subscribers=wait_for,
-        wait_for_nodes=tuple(wait_for_nodes), probe_output=probe_output, links=links,
+        wait_for_nodes=tuple(wait_for_nodes), probe_output=probe_output,
+        slave_name_format=slave_format, links=links,
         structural_damping_ratio=zeta_s, flexible_substeps=substeps, base=base,
         ground_friction=friction, ground_settle_s=settle)

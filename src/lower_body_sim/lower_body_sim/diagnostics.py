@@ -30,12 +30,13 @@ def sim_values(sim, realtime: dict[str, object]) -> dict[str, object]:
             'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, sim.braked) if b),
             'answers_in_receive_thread': sum(r.counts['called']
                                              for r in sim.receive_thread_ticks),
-            **sim.probe.values()}
+            **sim.probe.values(), **sim.senders.values()}
 
 
 def diagnostic_array(values: dict[str, object], error: bool, mode: str,
                      stamp_ns: int) -> DiagnosticArray:
-    """One status of the sim (ERROR while a slave is lost) with ``values``."""
+    """One status of the sim (ERROR while a slave is lost, or once a foreign writer sent
+    commands) with ``values``."""
     status = DiagnosticStatus(level=DiagnosticStatus.ERROR if error else DiagnosticStatus.OK,
                               name='lower_body_sim', hardware_id='pybullet', message=mode,
                               values=[KeyValue(key=k, value=str(x)) for k, x in values.items()])

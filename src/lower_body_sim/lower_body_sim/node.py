@@ -29,6 +29,7 @@ from lower_body_runtime.executor import executor_kind, liveliness_alive_count, r
 from lower_body_runtime.node_process import run_node
 from lower_body_runtime.receive_thread import ReceiveThreadCallbacks
 from lower_body_runtime.receive_thread import available as receive_thread_available
+from lower_body_runtime.senders import SenderGuard
 from lower_body_runtime.supervision import AliveCount, LivelinessWatch
 from lower_body_sim import diagnostics, graph_wait
 from lower_body_sim.body import make_body
@@ -173,11 +174,17 @@ class SimNode(Node):
         """Each driven joint's effort commands (the nominal answer in C, every other in
         Python) and its slave's liveliness."""
         self._heartbeats, self._command_callbacks, self._command_subs = {}, {}, {}
+        # each joint's commands only from its slave's writer (senders.py)
+        self.senders = SenderGuard(self)
+        slave_format = self.settings.slave_name_format
         for joint in self.driven:
             self._command_callbacks[joint] = callback = make_effort_gate(
                 self, joint, lambda m, j=joint: self._on_command_raw(j, m))
             self._command_subs[joint] = self.create_subscription(
                 JointState, topics.effort_command(joint), callback, qos.LOOP_READER, raw=True)
+            if slave_format:
+                self.senders.restrict(self._command_subs[joint],
+                                      [slave_format.format(joint=joint)])
             self._heartbeats[joint] = self.create_subscription(  # liveliness only, no samples
                 Empty, topics.heartbeat(joint), lambda _m: None, qos.supervised(lease_s),
                 event_callbacks=SubscriptionEventCallbacks(
@@ -413,13 +420,16 @@ class SimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         self.pub_diag.publish(diagnostics.diagnostic_array(
-            self.next_diagnostic_values(), bool(self.lost), self.clock_mode, self.stamp_ns))
+            self.next_diagnostic_values(), bool(self.lost) or self.senders.error,
+            self.clock_mode, self.stamp_ns))
 
     def close_outputs(self) -> None:
         """The probe's file and pybullet, before the node's DDS teardown (idempotent); the
         receive thread stops stepping first."""
         for receiver in getattr(self, 'receive_thread_ticks', ()):
             receiver.detach(deliver=False)
+        if hasattr(self, 'senders'):
+            self.senders.close()
         if self.probe_output:
             self.probe.save(self.probe_output)
             self.probe_output = None
