@@ -133,7 +133,7 @@ class Launcher:
         self.spec = spec
         self.params_file = params_file
         self.quiet = quiet
-        self.log = log or sys.stdout
+        self.log = sys.stdout if log is None else log  # an empty LogLines is falsy
         self.respawn = respawn
         self.crash_wait_s = crash_wait_s
         self.enclaves = enclaves

@@ -181,6 +181,7 @@ class LeanExecutor(rclpy.executors.Executor):
         # The writers each reader takes from (writers.restrict; None: anyone), checked at
         # every take: in C where the set is the compiled one, else writers.take_checked.
         self._hot_writers = tuple(writers.writers_of(s) for s in subs)
+        self._hot_sub_objects = tuple(subs)  # what writers.take_checked takes from
         # A subscription of bytes and no message info is taken by _rclhot.take (rclpy's
         # take builds a dict of message-info timestamps per message and throws it away).
         self._hot_raw_takes = tuple(entry[2] and not entry[4]
@@ -306,7 +307,7 @@ class LeanExecutor(rclpy.executors.Executor):
         else:
             allowed = self._hot_writers[i]
             taken = (handle.take_message(msg_type, raw) if allowed is None
-                     else writers.take_checked(self._lists[0][i], allowed))
+                     else writers.take_checked(self._hot_sub_objects[i], allowed))
             if taken is None:
                 return False
             if with_info:
