@@ -94,7 +94,7 @@ class SlaveNode(LifecycleNode):
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_master_liveliness))
         # /joint_states only from the sim's writer, set-points only from the master's
         # (senders.py; checked in every take, in C on the compiled paths).
-        self.senders = SenderGuard(self)
+        self.senders = SenderGuard(self, self.joint)
         for sub, writer in (
                 (joint_states, expected_writer(self, 'sim_node_name', 'lower_body_sim',
                                                '/joint_states')),

@@ -96,7 +96,7 @@ class MasterNode(Node):
                                           self._on_joint_states_raw,
                                           qos.master_state_reader(lockstep), raw=True)
         # the states only from the sim's writer (senders.py)
-        self.senders = SenderGuard(self)
+        self.senders = SenderGuard(self, 'master')
         sim = expected_writer(self, 'sim_node_name', 'lower_body_sim', 'The joint states')
         if sim:
             self.senders.restrict(states, [sim])

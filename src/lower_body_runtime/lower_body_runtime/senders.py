@@ -81,16 +81,18 @@ class SenderGuard:
     """The sender checks of one node's readers (see the module)."""
 
     node: object
+    label: str = ''  # the node's log prefix ('sim', 'master', a joint)
     readers: list[_Reader] = field(default_factory=list)
     foreign: dict[tuple[str, bytes], ForeignWriter] = field(default_factory=dict)
     _first_seen: dict[tuple[str, bytes], float] = field(default_factory=dict)
     _names: dict[bytes, str] = field(default_factory=dict)
-    _next_settled: float = 0.0
 
     def __post_init__(self):
         self._wake = self.node.create_guard_condition(self.refresh)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self.node.create_timer(UNSETTLED_PERIOD_S, self._on_timer, clock=wall)
+        # the fast look runs only while unsettled (cancelled otherwise: no wake-ups)
+        self._fast = self.node.create_timer(UNSETTLED_PERIOD_S, self.refresh, clock=wall)
+        self._slow = self.node.create_timer(SETTLED_PERIOD_S, self.refresh, clock=wall)
 
     def restrict(self, subscription, expected_nodes: Iterable[str]):
         """Take ``subscription``'s samples only from writers of ``expected_nodes`` (node
@@ -114,12 +116,6 @@ class SenderGuard:
         return all(r.known for r in self.readers) and all(
             (r.topic, gid) in self.foreign for r in self.readers for gid, _ in r.writers.foreign())
 
-    def _on_timer(self) -> None:
-        now = time.monotonic()
-        if not self.settled or now >= self._next_settled:
-            self._next_settled = now + SETTLED_PERIOD_S
-            self.refresh()
-
     def refresh(self) -> None:
         """Read the graph: the allowed writers of every reader, then the foreign ones."""
         for r in self.readers:
@@ -135,6 +131,10 @@ class SenderGuard:
             r.writers.set_allowed(allowed[:writer_sets.MAX_ALLOWED])
             r.known = bool(allowed)
         self._classify()
+        if self.settled:
+            self._fast.cancel()
+        elif self._fast.is_canceled():
+            self._fast.reset()
 
     def _classify(self) -> None:
         now = time.monotonic()
@@ -152,7 +152,7 @@ class SenderGuard:
                 self.foreign[key] = ForeignWriter(r.topic, gid, name, samples)
                 expected = ', '.join(sorted(r.expected))
                 self.node.get_logger().error(
-                    f'foreign writer {gid.hex()} ({name or "no node in the graph"}) '
+                    f'{self.label}: foreign writer {gid.hex()} ({name or "no node in the graph"}) '
                     f'publishes on {r.topic}: its samples are ignored (only {expected} '
                     f'may publish there)')
 

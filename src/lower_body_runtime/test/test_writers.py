@@ -183,3 +183,24 @@ def test_a_new_foreign_writer_triggers_the_wake_guard_once(pair):
     ws_set.wait(0)
     assert ws_set.get_ready_entities('guard_condition') == [guard.handle.pointer]
     assert ws.counts[3] == 1
+
+
+@pytest.mark.dds
+@compiled
+def test_serve_calls_back_only_the_allowed_writers_samples(pair):
+    if runtime._rclhot is None:
+        pytest.skip('not built')
+    ours, sub, good, bad, gids = pair
+    ws = writers._writers.WriterSet()
+    ws.set_allowed([gids['ours']])
+    guard = ours.create_guard_condition(lambda: None)
+    wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, ours.context.handle)
+    got = []
+    _publish_both(good, bad)
+    runtime._rclhot.serve(runtime._rclhot.ServeFlags(), wait_set.pointer,
+                          (sub.handle.pointer,), (), (guard.handle.pointer,),
+                          time.monotonic_ns() + 300_000_000, (got.append,), (), (), (ws,), ())
+    assert len(got) == 3 and all(b'good' in m for m in got)
+    assert ws.counts[:2] == (3, 3)
+    with pytest.raises(TypeError):  # the Python twin is no compiled set
+        runtime._rclhot.take(sub.handle.pointer, writers.PyWriterSet())

@@ -175,7 +175,7 @@ class SimNode(Node):
         Python) and its slave's liveliness."""
         self._heartbeats, self._command_callbacks, self._command_subs = {}, {}, {}
         # each joint's commands only from its slave's writer (senders.py)
-        self.senders = SenderGuard(self)
+        self.senders = SenderGuard(self, 'sim')
         slave_format = self.settings.slave_name_format
         for joint in self.driven:
             self._command_callbacks[joint] = callback = make_effort_gate(

@@ -70,6 +70,14 @@ def bench_tracking() -> dict[str, object]:
                                                 'omega_n_rad_s', 'force_limit_nm')}}
 
 
+def bench_flood_ab(repeat: int, window_s: float) -> dict[str, dict]:
+    """The sender checks under a foreign writer flooding the knee's effort commands at
+    10 kHz (:mod:`.flood`, a process of its own) vs none, N5-ppd, lockstep and real time."""
+    variants = {'none': {}, 'foreign 10 kHz': {'flood_hz': 10000}}
+    return {clock: bench_ab(f'flood ({clock})', variants, repeat, window_s, clock_mode=clock)
+            for clock in ('lockstep', 'realtime')}
+
+
 def _stack_summary(runs) -> dict[str, object]:
     lat = {k: summary([r.latency_us[k] for r in runs if r.latency_us])
            for k in ('p50', 'p99', 'max') if any(r.latency_us for r in runs)}
@@ -262,6 +270,7 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
                                for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['feed_ab'] = bench_feed_ab(repeat, window)
+        res['flood_ab'] = bench_flood_ab(repeat, window)
         if not quick:
             _log('real time with packet loss across two hosts ...')
             res['packet_loss'] = bench_packet_loss(repeat)
@@ -362,6 +371,18 @@ def tables(res: dict) -> str:
                            f"{cpu['median']:.0f} |" if cpu else
                            f"| {name} | {_ms(ab[name]['steps_per_s'])} | – |")
             out.append(f"\ntask rate / every step = {ab['ratio']:.2f}")
+        if 'flood_ab' in res:
+            out += ['', '### Sender checks under a foreign 10 kHz effort flood (N5-ppd, '
+                    'alternating runs)', '',
+                    '| clock | foreign writer | steps/s | deadline-miss rate | sim CPU % |',
+                    '|---|---|---|---|---|']
+            for clock, ab in res['flood_ab'].items():
+                for name in ('none', 'foreign 10 kHz'):
+                    v = ab[name]
+                    cpu = v.get('cpu_percent', {}).get('lower_body_sim')
+                    cells = (f"{_ms(v['steps_per_s'])} | {_ms(v['deadline_miss_rate'])} | "
+                             f"{cpu['median']:.0f}" if cpu else '– | – | –')
+                    out.append(f'| {clock} | {name} | {cells} |')
         out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
                 '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
                 '|---|---|---|']

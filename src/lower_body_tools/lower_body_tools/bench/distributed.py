@@ -62,10 +62,12 @@ class StackRun:
 def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockstep',
               dt_s: float = 1e-3, warmup_s: float = 1.0, window_s: float = 5.0,
               start_timeout_s: float = 90.0, extra: dict | None = None,
-              env: dict[str, str] | None = None) -> StackRun:
+              env: dict[str, str] | None = None, flood_hz: int = 0) -> StackRun:
     """Start sim + master + slaves through the launcher, measure ``window_s``, stop.
 
-    ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``).
+    ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``);
+    ``flood_hz``: a foreign writer floods the knee's effort commands at this rate from the
+    start of stepping on (:mod:`.flood`).
     """
     import os
     with tempfile.TemporaryDirectory(prefix='lower_body_bench_') as tmp:
@@ -86,10 +88,14 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
+        flood = None
         try:
             if not watch.started.wait(start_timeout_s):
                 raise RuntimeError(f'bench: the stack did not start within {start_timeout_s} s: '
                                    f'{watch.errors[-5:]}')
+            if flood_hz:
+                from lower_body_tools.bench.flood import start as start_flood
+                flood = start_flood(flood_hz)
             time.sleep(warmup_s)
             pids = {c.spec.name: c.process.pid for c in launcher.children}
             cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
@@ -101,6 +107,9 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
             ctx1 = {n: sum(context_switches(p).values()) for n, p in pids.items()}
             rss = {n: peak_rss_mb(p) for n, p in pids.items()}
         finally:
+            if flood is not None:
+                flood.terminate()
+                flood.wait(10)
             launcher.stop()
         data = np.load(probe)
         pub, lat = data['published_ns'], data['latency_ns']
