@@ -41,7 +41,9 @@ def _slave(context, name: str, clock_mode: str) -> SlaveNode:
     return SlaveNode(name, context=context, parameter_overrides=[
         Parameter('joint', value=JOINT), Parameter('clock_mode', value=clock_mode),
         Parameter('lockstep_wait_timeout_s', value=5.0),
-        Parameter('liveliness_lease_s', value=1.0)])
+        Parameter('liveliness_lease_s', value=1.0),
+        # fed by the test's node 'peer', standing in for the sim and the master
+        Parameter('sim_node_name', value='peer'), Parameter('master_node_name', value='peer')])
 
 
 @pytest.mark.parametrize('clock_mode', ['realtime', 'lockstep'])
@@ -77,7 +79,8 @@ def test_the_receive_thread_answers_every_step_as_the_python_tick_would(clock_mo
     try:
         end = time.monotonic() + 10
         while (states.get_subscription_count() == 0 or setpoints.get_subscription_count() == 0
-               or slave.pub_effort.get_subscription_count() == 0) and time.monotonic() < end:
+               or slave.pub_effort.get_subscription_count() == 0
+               or not slave.senders.settled) and time.monotonic() < end:
             time.sleep(0.01)
         assert tick.attached, 'the executor did not attach the receive-thread tick'
         n = 1500

@@ -18,7 +18,7 @@ from lower_body_msgs_py.conversions import setpoint_msg
 from lower_body_msgs_py.values import Setpoint
 from rclpy.parameter import Parameter
 
-from ..support.slave_peer import joint_states, sim_and_master_of
+from ..support.slave_peer import PEER_WRITERS, joint_states, sim_and_master_of
 
 pytestmark = pytest.mark.dds
 JOINT = 'right_knee_pitch'
@@ -31,7 +31,7 @@ def graph():
     rclpy.init(context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[
-        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S)])
+        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S), *PEER_WRITERS])
     peer = sim_and_master_of(slave, executor)
     states, setpoints, answers = peer.states, peer.setpoints, peer.answers
 

@@ -11,7 +11,13 @@ from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_runtime import qos
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
+
+#: The peer's node name, and the slave parameters that take its messages (senders.py).
+PEER_NAME = 'fake_sim_and_master'
+PEER_WRITERS = [Parameter('sim_node_name', value=PEER_NAME),
+                Parameter('master_node_name', value=PEER_NAME)]
 
 
 @dataclass
@@ -25,9 +31,11 @@ class SlavePeer:
 
 
 def sim_and_master_of(slave, executor) -> SlavePeer:
-    """The peer of ``slave`` (a ``SlaveNode``), both added to ``executor``, spun until the
-    slave reads both streams and the peer reads the slave's effort commands."""
-    node = rclpy.create_node('fake_sim_and_master', context=slave.context)
+    """The peer of ``slave`` (a ``SlaveNode`` built with :data:`PEER_WRITERS`), both added to
+    ``executor``, spun until the slave reads both streams, knows the peer's writers (a
+    writer's first samples are dropped until the graph names it: senders.py) and the peer
+    reads the slave's effort commands."""
+    node = rclpy.create_node(PEER_NAME, context=slave.context)
     peer = SlavePeer(node,
                      node.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL),
                      node.create_publisher(JointTrajectory, topics.setpoint(slave.joint),
@@ -40,7 +48,8 @@ def sim_and_master_of(slave, executor) -> SlavePeer:
     deadline = time.monotonic() + 10
     while (peer.states.get_subscription_count() == 0
            or peer.setpoints.get_subscription_count() == 0
-           or slave.pub_effort.get_subscription_count() == 0) and time.monotonic() < deadline:
+           or slave.pub_effort.get_subscription_count() == 0
+           or not slave.senders.settled) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     return peer
 
