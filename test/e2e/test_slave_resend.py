@@ -31,7 +31,8 @@ def graph():
     rclpy.init(context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[
-        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S), *PEER_WRITERS])
+        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=TIMEOUT_S),
+        *PEER_WRITERS])
     peer = sim_and_master_of(slave, executor)
     states, setpoints, answers = peer.states, peer.setpoints, peer.answers
 

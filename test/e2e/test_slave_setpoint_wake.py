@@ -34,7 +34,8 @@ def test_a_waiting_lockstep_tick_is_woken_by_its_set_point_and_later_ones_are_fi
     context = rclpy.Context()
     rclpy.init(context=context)
     slave = SlaveNode(context=context, parameter_overrides=[
-        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=10.0), *PEER_WRITERS])
+        Parameter('joint', value=JOINT), Parameter('lockstep_wait_timeout_s', value=10.0),
+        *PEER_WRITERS])
     executor = runtime.LeanExecutor(context=context)
     executor.cold_period_s = 2.0  # no cold poll serves anything within this test's bounds
     peer = sim_and_master_of(slave, executor)

@@ -10,8 +10,8 @@ from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_runtime import qos
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 #: The peer's node name, and the slave parameters that take its messages (senders.py).
