@@ -105,3 +105,21 @@ def test_the_stack_configurations_take_turns_so_a_slow_minute_hits_each_alike(mo
     assert order == [('right', 'ppd'), ('both', 'ctc')] * 3
     assert out['N5-ppd']['steps_per_s']['samples'] == [100.0, 300.0, 500.0]
     assert out['N10-ctc']['steps_per_s']['samples'] == [200.0, 400.0, 600.0]
+
+
+def test_the_flood_ab_runs_each_clock_mode_with_and_without_the_foreign_writer(monkeypatch):
+    import lower_body_tools.bench.distributed as distributed
+    from lower_body_tools.bench.__main__ import bench_flood_ab
+    calls = []
+
+    def fake_run(legs, mode, window_s, clock_mode='lockstep', flood_hz=0):
+        calls.append((clock_mode, flood_hz))
+        return distributed.StackRun(legs, mode, clock_mode, 1e-3, window_s, 100, 100.0, {},
+                                    0.0, cpu_percent={'lower_body_sim': 50.0},
+                                    peak_rss_mb={'lower_body_sim': 1.0})
+
+    monkeypatch.setattr(distributed, 'run_stack', fake_run)
+    out = bench_flood_ab(repeat=1, window_s=1.0)
+    assert calls == [('lockstep', 0), ('lockstep', 10000), ('realtime', 0), ('realtime', 10000)]
+    assert set(out) == {'lockstep', 'realtime'}
+    assert set(out['realtime']) == {'none', 'foreign 10 kHz', 'ratio'}
