@@ -112,14 +112,17 @@ def test_the_flood_ab_runs_each_clock_mode_with_and_without_the_foreign_writer(m
     from lower_body_tools.bench.__main__ import bench_flood_ab
     calls = []
 
-    def fake_run(legs, mode, window_s, clock_mode='lockstep', flood_hz=0):
-        calls.append((clock_mode, flood_hz))
+    def fake_run(legs, mode, window_s, clock_mode='lockstep', flood_hz=0,
+                 flood_joint='right_knee_pitch'):
+        calls.append((clock_mode, flood_hz, flood_joint))
         return distributed.StackRun(legs, mode, clock_mode, 1e-3, window_s, 100, 100.0, {},
                                     0.0, cpu_percent={'lower_body_sim': 50.0},
                                     peak_rss_mb={'lower_body_sim': 1.0})
 
     monkeypatch.setattr(distributed, 'run_stack', fake_run)
     out = bench_flood_ab(repeat=1, window_s=1.0)
-    assert calls == [('lockstep', 0), ('lockstep', 10000), ('realtime', 0), ('realtime', 10000)]
+    knee = 'right_knee_pitch'
+    assert calls == [(clock, hz, joint) for clock in ('lockstep', 'realtime') for hz, joint in
+                     ((0, knee), (10000, 'left_knee_pitch'), (10000, knee))]
     assert set(out) == {'lockstep', 'realtime'}
-    assert set(out['realtime']) == {'none', 'foreign 10 kHz', 'ratio'}
+    assert set(out['realtime']) == {'none', 'foreign 10 kHz, unread', 'foreign 10 kHz', 'ratio'}

@@ -72,8 +72,12 @@ def bench_tracking() -> dict[str, object]:
 
 def bench_flood_ab(repeat: int, window_s: float) -> dict[str, dict]:
     """The sender checks under a foreign writer flooding the knee's effort commands at
-    10 kHz (:mod:`.flood`, a process of its own) vs none, N5-ppd, lockstep and real time."""
-    variants = {'none': {}, 'foreign 10 kHz': {'flood_hz': 10000}}
+    10 kHz (:mod:`.flood`, a process of its own) vs none, N5-ppd, lockstep and real time.
+    The same flood on a joint no slave of the leg drives (nobody reads it) tells the
+    flood's own CPU from what dropping its samples costs the sim."""
+    variants = {'none': {}, 'foreign 10 kHz, unread': {'flood_hz': 10000,
+                                                      'flood_joint': 'left_knee_pitch'},
+                'foreign 10 kHz': {'flood_hz': 10000}}
     return {clock: bench_ab(f'flood ({clock})', variants, repeat, window_s, clock_mode=clock)
             for clock in ('lockstep', 'realtime')}
 
@@ -377,7 +381,7 @@ def tables(res: dict) -> str:
                     '| clock | foreign writer | steps/s | deadline-miss rate | sim CPU % |',
                     '|---|---|---|---|---|']
             for clock, ab in res['flood_ab'].items():
-                for name in ('none', 'foreign 10 kHz'):
+                for name in ('none', 'foreign 10 kHz, unread', 'foreign 10 kHz'):
                     v = ab[name]
                     cpu = v.get('cpu_percent', {}).get('lower_body_sim')
                     cells = (f"{_ms(v['steps_per_s'])} | {_ms(v['deadline_miss_rate'])} | "

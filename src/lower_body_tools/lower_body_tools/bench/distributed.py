@@ -62,12 +62,13 @@ class StackRun:
 def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockstep',
               dt_s: float = 1e-3, warmup_s: float = 1.0, window_s: float = 5.0,
               start_timeout_s: float = 90.0, extra: dict | None = None,
-              env: dict[str, str] | None = None, flood_hz: int = 0) -> StackRun:
+              env: dict[str, str] | None = None, flood_hz: int = 0,
+              flood_joint: str = 'right_knee_pitch') -> StackRun:
     """Start sim + master + slaves through the launcher, measure ``window_s``, stop.
 
     ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``);
-    ``flood_hz``: a foreign writer floods the knee's effort commands at this rate from the
-    start of stepping on (:mod:`.flood`).
+    ``flood_hz``: a foreign writer floods ``flood_joint``'s effort commands at this rate
+    from the start of stepping on (:mod:`.flood`).
     """
     import os
     with tempfile.TemporaryDirectory(prefix='lower_body_bench_') as tmp:
@@ -95,7 +96,7 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
                                    f'{watch.errors[-5:]}')
             if flood_hz:
                 from lower_body_tools.bench.flood import start as start_flood
-                flood = start_flood(flood_hz)
+                flood = start_flood(flood_hz, flood_joint)
             time.sleep(warmup_s)
             pids = {c.spec.name: c.process.pid for c in launcher.children}
             cpu0 = {n: cpu_seconds(p) for n, p in pids.items()}
