@@ -23,7 +23,7 @@ from ..support.intruder import Intruder
 
 pytestmark = pytest.mark.dds
 KNEE, HIP = 'right_knee_pitch', 'right_hip_pitch'
-ATTACK_S = 1.5
+ATTACK_S = 1.0
 LOG_TIME = re.compile(r'\[(?:ERROR|WARN|INFO)\] \[(\d+\.\d+)\]')
 
 

@@ -794,7 +794,8 @@ def make_executor(context=None):
     shorter path per callback; see ``make bench``). rclpy 7.1's experimental EventsExecutor
     is not an option: it does not fire timers (and spin() does not return on shutdown), and
     every node relies on wall-clock timers for its watchdogs. ``LOWER_BODY_EXECUTOR=single``
-    selects the stock executor.
+    selects the stock executor (:class:`CheckedSingleThreadedExecutor`: its take checks
+    the sender too; rclpy's own executors, which tests use, do not).
     """
     if executor_kind() == 'single':
         return CheckedSingleThreadedExecutor(context=context)
