@@ -134,7 +134,7 @@ def plot_responses(flex: dict, ratios, joint_index: int, path: Path) -> None:
         run = flex[r][0]
         t = run.t_s
         e_link = run.desired_rad[:, joint_index] - run.link_rad[:, joint_index]
-        e_motor = run.desired_rad[:, joint_index] - run.motor_rad[:, joint_index]
+        e_motor = run.servo_reference_rad[:, joint_index] - run.motor_rad[:, joint_index]
         row[0].plot(t, e_motor, lw=0.8, label='motor side (encoder), q_d − θ_m')
         row[0].plot(t, e_link, lw=0.8, label='link side, q_d − q')
         row[0].set_title(f'{run.joints[joint_index]}, ω_n/ω_res = {r:g}: tracking error')

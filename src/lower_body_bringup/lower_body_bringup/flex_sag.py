@@ -33,3 +33,20 @@ def gravity_sag(joints, link_rad: np.ndarray, stiffness_nm_rad: np.ndarray,
     q = np.zeros((len(link_rad[::every]), len(ALL_JOINTS)))
     q[:, cols] = link_rad[::every]
     return gravity_torque(q)[:, cols] / np.asarray(stiffness_nm_rad, float)[cols]
+
+
+#: Fixed-point iterations of :func:`link_desired`: each shrinks the error by |∂g/∂q|/k,
+#: below 1e-3 here (the ankle's 0.12/167), so three leave it far below 1e-12 rad.
+LINK_DESIRED_ITERATIONS = 3
+
+
+def link_desired(joints, reference_rad: np.ndarray, stiffness_nm_rad: np.ndarray) -> np.ndarray:
+    """The link's desired posture q_d behind a sag-compensated motor reference
+    θ_d = q_d + g(q_d)/k (the master's ``link_compensation: sag``), solved by fixed-point
+    iteration q_d = θ_d − g(q_d)/k; rows, columns and ``stiffness_nm_rad`` as in
+    :func:`gravity_sag`."""
+    reference = np.asarray(reference_rad, float)
+    q = reference.copy()
+    for _ in range(LINK_DESIRED_ITERATIONS):
+        q = reference - gravity_sag(joints, q, stiffness_nm_rad)
+    return q

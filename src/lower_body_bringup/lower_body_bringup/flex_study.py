@@ -93,6 +93,15 @@ class FlexRun:
     duration_s: float
     recording: str | None = None
     info: dict = field(default_factory=dict)
+    #: The motor reference the slaves tracked (their servo state's desired motion), where it
+    #: is not the link's desired motion: with the master's sag compensation, θ_d = q_d +
+    #: g(q_d)/k. None: ``desired_rad``.
+    reference_rad: np.ndarray | None = None
+
+    @property
+    def servo_reference_rad(self) -> np.ndarray:
+        """What the slaves tracked: the reference of the motor-side error."""
+        return self.desired_rad if self.reference_rad is None else self.reference_rad
 
 
 def launch(spec: StackSpec, timeout_s: float) -> tuple[int, list[str]]:
@@ -121,10 +130,11 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
                  sim: dict | None = None, links: str = 'flexible', duration_s: float = 5.0,
                  settle_s: float = SETTLE_S, description: str | Path | None = None,
                  legs: str = 'right', timeout_s: float = 300.0,
-                 in_process: bool = False) -> FlexRun:
+                 in_process: bool = False, link_compensation: str = 'none') -> FlexRun:
     """The paper's experiment (ppd, lockstep) on the ``links`` robot through the launcher
     (``in_process``: every node in this process); ``folder`` gets ``recording.mcap`` (a
-    temporary file where None), from which the series are read."""
+    temporary file where None), from which the series are read. ``link_compensation``: the
+    master's (``sag``: the motor reference q_d + g(q_d)/k)."""
     import tempfile
 
     from lower_body_sim.config import SimSettings
@@ -137,9 +147,11 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
     record = folder / 'recording.mcap'
     extra = {'sim': {'links': links, **(sim or {})}, **(joints_extra or {})}
     spec = StackSpec(legs=legs, mode='ppd', task='paper', duration_s=duration_s,
-                     settle_s=settle_s, record=str(record), extra=extra)
+                     settle_s=settle_s, record=str(record), extra=extra,
+                     link_compensation=link_compensation)
     zeta_s = extra['sim'].get('structural_damping_ratio', SimSettings.structural_damping_ratio)
-    info: dict[str, Any] = {'runner': 'in-process' if in_process else 'launcher'}
+    info: dict[str, Any] = {'runner': 'in-process' if in_process else 'launcher',
+                            'link_compensation': link_compensation}
     t0 = time.monotonic()
     try:
         with description_dir(description):
@@ -171,13 +183,18 @@ def read_run(name: str, record: Path, joints, flexible: bool, duration_s: float,
              settle_s: float, spring: tuple[np.ndarray, np.ndarray], wall_s: float = math.nan,
              info: dict | None = None) -> FlexRun:
     """A run's series from its recording (``spring``: every joint's k and c; ``info`` has
-    the joints' ``omega_res``), up to :data:`END_MARGIN_S` before the master's end."""
+    the joints' ``omega_res`` and the master's ``link_compensation``), up to
+    :data:`END_MARGIN_S` before the master's end."""
     s = read_study(record, joints, flexible, *spring)
     rows = s.t_s <= duration_s + settle_s - END_MARGIN_S
-    return FlexRun(name, tuple(joints), s.t_s[rows], s.desired_rad[rows], s.motor_rad[rows],
+    desired, reference = s.desired_rad[rows], None
+    if (info or {}).get('link_compensation', 'none') == 'sag':  # the slaves tracked θ_d
+        from lower_body_bringup.flex_sag import link_desired
+        desired, reference = link_desired(joints, desired, spring[0]), desired
+    return FlexRun(name, tuple(joints), s.t_s[rows], desired, s.motor_rad[rows],
                    s.link_rad[rows], s.encoder_rad[rows], s.current_a[rows],
                    s.voltage_v[rows], s.saturated[rows], wall_s, duration_s, str(record),
-                   dict(info or {}))
+                   dict(info or {}), reference)
 
 
 def save_run(run: FlexRun, path: Path) -> None:
@@ -186,7 +203,9 @@ def save_run(run: FlexRun, path: Path) -> None:
                         link_rad=run.link_rad, encoder_rad=run.encoder_rad,
                         current_a=run.current_a, voltage_v=run.voltage_v,
                         saturated=run.saturated, joints=np.array(run.joints),
-                        omega_res=np.array(run.info['omega_res']))
+                        omega_res=np.array(run.info['omega_res']),
+                        **({} if run.reference_rad is None
+                           else {'reference_rad': run.reference_rad}))
 
 
 @dataclass(frozen=True)
@@ -275,7 +294,7 @@ def joint_figures(run: FlexRun, j: int) -> JointFigures:
     t, T = run.t_s, run.duration_s
     motion = t <= T + 1e-9
     e_link = run.desired_rad[:, j] - run.link_rad[:, j]
-    e_motor = run.desired_rad[:, j] - run.encoder_rad[:, j]
+    e_motor = run.servo_reference_rad[:, j] - run.encoder_rad[:, j]
     after = t >= T + RESIDUAL_FROM_S
     finite = bool(np.all(np.isfinite(run.link_rad[:, j])))
     dt = float(np.median(np.diff(t)))

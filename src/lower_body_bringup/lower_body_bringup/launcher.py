@@ -294,6 +294,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
     p.add_argument('--duration', type=float, default=5.0,
                    help='task duration [s]: the paper trajectory, or the walk')
+    p.add_argument('--link-compensation', choices=('none', 'sag'), default='none',
+                   help="the master's set-point correction for elastic joints: sag raises "
+                        'each motor reference by g(q_d)/k so that the link reaches q_d '
+                        '(with the sim\'s links: flexible; docs/flexible-links.md)')
     p.add_argument('--record', metavar='FILE.mcap', help='record every topic to this file')
     p.add_argument('--params-file', help='ROS parameter YAML passed to every node')
     p.add_argument('--keep-running', action='store_true',
@@ -360,7 +364,8 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
     return StackSpec(legs=a.legs, mode=a.mode, clock_mode=a.clock_mode, task=a.task,
                      paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
-                     foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority)
+                     foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority,
+                     link_compensation=a.link_compensation)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -63,6 +63,9 @@ class StackSpec:
     #: has: the master gets too little of what is left to send its set-points
     #: (the launcher refuses that combination there, see launcher.check_rt_priority).
     realtime_priority: int = 0
+    #: The master's ``link_compensation``: 'none' (set-points carry q_d) or 'sag' (the motor
+    #: reference q_d + g(q_d)/k that puts an elastic joint's link on q_d).
+    link_compensation: str = 'none'
     #: role -> parameter overrides; 'slave:<joint>' overrides one slave's (after 'slave').
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -95,7 +98,8 @@ class StackSpec:
         """What the recording remembers of this run."""
         return {'legs': self.legs, 'joints': list(self.joints), 'mode': self.mode,
                 'clock_mode': self.clock_mode, 'task': self.task,
-                'paper_start': self.paper_start, 'duration_s': self.duration_s}
+                'paper_start': self.paper_start, 'duration_s': self.duration_s,
+                'link_compensation': self.link_compensation}
 
     def task_state_period_steps(self) -> int:
         """Sim steps per master task period if the master reads the task-rate feed (0: it
@@ -127,7 +131,7 @@ class StackSpec:
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
-            'exit_when_done': self.exit_when_done,
+            'exit_when_done': self.exit_when_done, 'link_compensation': self.link_compensation,
             'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
             **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
             **self.extra.get('master', {})}))

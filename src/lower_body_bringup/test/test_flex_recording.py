@@ -68,6 +68,46 @@ def test_the_closed_form_sag_is_the_springs_deflection_at_rest(body):
         -0.5075 * 9.81 * 0.04, rel=1e-3)
 
 
+@pytest.mark.parametrize('compensated', [True, False])
+def test_the_sag_compensation_puts_the_link_on_q_d(body, compensated):
+    """The motor sides held at the master's reference (link_compensation: sag, θ_d = q_d +
+    g(q_d)/k), the links released at rest where the uncompensated servo leaves them, q_d
+    less the sag: after 1.2 s the links rest on q_d within 1e-6 rad (the sag: up to
+    1.2e-3 rad). With the motors held at q_d (no compensation) they hang off it by the sag."""
+    from lower_body_control.dynamics import RigidBodyDynamics
+    from lower_body_control.link_compensation import SagCompensation
+
+    cols = [ALL_JOINTS.index(j) for j in JOINTS]
+    q_d = np.zeros(len(ALL_JOINTS))
+    q_d[cols] = (0.05, 0.1, -0.4, 0.7, -0.3)
+    zero = np.zeros(len(JOINTS))
+    sag = SagCompensation(JOINTS, RigidBodyDynamics.from_urdf()).offsets(q_d, q_d[cols], zero,
+                                                                          zero)[0]
+    start = q_d.copy()
+    start[cols] -= sag
+    body.reset(start)
+    motor = q_d.copy()
+    if compensated:
+        motor[cols] += sag
+    body.reset_motor(motor, np.zeros(len(ALL_JOINTS)))
+    body.lock_motors(JOINTS)
+    try:
+        late = []
+        for k in range(1500):
+            body.step(np.zeros(len(ALL_JOINTS)))
+            if k >= 1200:
+                late.append(body.read()[0][cols])
+    finally:
+        body.lock_motors(JOINTS, False)
+    error = np.abs(np.array(late) - q_d[cols]).max(axis=0)
+    ankle = JOINTS.index('right_ankle_pitch')
+    assert abs(sag[ankle]) > 1e-3
+    if compensated:
+        assert np.all(error < 1e-6), error
+    else:
+        assert error == pytest.approx(np.abs(sag), rel=2e-3, abs=1e-8)
+
+
 def test_the_recorder_records_the_link_side_of_a_flexible_sim_only():
     def recorder_params(links):
         spec = StackSpec(record='x.mcap', extra={'sim': {'links': links}})

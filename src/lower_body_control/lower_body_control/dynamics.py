@@ -146,6 +146,11 @@ class RigidBodyDynamics:
         return self._pin.computeGeneralizedGravity(self.model, self.data,
                                                    self.vector(q, 'q')).copy()
 
+    def gravity_derivative(self, q: ArrayLike) -> np.ndarray:
+        """∂G/∂q (n×n) [N·m/rad] at ``q``."""
+        return np.array(self._pin.computeGeneralizedGravityDerivatives(
+            self.model, self.data, self.vector(q, 'q')), dtype=float)
+
     def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
         """H(q, q̇) + G(q) [N·m] in one pass."""
         return self._pin.nonLinearEffects(self.model, self.data, self.vector(q, 'q'),

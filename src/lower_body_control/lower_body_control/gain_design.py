@@ -143,6 +143,15 @@ def natural_frequency_at_ratio(params: ActuatorParams, ratio: float) -> float:
     return design_gains(params, resonance_fraction=ratio, beyond_bound=True).omega_n
 
 
+def link_stiffness(params: ActuatorParams) -> float:
+    """k = ω_res² M_max [N·m/rad]: the joint spring of the flexible model, referred to the
+    link alone, so that the link rings at the design's ω_res (Eq. 36) against a held motor at
+    its largest inertia M_max (docs/flexible-links.md). The flexible sim builds its springs
+    with it, and the master's sag compensation divides the gravity torque by it."""
+    omega_res = design_gains(params).omega_res
+    return omega_res ** 2 * params.link_inertia_max_kg_m2
+
+
 def design_gain_table(actuators: dict[str, ActuatorParams], zeta: float = 1.0,
                       resonance_fraction: float = 0.5) -> list[GainDesign]:
     """:func:`design_gains` for every joint of ``actuators`` (name -> params), in its order."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lower_body_control.gait import GaitParams, GaitTask
+from lower_body_control.link_compensation import LINK_COMPENSATIONS
 from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
@@ -60,6 +61,8 @@ class MasterSettings:
     turn_time_s: float
     setpoint_lookahead: int
     joint_states_topic: str
+    link_compensation: str = 'none'
+    compensation: object | None = None  # a SagCompensation with link_compensation 'sag'
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -126,10 +129,19 @@ def declare_and_load(node: Node) -> MasterSettings:
                               'Node name of each slave ({joint} is replaced).')
     if '{joint}' not in name_format:
         raise ConfigError(src, 'slave_name_format', 'a format containing {joint}', name_format)
-    dynamics = None
+    link_compensation = params.choice(
+        node, 'link_compensation', 'none', LINK_COMPENSATIONS,
+        'none: the set-points carry q_d (the paper); sag: the motor reference '
+        'q_d + g(q_d)/k that puts the link of an elastic joint (stiffness k, as the flexible '
+        'sim builds it) on q_d against gravity, in ppd and ctc.')
+    dynamics = compensation = None
     if mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
         dynamics = RigidBodyDynamics.from_urdf()
+    if link_compensation == 'sag':  # its own model (a Pinocchio Data per user)
+        from lower_body_control.dynamics import RigidBodyDynamics
+        from lower_body_control.link_compensation import SagCompensation
+        compensation = SagCompensation(joints, RigidBodyDynamics.from_urdf())
     return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
                           task_period_ns=period_ns, autostart=autostart,
                           exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
@@ -138,7 +150,8 @@ def declare_and_load(node: Node) -> MasterSettings:
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
-                          joint_states_topic=states_topic)
+                          joint_states_topic=states_topic,
+                          link_compensation=link_compensation, compensation=compensation)
 
 
 def _declare_gait(node: Node, joints: tuple[str, ...]) -> tuple[GaitParams, float]:

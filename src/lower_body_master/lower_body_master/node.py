@@ -57,7 +57,8 @@ class MasterNode(Node):
     def __init__(self, name: str = 'master', **kwargs):
         super().__init__(name, **kwargs)
         self.settings = s = declare_and_load(self)
-        self.planner = Planner(s.joints, s.mode, s.task_period_ns, s.servo_model, s.dynamics)
+        self.planner = Planner(s.joints, s.mode, s.task_period_ns, s.servo_model, s.dynamics,
+                               s.compensation)
         lockstep = s.clock_mode == 'lockstep'
         self.rejections = Rejections(config.REJECTION_LOG_PERIOD_S)
         tolerance_s = config.LOCKSTEP_STAMP_TOLERANCE_S if lockstep \
@@ -108,7 +109,9 @@ class MasterNode(Node):
         self.create_timer(0.05, self._poll_watch, clock=wall)
         scheduling.apply_from_parameter(self, realtime=s.clock_mode == 'realtime')
         self.get_logger().info(f'master: {len(s.joints)} joints, {s.mode}, task {s.task!r}, '
-                               f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}')
+                               f'{1e9 / s.task_period_ns:.0f} Hz, {s.clock_mode}'
+                               + ('' if s.compensation is None else
+                                  f', link compensation {s.link_compensation}'))
 
     # The state the modules hold, read by tests and tools.
     ticks = property(lambda self: self.ticker.ticks)

@@ -473,11 +473,11 @@ class FlexibleJoint:
     def from_record(cls, record: ActuatorParams, damping_ratio: float) -> FlexibleJoint:
         """k and c from the actuator record: the lowest resonance with the motor side held,
         at the largest link inertia, is the record's ω_res (Eq. 36)."""
-        from lower_body_control.gain_design import design_gains
+        from lower_body_control.gain_design import design_gains, link_stiffness
 
         omega_res = design_gains(record).omega_res
         m_max = record.link_inertia_max_kg_m2
-        k = omega_res ** 2 * m_max
+        k = link_stiffness(record)
         return cls(record.reflected_inertia_kg_m2,
                    record.gear_ratio ** 2 * record.rotor_damping_nm_s_rad,
                    record.link_damping_nm_s_rad, omega_res, m_max, k,
