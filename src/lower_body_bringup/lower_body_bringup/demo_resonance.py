@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from datetime import datetime
@@ -35,33 +36,29 @@ RIGID_RATIOS = (0.5, 1.0, 1.2, 1.5, 2.0)
 VISIBLE_RAD = 2e-5
 
 
-def _ratio_run(ratio: float, folder: Path, links: str, joints) -> fs.FlexRun:
-    run = fs.run_flexible(f'{links}-{ratio:g}', folder, links=links,
-                          joints_extra=fs.slave_overrides(fs.omega_n_at_ratio(joints, ratio)))
-    fs.save_run(run, folder / 'series.npz')
-    return run
+def ratio_case(out: Path, ratio: float, links: str, joints,
+               compensation: str = 'none') -> fs.Case:
+    """The run at ω_n/ω_res = ``ratio`` on the ``links`` robot (``compensation``: the
+    master's ``link_compensation``)."""
+    name = f'{links}{"-" + compensation if compensation != "none" else ""}-{ratio:g}'
+    return fs.Case(name, out / name, {
+        'links': links, 'link_compensation': compensation,
+        'joints_extra': fs.slave_overrides(fs.omega_n_at_ratio(joints, ratio))})
 
 
-def _table1_run(folder: Path, links: str, joints) -> fs.FlexRun:
+def table1_case(out: Path, links: str, joints) -> fs.Case:
+    """The run with the paper's Table 1 gains on the ``links`` robot."""
     wn = {j: math.sqrt(PAPER_TABLE_1[paper_number(j)][0]) for j in joints}
     zeta = {j: PAPER_TABLE_1[paper_number(j)][1] / (2 * wn[j]) for j in joints}
-    run = fs.run_flexible(f'{links}-table1', folder, links=links,
-                          joints_extra=fs.slave_overrides(wn, zeta))
-    fs.save_run(run, folder / 'series.npz')
-    return run
+    return fs.Case(f'{links}-table1', out / f'{links}-table1',
+                   {'links': links, 'joints_extra': fs.slave_overrides(wn, zeta)})
 
 
-def sweep(out: Path, ratios, links: str, joints, log=print) -> dict[float, tuple]:
-    """ratio -> (run, figures) for each ratio on the ``links`` robot."""
-    results = {}
-    for r in ratios:
-        run = _ratio_run(r, out / f'{links}-{r:g}', links, joints)
-        figs = fs.run_figures(run)
-        results[r] = (run, figs)
-        log(f'demo-resonance: {links} ω_n/ω_res = {r:g}: {run.wall_s:.1f} s wall, '
-            f'RMS link error {max(f.rms_link_error_rad for f in figs):.2e} rad (worst joint), '
+def summary(run: fs.FlexRun, figs) -> str:
+    """One line on a finished run."""
+    return (f'demo-resonance: {run.name}: {run.wall_s:.1f} s wall, RMS link error '
+            f'{max(f.rms_link_error_rad for f in figs):.2e} rad (worst joint), '
             f'{"stable" if all(f.stable for f in figs) else "UNSTABLE"}')
-    return results
 
 
 def first_ratio(results: dict, test) -> float:
@@ -82,7 +79,7 @@ def unstable(figs) -> bool:
 
 # --- plots -----------------------------------------------------------------------------------
 
-def plot_sweep(flex: dict, rigid: dict, joints, path: Path) -> None:
+def plot_sweep(flex: dict, rigid: dict, joints, path: Path, sag: dict | None = None) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -95,7 +92,10 @@ def plot_sweep(flex: dict, rigid: dict, joints, path: Path) -> None:
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for ax, (attr, label) in zip(axes.flat, panels, strict=True):
         for k, j in enumerate(joints):
-            for results, style, tag in ((flex, '-o', 'flexible'), (rigid, ':s', 'rigid')):
+            for results, style, tag in ((flex, '-o', 'flexible'), (rigid, ':s', 'rigid'),
+                                        (sag or {}, '--^', 'flexible, sag compensated')):
+                if not results:
+                    continue
                 rs = sorted(results)
                 ys = [getattr(results[r][1][k], attr) for r in rs]
                 ax.plot(rs, ys, style, color=colors[k % len(colors)], ms=4,
@@ -118,7 +118,8 @@ def plot_sweep(flex: dict, rigid: dict, joints, path: Path) -> None:
     for ax in axes[1]:
         ax.set_xlabel('ω_n / ω_res')
     axes[0, 0].legend(fontsize=6, ncol=2)
-    fig.suptitle('Paper experiment, PPD, gains at ω_n = ratio·ω_res (x: unstable)')
+    fig.suptitle('Paper experiment, PPD, gains at ω_n = ratio·ω_res (x: unstable; dashed: '
+                 'the master\'s sag compensation)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -252,8 +253,68 @@ def _header(joints) -> list[str]:
             '|' + ' --- |' * (len(joints) + 7)]
 
 
+#: The issue's figure: at the bound the flexible robot's worst link-side RMS error stays
+#: within this factor of the rigid robot's.
+RIGID_FACTOR = 2.0
+
+
+def rigid_comparison(flex: dict, sag: dict, rigid: dict) -> list[str]:
+    """The worst link-side RMS error of the flexible robot, without and with the sag
+    compensation, against the rigid robot's at every ratio both ran."""
+    def worst(figs):
+        f = max(figs, key=lambda f: f.rms_link_error_rad)
+        return f.rms_link_error_rad, f.joint
+
+    lines = ['| ω_n/ω_res | rigid: worst RMS link error [rad] | flexible, no compensation '
+             '[rad] | × rigid | flexible, sag compensated [rad] | × rigid |',
+             '| --- | --- | --- | --- | --- | --- |']
+    for r in sorted(set(rigid) & (set(flex) | set(sag))):
+        e_r, j_r = worst(rigid[r][1])
+        cells = [f'| {r:g} | {e_r:.2e} ({j_r}) |']
+        for results in (flex, sag):
+            if r in results:
+                e, j = worst(results[r][1])
+                mark = '**' if e <= RIGID_FACTOR * e_r else ''
+                cells.append(f' {e:.2e} ({j}) | {mark}{e / e_r:.2f}{mark} |')
+            else:
+                cells.append(' – | – |')
+        lines.append(''.join(cells))
+    return lines
+
+
+def bound_verdict(flex: dict, sag: dict, rigid: dict) -> list[str]:
+    """Which of the two flexible runs at the bound meets "within 2× of the rigid robot's
+    RMS error", and why."""
+    b = RESONANCE_BOUND
+    if b not in rigid or b not in flex:
+        return []
+    rig = max(f.rms_link_error_rad for f in rigid[b][1])
+    plain = max(flex[b][1], key=lambda f: f.rms_link_error_rad)
+    out = [f'- Without compensation (the paper\'s setting): {plain.rms_link_error_rad:.2e} rad '
+           f'({plain.joint}), {plain.rms_link_error_rad / rig:.2f}× the rigid robot\'s '
+           f'{rig:.2e}: ' + ('within' if plain.rms_link_error_rad <= RIGID_FACTOR * rig
+                             else 'not within') + f' {RIGID_FACTOR:g}×. The encoder reads the '
+           'motor side; the servo puts it on q_d, and the link hangs off it by the spring\'s '
+           'static sag g(q)/k, which no gain of the collocated servo sees ("Static sag at the '
+           'bound" below).']
+    if b in sag:
+        comp = max(sag[b][1], key=lambda f: f.rms_link_error_rad)
+        ankle = next((f for f in sag[b][1] if f.joint.endswith('ankle_pitch')), None)
+        out.append(
+            f'- With the sag compensation (the master\'s `link_compensation: sag`, motor '
+            f'reference θ_d = q_d + g(q_d)/k): {comp.rms_link_error_rad:.2e} rad ({comp.joint}), '
+            f'{comp.rms_link_error_rad / rig:.2f}× the rigid robot\'s: '
+            + ('within' if comp.rms_link_error_rad <= RIGID_FACTOR * rig else 'not within')
+            + f' {RIGID_FACTOR:g}×. The set-point raised by the spring\'s deflection puts the '
+            'link, not the motor, on q_d; what is left is the servo\'s own tracking error, '
+            'as on the rigid robot'
+            + (f' (the ankle: {ankle.rms_link_error_rad:.2e} rad).' if ankle else '.'))
+    return out
+
+
 def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega_res,
-                 timing: dict, k_all: np.ndarray | None = None) -> Path:
+                 timing: list[str], k_all: np.ndarray | None = None,
+                 sag: dict | None = None) -> Path:
     ring_f, unst_f = first_ratio(flex, ringing), first_ratio(flex, unstable)
     ring_r, unst_r = first_ratio(rigid, ringing), first_ratio(rigid, unstable)
     stable_f = [r for r in sorted(flex) if r < (unst_f if not math.isnan(unst_f) else math.inf)]
@@ -325,7 +386,21 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
                      'the ankle (k = 167 N·m/rad) is its static deflection under the foot\'s '
                      'weight: the encoder does not see it, no gain removes it (see "Static '
                      'sag" below).')
-    lines += ['', '## Flexible robot', '', *_header(joints), *_rows(flex, joints), '',
+    sag = sag or {}
+    if sag or RESONANCE_BOUND in rigid:
+        lines += ['', '## Within 2× of the rigid robot at the bound?', '',
+                  *bound_verdict(flex, sag, rigid), '', *rigid_comparison(flex, sag, rigid),
+                  '', 'Bold: within 2× of the rigid robot\'s worst link-side RMS error at the '
+                  'same gains.']
+    lines += ['', '## Flexible robot', '', *_header(joints), *_rows(flex, joints), '']
+    if sag:
+        lines += ['## Flexible robot with the sag compensation (`link_compensation: sag`)', '',
+                  'The master sends each slave the motor reference θ_d = q_d + g(q_d)/k '
+                  '(with its rates), k the spring the sim builds (gain_design.link_stiffness), '
+                  'g from its Pinocchio model at q_d (De Luca, Siciliano & Zollo 2005); the link '
+                  'errors are against q_d, the motor-side error against θ_d.', '',
+                  *_header(joints), *_rows(sag, joints), '']
+    lines += ['',
               '## Rigid robot (the same gains, for comparison)', '', *_header(joints),
               *_rows(rigid, joints), '',
               '## The paper\'s Table 1 gains (ω_n = √K_p ≈ 8.1–8.5 rad/s, ζ = K_d/(2√K_p) '
@@ -350,8 +425,7 @@ def write_report(out: Path, flex: dict, rigid: dict, table1: dict, joints, omega
               '- `resonance_responses.png`: motor-side and link-side responses of one joint '
               'at three ratios.', '', '## Timing', '']
     lines += ['- every run: the launcher, one process per node (sim, master, five slaves, '
-              'recorder), process start-up included',
-              *(f'- {k}: {v:.1f} s wall' for k, v in timing.items())]
+              'recorder), process start-up included', *timing]
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return path
@@ -364,11 +438,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='runs', help='parent folder of the run folder')
     p.add_argument('--ratios', type=float, nargs='+', default=list(RATIOS + BEYOND),
                    help='ω_n/ω_res of the flexible runs')
+    p.add_argument('--sag-ratios', type=float, nargs='*', default=list(RATIOS),
+                   help='the same with the master\'s sag compensation (link_compensation: '
+                        'sag)')
     p.add_argument('--rigid-ratios', type=float, nargs='*', default=list(RIGID_RATIOS),
                    help='the same on the rigid sim')
     p.add_argument('--no-table1', action='store_true', help="skip the paper's Table 1 gains")
+    p.add_argument('--workers', type=int, default=fs.WORKERS,
+                   help='runs at once, each stack on its own ROS domain (1: one after the '
+                        'other on ROS_DOMAIN_ID)')
     args = p.parse_args(argv)
-    t_all = time.monotonic()
+    t_all, load_at_start = time.monotonic(), os.getloadavg()
     out = Path(args.out) / f'{datetime.now():%Y%m%dT%H%M%S}-resonance'
     out.mkdir(parents=True, exist_ok=True)
     joints = leg_joints('right')
@@ -376,29 +456,38 @@ def main(argv: list[str] | None = None) -> int:
     from lower_body_sim.config import SimSettings
     k_all, _c = fs.springs(SimSettings.structural_damping_ratio)
     k = {j: float(k_all[fs.ALL_JOINTS.index(j)]) for j in joints}
-    timing = {}
+    groups = {'flexible': [ratio_case(out, r, 'flexible', joints) for r in sorted(args.ratios)],
+              'sag': [ratio_case(out, r, 'flexible', joints, 'sag')
+                      for r in sorted(args.sag_ratios)],
+              'rigid': [ratio_case(out, r, 'rigid', joints) for r in sorted(args.rigid_ratios)],
+              'table1': ([] if args.no_table1 else
+                         [table1_case(out, links, joints) for links in ('flexible', 'rigid')])}
+    cases = [c for group in groups.values() for c in group]
     t0 = time.monotonic()
-    flex = sweep(out, sorted(args.ratios), 'flexible', joints)
-    timing['flexible sweep'] = time.monotonic() - t0
-    t0 = time.monotonic()
-    rigid = sweep(out, sorted(args.rigid_ratios), 'rigid', joints)
-    timing['rigid sweep'] = time.monotonic() - t0
-    table1 = {}
-    if not args.no_table1:
-        t0 = time.monotonic()
-        for links in ('flexible', 'rigid'):
-            run = _table1_run(out / f'{links}-table1', links, joints)
-            table1[f'Table 1, {links}'] = (run, fs.run_figures(run))
-        timing['Table 1 runs'] = time.monotonic() - t0
-    plot_sweep(flex, rigid, joints, out / 'resonance_sweep.png')
+    runs = fs.run_cases(cases, args.workers, log=lambda line: print(
+        f'demo-resonance: {line}', flush=True))
+    walls = {f'{len(cases)} runs': time.monotonic() - t0}
+    figures = [fs.run_figures(run) for run in runs]
+    results = dict(zip((c.name for c in cases), zip(runs, figures, strict=True), strict=True))
+    for run, figs in zip(runs, figures, strict=True):
+        print(summary(run, figs), flush=True)
+
+    def by_ratio(group: str, ratios) -> dict:
+        return {r: results[c.name] for r, c in zip(sorted(ratios), groups[group], strict=True)}
+
+    flex, sag = by_ratio('flexible', args.ratios), by_ratio('sag', args.sag_ratios)
+    rigid = by_ratio('rigid', args.rigid_ratios)
+    table1 = {f'Table 1, {c.kwargs["links"]}': results[c.name] for c in groups['table1']}
+    plot_sweep(flex, rigid, joints, out / 'resonance_sweep.png', sag)
     unst = first_ratio(flex, unstable)
     shown = [r for r in (0.3, RESONANCE_BOUND) if r in flex]
     shown.append(unst if not math.isnan(unst) else max(flex))
     worst = next((i for i, f in enumerate(flex[shown[-1]][1]) if not f.stable), 2)
     plot_responses(flex, shown, worst, out / 'resonance_responses.png')
-    timing['total'] = time.monotonic() - t_all
+    walls['total'] = time.monotonic() - t_all
+    timing = fs.timing_lines(walls, runs, args.workers, load_at_start, os.getloadavg())
     report = write_report(out, flex, rigid, table1, joints,
-                          {'w': [w[j] for j in joints], 'k': k}, timing, k_all)
+                          {'w': [w[j] for j in joints], 'k': k}, timing, k_all, sag)
     print(report.read_text(encoding='utf-8'))
     print(f'demo-resonance: run folder {out}')
     return 0

@@ -13,9 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from lower_body_bringup.report import iter_messages, read_recording
+from lower_body_bringup.report import iter_messages, servo_series
 from lower_body_msgs_py import topics
+from lower_body_msgs_py.cdr import JointStateView
 from lower_body_msgs_py.joints import ALL_JOINTS
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
 
 @dataclass(frozen=True)
@@ -32,15 +35,22 @@ class StateSeries:
 
 def read_states(path: str | Path, topic: str) -> StateSeries:
     """Every distinct step of the JointState ``topic`` in the recording at ``path``."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
+    return _states([m.data for _s, _c, m in iter_messages(path, [topic])])
 
+
+def _states(messages: list[bytes]) -> StateSeries:
+    """The series of serialized JointState ``messages`` (log order): the first of each
+    stamp, in time order. Read in place (:class:`~lower_body_msgs_py.cdr.JointStateView`:
+    the values bit for bit, several times faster than deserializing)."""
     rows: dict[int, tuple] = {}
     names: tuple[str, ...] = ()
-    for _schema, _channel, message in iter_messages(path, [topic]):
-        msg = deserialize_message(message.data, JointState)
+    layout: dict = {}
+    for raw in messages:
+        msg = JointStateView(raw, layout)
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        rows.setdefault(stamp, (msg.position, msg.velocity, msg.effort))
+        if stamp not in rows:
+            rows[stamp] = (np.array(msg.position), np.array(msg.velocity),
+                           np.array(msg.effort))
         names = tuple(msg.name)
     stamps = sorted(rows)
 
@@ -77,6 +87,8 @@ class StudySeries:
     current_a: np.ndarray
     voltage_v: np.ndarray
     saturated: np.ndarray
+    #: Wall time [ns] the recorder wrote the first and the last /joint_states at.
+    recorded_ns: tuple[int, int] = (0, 0)
 
 
 def read_study(path: str | Path, joints, flexible: bool, stiffness_nm_rad=None,
@@ -84,17 +96,27 @@ def read_study(path: str | Path, joints, flexible: bool, stiffness_nm_rad=None,
     """The series of ``joints`` from the recording at ``path``. ``flexible``: the sim
     published its link side, with the springs' k and c (``ALL_JOINTS`` order)."""
     joints = tuple(joints)
-    rec = read_recording(path)
-    missing = [j for j in joints if j not in rec.joints]
+    # one pass over the recording, the topics read here only, in the order written
+    wanted = {topics.JOINT_STATES: [], topics.LINK_STATES: [],
+              **{topics.state(j): [] for j in joints}}
+    written = []
+    for _schema, channel, message in iter_messages(path, list(wanted), log_time_order=False):
+        wanted[channel.topic].append(message.data)
+        if channel.topic == topics.JOINT_STATES:
+            written.append(message.log_time)
+    reports = servo_series({j: [deserialize_message(raw, Float64MultiArray).data
+                              for raw in wanted[topics.state(j)]]
+                          for j in joints if wanted[topics.state(j)]})
+    missing = [j for j in joints if j not in reports]
     if missing:
         raise ValueError(f'{path}: no servo state of {missing}')
-    encoders = read_states(path, topics.JOINT_STATES)
+    encoders = _states(wanted[topics.JOINT_STATES])
     cols = [encoders.names.index(j) for j in joints]
-    links = read_states(path, topics.LINK_STATES) if flexible else None
+    links = _states(wanted[topics.LINK_STATES]) if flexible else None
     if flexible and (not links.stamp_ns.size or links.names != encoders.names):
         raise ValueError(f'{path}: no link states recorded, or of other joints')
     # the servo state stamped t answers the reading stamped t: the steps every source has
-    servo_ns = [np.rint(rec.joints[j].t_s * 1e9).astype(np.int64) for j in joints]
+    servo_ns = [np.rint(reports[j].t_s * 1e9).astype(np.int64) for j in joints]
     common = encoders.stamp_ns
     for s in [*servo_ns, *((links.stamp_ns,) if flexible else ())]:
         common = np.intersect1d(common, s)
@@ -115,9 +137,10 @@ def read_study(path: str | Path, joints, flexible: bool, stiffness_nm_rad=None,
     def servo(attr: str) -> np.ndarray:
         out = []
         for j, s in zip(joints, servo_ns, strict=True):
-            out.append(getattr(rec.joints[j], attr)[np.searchsorted(s, common)])
+            out.append(getattr(reports[j], attr)[np.searchsorted(s, common)])
         return np.column_stack(out)
 
     return StudySeries(joints, common * 1e-9, servo('desired_rad'), motor[:, cols],
                        link[:, cols], encoder[:, cols], servo('current_a'),
-                       servo('voltage_v'), servo('saturated'))
+                       servo('voltage_v'), servo('saturated'),
+                       (min(written), max(written)) if written else (0, 0))

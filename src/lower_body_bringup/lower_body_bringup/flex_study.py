@@ -152,7 +152,7 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
     zeta_s = extra['sim'].get('structural_damping_ratio', SimSettings.structural_damping_ratio)
     info: dict[str, Any] = {'runner': 'in-process' if in_process else 'launcher',
                             'link_compensation': link_compensation}
-    t0 = time.monotonic()
+    t0, started = time.monotonic(), time.time()
     try:
         with description_dir(description):
             omega_res = resonance_of(spec.joints)
@@ -168,15 +168,108 @@ def run_flexible(name: str, folder: Path | None, *, joints_extra: dict | None = 
                           f'{info["exit_code"]}; the nodes\' last errors: '
                           + ' / '.join(info['errors'][-3:]), flush=True)
             wall = time.monotonic() - t0
+        ended = time.time()
         info['omega_res'] = [omega_res[j] for j in spec.joints]
         run = read_run(name, record, spec.joints, spec.flexible_links, duration_s, settle_s,
                        (k, c), wall, info)
+        first, last = (ns * 1e-9 for ns in run.info['recorded_ns'])
+        run.info['phases_s'] = {'start-up': first - started, 'run': last - first,
+                                'shut-down': ended - last, 'analysis': time.time() - ended}
     finally:
         if tmp is not None:
             tmp.cleanup()
     if tmp is not None:
         run.recording = None
     return run
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a study: :func:`run_flexible`'s name, folder and keyword arguments; its
+    series go to ``folder/series.npz``."""
+
+    name: str
+    folder: Path
+    kwargs: dict = field(default_factory=dict)
+
+
+def _run_case(case: Case) -> FlexRun:
+    run = run_flexible(case.name, case.folder, **case.kwargs)
+    save_run(run, case.folder / 'series.npz')
+    return run
+
+
+def _use_domain(domains) -> None:  # a worker's initializer: the next domain of the queue
+    os.environ['ROS_DOMAIN_ID'] = str(domains.get())
+
+
+#: Cases a study runs at once by default: two stacks on two cores keep the cores busier
+#: than one, whose lockstep round trips leave them partly idle (docs/flexible-links.md).
+WORKERS = 2
+
+
+def run_cases(cases: list[Case], workers: int = WORKERS, log=print) -> list[FlexRun]:
+    """Every case (in order), ``workers`` at once, each in a worker process whose stacks
+    use their own ROS domain: the first this process's, the others reserved
+    (:func:`~lower_body_bringup.domains.reserve_domain`), so the stacks do not see each
+    other. In lockstep a run does not depend on what else the machine runs: the same
+    recordings as one after the other. ``log`` gets a line per finished run."""
+    if workers <= 1 or len(cases) <= 1:
+        runs = []
+        for case in cases:
+            runs.append(_run_case(case))
+            log(f'{case.name}: {runs[-1].wall_s:.1f} s wall')
+        return runs
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from lower_body_bringup.domains import release_domain, reserve_domain
+
+    own = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    reserved, skipped = [], []
+    while len(reserved) < min(workers, len(cases)) - 1:
+        d = reserve_domain()
+        (skipped if d == own else reserved).append(d)
+    for d in skipped:
+        release_domain(d)
+    ctx = multiprocessing.get_context('spawn')  # a fresh interpreter: no inherited DDS state
+    queue = ctx.Queue()
+    for d in (own, *reserved):
+        queue.put(d)
+    runs: list[FlexRun | None] = [None] * len(cases)
+    try:
+        with ProcessPoolExecutor(1 + len(reserved), mp_context=ctx, initializer=_use_domain,
+                                 initargs=(queue,)) as pool:
+            pending = {pool.submit(_run_case, case): n for n, case in enumerate(cases)}
+            for done in as_completed(pending):
+                n = pending[done]
+                runs[n] = done.result()
+                log(f'{cases[n].name}: {runs[n].wall_s:.1f} s wall')
+    finally:
+        for d in reserved:
+            release_domain(d)
+    return runs
+
+
+def timing_lines(walls: Mapping[str, float], runs: list[FlexRun], workers: int,
+                 load_at_start: tuple[float, ...], load_at_end: tuple[float, ...]) -> list[str]:
+    """The report's timing: the wall times of ``walls``, where a run's time went (its
+    ``phases_s``: start-up, the run, shut-down, reading the recording), the machine's load."""
+    lines = [f'- {len(runs)} runs, {min(workers, len(runs))} at once (each stack on its own '
+             'ROS domain)', *(f'- {k}: {v:.1f} s wall' for k, v in walls.items())]
+    phases = [r.info['phases_s'] for r in runs if 'phases_s' in r.info]
+    if phases:
+        what = {'start-up': 'start-up (the launch to the first step recorded)',
+                'run': 'the run (the first to the last step recorded)',
+                'shut-down': 'shut-down (to the launcher\'s exit)',
+                'analysis': 'reading the recording'}
+        lines.append('- per run, mean (largest) [s wall]: ' + '; '.join(
+            f'{what[k]} {np.mean([p[k] for p in phases]):.1f} '
+            f'({max(p[k] for p in phases):.1f})' for k in what))
+    load = ', '.join(f'{x:.1f}' for x in load_at_start)
+    lines.append(f'- machine: {os.cpu_count()} CPUs; load average (1, 5, 15 min) {load} at the '
+                 'start, ' + ', '.join(f'{x:.1f}' for x in load_at_end) + ' at the end')
+    return lines
 
 
 def read_run(name: str, record: Path, joints, flexible: bool, duration_s: float,
@@ -186,15 +279,16 @@ def read_run(name: str, record: Path, joints, flexible: bool, duration_s: float,
     the joints' ``omega_res`` and the master's ``link_compensation``), up to
     :data:`END_MARGIN_S` before the master's end."""
     s = read_study(record, joints, flexible, *spring)
+    info = {**(info or {}), 'recorded_ns': s.recorded_ns}
     rows = s.t_s <= duration_s + settle_s - END_MARGIN_S
     desired, reference = s.desired_rad[rows], None
-    if (info or {}).get('link_compensation', 'none') == 'sag':  # the slaves tracked θ_d
+    if info.get('link_compensation', 'none') == 'sag':  # the slaves tracked θ_d
         from lower_body_bringup.flex_sag import link_desired
         desired, reference = link_desired(joints, desired, spring[0]), desired
     return FlexRun(name, tuple(joints), s.t_s[rows], desired, s.motor_rad[rows],
                    s.link_rad[rows], s.encoder_rad[rows], s.current_a[rows],
                    s.voltage_v[rows], s.saturated[rows], wall_s, duration_s, str(record),
-                   dict(info or {}), reference)
+                   info, reference)
 
 
 def save_run(run: FlexRun, path: Path) -> None:

@@ -34,12 +34,16 @@ from std_msgs.msg import Float64MultiArray
 RUN_METADATA = 'lower_body_run'
 
 
-def iter_messages(path: str | Path, topics_: list[str] | None = None):
-    """(schema, channel, message) of a recording, in log order — also from a file whose
-    writer was killed before it wrote the summary (read sequentially up to where it ends)."""
+def iter_messages(path: str | Path, topics_: list[str] | None = None,
+                  log_time_order: bool = True):
+    """(schema, channel, message) of a recording, in log order (``log_time_order`` False:
+    in the file's order, the order the recorder wrote them, without the cost of sorting) —
+    also from a file whose writer was killed before it wrote the summary (read sequentially
+    up to where it ends)."""
     try:
         with open(path, 'rb') as f:
-            yield from make_reader(f).iter_messages(topics=topics_)
+            yield from make_reader(f).iter_messages(topics=topics_,
+                                                    log_time_order=log_time_order)
         return
     except (McapError, struct.error):
         pass
@@ -118,6 +122,12 @@ def read_recording(path: str | Path) -> Recording:
             joint = channel.topic[len(prefix):-len(suffix)]
             msg = deserialize_message(message.data, Float64MultiArray)
             rows.setdefault(joint, []).append(msg.data)
+    return Recording(run, servo_series(rows), timing.result())
+
+
+def servo_series(rows: dict[str, list]) -> dict[str, JointSeries]:
+    """joint -> its series from the servo states' values (``rows``: per joint, each
+    message's data in log order); re-sent steps once, in time order."""
     series = {}
     for joint, data in rows.items():
         a = np.array(data, dtype=float)
@@ -128,7 +138,7 @@ def read_recording(path: str | Path) -> Recording:
         series[joint] = JointSeries(col['stamp_s'], col['position_rad'], col['error_rad'],
                                     col['effort_nm'], col['current_a'], col['voltage_v'],
                                     col['saturated'] > 0.5)
-    return Recording(run, series, timing.result())
+    return series
 
 
 class _TimingReader:
