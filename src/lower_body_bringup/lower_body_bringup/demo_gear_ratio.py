@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import shutil
 import sys
 import time
@@ -109,12 +110,11 @@ def slope(x, y) -> float:
 
 # --- the demo --------------------------------------------------------------------------------
 
-def run_scale(out: Path, scale: float, links: str) -> fs.FlexRun:
-    folder = out / f'{links}-x{scale:g}'
+def scale_case(out: Path, scale: float, links: str) -> fs.Case:
+    """The run at η × ``scale`` on the ``links`` robot, its records written now."""
     desc = write_description(out / f'description-x{scale:g}', scale)
-    run = fs.run_flexible(f'{links}-x{scale:g}', folder, links=links, description=desc)
-    fs.save_run(run, folder / 'series.npz')
-    return run
+    return fs.Case(f'{links}-x{scale:g}', out / f'{links}-x{scale:g}',
+                   {'links': links, 'description': desc})
 
 
 def plot(results: dict, predictions: dict, joints, records, path: Path) -> None:
@@ -159,7 +159,7 @@ def plot(results: dict, predictions: dict, joints, records, path: Path) -> None:
 
 
 def write_report(out: Path, results: dict, predictions: dict, joints, records,
-                 timing: dict) -> Path:
+                 timing: list[str]) -> Path:
     scales = sorted(next(iter(results.values())))
     lines = ['# Gear-ratio study (Eq. 14–24, 17–19)', '',
              'The paper argues that a proper gear ratio makes the coupling torques that the PPD '
@@ -242,8 +242,7 @@ def write_report(out: Path, results: dict, predictions: dict, joints, records,
               'beside the model bound; the peak current and voltage against η beside the '
               'model\'s and the supply.', '', '## Timing', '']
     lines += ['- every run: the launcher, one process per node (sim, master, five slaves, '
-              'recorder), process start-up included',
-              *(f'- {k}: {v:.1f} s wall' for k, v in timing.items())]
+              'recorder), process start-up included', *timing]
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return path
@@ -256,8 +255,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--scales', type=float, nargs='+', default=list(SCALES))
     p.add_argument('--links', nargs='+', choices=('rigid', 'flexible'),
                    default=['rigid', 'flexible'])
+    p.add_argument('--workers', type=int, default=fs.WORKERS,
+                   help='runs at once, each stack on its own ROS domain (1: one after the '
+                        'other on ROS_DOMAIN_ID)')
     args = p.parse_args(argv)
-    t_all = time.monotonic()
+    t_all, load_at_start = time.monotonic(), os.getloadavg()
     out = Path(args.out) / f'{datetime.now():%Y%m%dT%H%M%S}-gear-ratio'
     out.mkdir(parents=True, exist_ok=True)
     joints = leg_joints('right')
@@ -266,17 +268,18 @@ def main(argv: list[str] | None = None) -> int:
     prof = coupling(joints)
     predictions = {j: [predict(records[j], prof[j], records[j].gear_ratio * s)
                        for s in scales] for j in joints}
-    results, timing = {}, {}
-    for links in args.links:
-        t0 = time.monotonic()
-        results[links] = {}
-        for s in scales:
-            run = run_scale(out, s, links)
-            results[links][s] = (run, fs.run_figures(run))
-            print(f'demo-gear-ratio: {links}, η × {s:g}: {run.wall_s:.1f} s wall', flush=True)
-        timing[f'{links} runs'] = time.monotonic() - t0
+    keys = [(links, s) for links in args.links for s in scales]
+    cases = [scale_case(out, s, links) for links, s in keys]
+    t0 = time.monotonic()
+    runs = fs.run_cases(cases, args.workers, log=lambda line: print(
+        f'demo-gear-ratio: {line}', flush=True))
+    walls = {f'{len(cases)} runs': time.monotonic() - t0}
+    results: dict = {links: {} for links in args.links}
+    for (links, s), run in zip(keys, runs, strict=True):
+        results[links][s] = (run, fs.run_figures(run))
     plot(results, predictions, joints, records, out / 'gear_ratio.png')
-    timing['total'] = time.monotonic() - t_all
+    walls['total'] = time.monotonic() - t_all
+    timing = fs.timing_lines(walls, runs, args.workers, load_at_start, os.getloadavg())
     report = write_report(out, results, predictions, joints, records, timing)
     print(report.read_text(encoding='utf-8'))
     print(f'demo-gear-ratio: run folder {out}')

@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
@@ -166,9 +167,26 @@ def _rms(x: np.ndarray) -> float:
 SAG_EVERY = 10
 
 
-def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
-    """The link error of ``run`` (the flexible robot at the bound) against the springs'
-    static sag τ_g(q)/k in closed form (:mod:`.flex_sag`) and the rigid robot's error."""
+@dataclass(frozen=True)
+class SagFigures:
+    """One joint's static sag over the motion of a flexible run [rad, RMS unless said]."""
+
+    joint: str
+    stiffness_nm_rad: float
+    straight_torque_nm: float   # τ_g at the straight leg
+    sag: float                  # τ_g(q)/k in closed form, at the recorded link posture
+    sag_min: float
+    sag_max: float
+    deflection: float           # measured θ_m − q
+    deflection_less_sag: float  # RMS of (θ_m − q) − τ_g(q)/k
+    link_error: float
+    motor_error: float          # q_d − θ_m
+    link_error_less_sag: float  # RMS of (q_d − q) − τ_g(q)/k
+
+
+def sag_figures(run: fs.FlexRun, k_all: np.ndarray) -> list[SagFigures]:
+    """The springs' static sag τ_g(q)/k in closed form (:mod:`.flex_sag`) against what
+    ``run`` (a flexible run without compensation) measured, per joint, over the motion."""
     joints = run.joints
     motion = run.t_s <= run.duration_s + 1e-9
     coarse = gravity_sag(joints, run.link_rad, k_all, every=SAG_EVERY)
@@ -178,46 +196,60 @@ def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
     e_motor = (run.desired_rad - run.motor_rad)[motion]
     deflection = (run.motor_rad - run.link_rad)[motion]
     straight = gravity_torque(np.zeros(len(fs.ALL_JOINTS)))[0]
+    out = []
+    for c, j in enumerate(joints):
+        i = fs.ALL_JOINTS.index(j)
+        out.append(SagFigures(
+            j, float(k_all[i]), float(straight[i]), _rms(sag[:, c]), float(sag[:, c].min()),
+            float(sag[:, c].max()), _rms(deflection[:, c]), _rms(deflection[:, c] - sag[:, c]),
+            _rms(e_link[:, c]), _rms(e_motor[:, c]), _rms(e_link[:, c] - sag[:, c])))
+    return out
+
+
+def sag_lines(run: fs.FlexRun, rigid_figs, k_all: np.ndarray) -> list[str]:
+    """The link error of ``run`` (the flexible robot at the bound) against the springs'
+    static sag τ_g(q)/k in closed form (:func:`sag_figures`) and the rigid robot's error."""
+    figs = sag_figures(run, k_all)
     table = ['| joint | k [N·m/rad] | τ_g at the straight leg [N·m] | its sag τ_g/k [rad] | '
              'sag τ_g(q)/k along the motion, RMS (min … max) [rad] | measured θ_m − q, RMS '
              '[rad] | link error, RMS [rad] | motor-side error, RMS [rad] | link error less '
              'the sag, RMS [rad] | rigid robot: error, RMS [rad] |', '|' + ' --- |' * 10]
-    for c, j in enumerate(joints):
-        i = fs.ALL_JOINTS.index(j)
+    for f, r in zip(figs, rigid_figs, strict=True):
         table.append(
-            f'| {j} | {k_all[i]:.0f} | {straight[i]:.3f} | {straight[i] / k_all[i]:.2e} | '
-            f'{_rms(sag[:, c]):.2e} ({sag[:, c].min():.2e} … {sag[:, c].max():.2e}) | '
-            f'{_rms(deflection[:, c]):.2e} | {_rms(e_link[:, c]):.2e} | '
-            f'{_rms(e_motor[:, c]):.2e} | {_rms(e_link[:, c] - sag[:, c]):.2e} | '
-            f'{rigid_figs[c].rms_link_error_rad:.2e} |')
-    w = max(range(len(joints)), key=lambda c: _rms(e_link[:, c]))
-    j, i = joints[w], fs.ALL_JOINTS.index(joints[w])
-    rigid_worst = max(rigid_figs, key=lambda f: f.rms_link_error_rad)
-    less_sag = max(_rms(e_link[:, c] - sag[:, c]) for c in range(len(joints)))
-    ratio = _rms(e_link[:, w]) / rigid_worst.rms_link_error_rad
+            f'| {f.joint} | {f.stiffness_nm_rad:.0f} | {f.straight_torque_nm:.3f} | '
+            f'{f.straight_torque_nm / f.stiffness_nm_rad:.2e} | '
+            f'{f.sag:.2e} ({f.sag_min:.2e} … {f.sag_max:.2e}) | {f.deflection:.2e} | '
+            f'{f.link_error:.2e} | {f.motor_error:.2e} | {f.link_error_less_sag:.2e} | '
+            f'{r.rms_link_error_rad:.2e} |')
+    w = max(range(len(figs)), key=lambda c: figs[c].link_error)
+    f = figs[w]
+    rigid_worst = max(rigid_figs, key=lambda g: g.rms_link_error_rad)
+    less_sag = max(g.link_error_less_sag for g in figs)
+    ratio = f.link_error / rigid_worst.rms_link_error_rad
     omega_res = run.info['omega_res'][w]
+    k = f.stiffness_nm_rad
     return [
         f'At the bound the worst link-side RMS error on the flexible robot, '
-        f'{_rms(e_link[:, w]):.2e} rad ({j}), is {ratio:.1f}× the rigid robot\'s worst, '
+        f'{f.link_error:.2e} rad ({f.joint}), is {ratio:.1f}× the rigid robot\'s worst, '
         f'{rigid_worst.rms_link_error_rad:.2e} rad ({rigid_worst.joint}). The encoder is on '
         'the motor side: the servo puts θ_m on q_d, and the link hangs below it by the '
         'spring\'s deflection θ_m − q = τ_s/k, which in this slow motion is the gravity '
         'torque that holds the link: sag = τ_g(q)/k. In closed form (τ_g from the URDF by '
         'Pinocchio at the recorded link posture, k = ω_res² M_max as the sim builds it):', '',
         *table, '',
-        f'- The {j}\'s spring is soft: k = ω_res² M_max = {omega_res:.1f}² × '
-        f'{k_all[i] / omega_res ** 2:.7f} = {k_all[i]:.0f} N·m/rad (the foot\'s inertia '
+        f'- The {f.joint}\'s spring is soft: k = ω_res² M_max = {omega_res:.1f}² × '
+        f'{k / omega_res ** 2:.7f} = {k:.0f} N·m/rad (the foot\'s inertia '
         f'about the ankle is small). At the straight leg the foot\'s weight on the ankle, '
-        f'{abs(straight[i]):.3f} N·m, sags it by {abs(straight[i]) / k_all[i]:.2e} rad; along the '
-        f'motion the sag is {_rms(sag[:, w]):.2e} rad RMS, the measured deflection '
-        f'{_rms(deflection[:, w]):.2e} rad. The motor side, which the servo controls, is off '
-        f'by {_rms(e_motor[:, w]):.2e} rad RMS.',
+        f'{abs(f.straight_torque_nm):.3f} N·m, sags it by {abs(f.straight_torque_nm) / k:.2e} '
+        f'rad; along the motion the sag is {f.sag:.2e} rad RMS, the measured deflection '
+        f'{f.deflection:.2e} rad (they differ by {f.deflection_less_sag:.1e} rad RMS). The '
+        f'motor side, which the servo controls, is off by {f.motor_error:.2e} rad RMS.',
         f'- Less the closed-form sag the worst link error is {less_sag:.2e} rad, '
         f'{less_sag / rigid_worst.rms_link_error_rad:.1f}× the rigid robot\'s worst: the sag '
         'accounts for the gap. It is static: no gain of a servo that reads the motor side '
         'removes it, and the Eq. 37 bound, which concerns the resonance (the vibration '
-        'above it, below an encoder count at the bound), does not speak to it. A link-side '
-        'sensor, or a set-point raised by τ_g/k, would remove it.']
+        'above it, below an encoder count at the bound), does not speak to it. A set-point '
+        'raised by τ_g/k removes it: the master\'s sag compensation (above).']
 
 
 def sag_section(flex: dict, rigid: dict, k_all: np.ndarray | None) -> list[str]:

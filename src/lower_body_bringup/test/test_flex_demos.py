@@ -28,16 +28,26 @@ DURATION_S = 3.0  # a shorter motion than the paper's 5 s: the same physics, les
 # test/e2e/test_flex_stack.py), for the speed.
 
 
+def _run(tmp_path, ratio: float, links: str, compensation: str = 'none') -> fs.FlexRun:
+    name = f'{links}-{compensation}-{ratio:g}'
+    return fs.run_flexible(name, tmp_path / name, links=links, duration_s=DURATION_S,
+                           settle_s=0.6, in_process=True, link_compensation=compensation,
+                           joints_extra=fs.slave_overrides(fs.omega_n_at_ratio(JOINTS, ratio)))
+
+
 def _ratio_run(tmp_path, ratio: float, links: str) -> list[fs.JointFigures]:
-    run = fs.run_flexible(f'{links}-{ratio:g}', tmp_path / f'{links}-{ratio:g}', links=links,
-                          duration_s=DURATION_S, settle_s=0.6, in_process=True,
-                          joints_extra=fs.slave_overrides(fs.omega_n_at_ratio(JOINTS, ratio)))
-    return fs.run_figures(run)
+    return fs.run_figures(_run(tmp_path, ratio, links))
+
+
+@pytest.fixture(scope='module')
+def bound_run(tmp_path_factory) -> fs.FlexRun:
+    """The flexible robot at the bound (ω_n/ω_res = 0.5), no compensation."""
+    return _run(tmp_path_factory.mktemp('bound'), 0.5, 'flexible')
 
 
 def test_the_flexible_loop_is_stable_at_the_bound_and_lost_where_the_rigid_one_is_not(
-        tmp_path):
-    at_bound = _ratio_run(tmp_path, 0.5, 'flexible')
+        tmp_path, bound_run):
+    at_bound = fs.run_figures(bound_run)
     beyond = _ratio_run(tmp_path, 1.5, 'flexible')
     rigid_beyond = _ratio_run(tmp_path, 1.5, 'rigid')
     assert all(f.stable for f in at_bound)
@@ -50,6 +60,47 @@ def test_the_flexible_loop_is_stable_at_the_bound_and_lost_where_the_rigid_one_i
     # motor-side encoder never sees
     ankle = JOINTS.index('right_ankle_pitch')
     assert at_bound[ankle].rms_link_error_rad > 5 * at_bound[ankle].rms_motor_error_rad
+
+
+def test_the_sag_sections_closed_form_is_the_measured_deflection(bound_run):
+    """The report's "Static sag at the bound" (demo_resonance.sag_figures): the ankle's
+    closed-form sag τ_g(q)/k at the recorded link posture (k = 167 N·m/rad, the foot's
+    0.199 N·m at the straight leg) is its spring's measured deflection θ_m − q to within
+    10 % RMS; what differs is the links' inertial deflection, a fifth of it or less in
+    this 3-s motion. The sag is most of the ankle's link error, and less the sag every
+    joint's link error is near the motor side's."""
+    from lower_body_bringup.demo_resonance import sag_figures
+
+    k_all, _c = fs.springs(0.02)
+    figs = sag_figures(bound_run, k_all)
+    ankle = next(f for f in figs if f.joint == 'right_ankle_pitch')
+    assert ankle.stiffness_nm_rad == pytest.approx(167.0, abs=0.5)
+    assert ankle.straight_torque_nm == pytest.approx(-0.5075 * 9.81 * 0.04, rel=1e-3)
+    assert 8e-4 < ankle.sag < 1.4e-3
+    assert ankle.deflection == pytest.approx(ankle.sag, rel=0.1)
+    assert ankle.deflection_less_sag < 0.25 * ankle.sag
+    assert ankle.link_error_less_sag < 0.25 * ankle.link_error
+    yaw = next(f for f in figs if f.joint == 'right_hip_yaw')
+    assert yaw.sag < 1e-12  # gravity does not load a vertical axis
+    worst_motor = max(f.motor_error for f in figs)
+    assert max(f.link_error_less_sag for f in figs) < 1.25 * worst_motor
+    assert max(f.link_error for f in figs) > 1.25 * worst_motor  # the sag is the gap
+
+
+def test_the_sag_compensation_puts_the_link_where_the_motor_was(tmp_path, bound_run):
+    """With the master's sag compensation the servoed link tracks q_d as the motor side
+    did without it: the ankle's link error falls from its sag (about 1e-3 rad) to the
+    servo's own error; the worst joint's is within 2x of the uncompensated motor side's."""
+    plain = fs.run_figures(bound_run)
+    comp = fs.run_figures(_run(tmp_path, 0.5, 'flexible', 'sag'))
+    ankle = JOINTS.index('right_ankle_pitch')
+    assert plain[ankle].rms_link_error_rad > 7e-4
+    assert comp[ankle].rms_link_error_rad < 0.25 * plain[ankle].rms_link_error_rad
+    assert all(f.stable for f in comp)
+    for p, c in zip(plain, comp, strict=True):
+        assert c.rms_link_error_rad < 2 * max(p.rms_motor_error_rad, 1e-5), (p, c)
+        # the spring still carries the weight: the motor side sits above the link, on θ_d
+        assert c.rms_motor_error_rad < 1.5 * p.rms_motor_error_rad
 
 
 def test_the_error_falls_with_the_gear_ratio_as_the_model_says(tmp_path, monkeypatch):
