@@ -60,3 +60,9 @@ def test_in_lockstep_only_the_tools_follow_clock_and_the_loop_runs_on_the_state_
         assert params[name]['use_sim_time'] is True, name
     realtime = _params(['--clock-mode', 'realtime', '--record', 'run.mcap'])
     assert realtime['recorder']['use_sim_time'] is False
+
+
+def test_the_sag_compensation_is_the_masters_and_off_by_default():
+    assert _params([])['master']['link_compensation'] == 'none'
+    assert _params(['--link-compensation', 'sag'])['master']['link_compensation'] == 'sag'
+    assert 'link_compensation' not in _params(['--link-compensation', 'sag'])['sim']
