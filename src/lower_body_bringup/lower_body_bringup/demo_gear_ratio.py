@@ -12,7 +12,8 @@ in the run folder, given to every process of the stack by ``LOWER_BODY_DESCRIPTI
 the slaves design their gains from them (ω_n = 0.5 ω_res, ζ = 1, Eq. 33–37). On the rigid sim (the
 model's assumption) and on the flexible one. Writes ``<out>/<timestamp>-gear-ratio/`` with
 ``report.md``, ``gear_ratio.png`` and per run ``recording.mcap``, ``series.npz`` (the series
-read from the recording) and the scaled ``description/``.
+read from the recording) and the scaled ``description/``. Two runs at once
+(:func:`.flex_study.run_cases`).
 
 The model (``lower_body_control.gear_study``, also the analysis command's): along the
 trajectory d = τ_RNEA − M_ii q̈ (Eq. 16–17), the actuator torque

@@ -5,12 +5,15 @@ The paper's 5-s experiment (ppd, right leg, lockstep) through the distributed st
 process per node as ``lower_body_launch`` starts it, recorded to MCAP, on the sim with
 ``links: flexible`` (docs/flexible-links.md), each slave's ω_n set to
 ratio·ω_res of its own joint (ω_res from its actuator record, Eq. 36–38; ζ = 1, Eq. 35),
-for the ratios of the issue (0.2 … 1.0) and beyond until the loop is lost; the same ratios
-on the rigid sim for comparison, and the paper's Table 1 gains on both. Writes
+for the ratios of the issue (0.2 … 1.0) and beyond until the loop is lost; 0.2 … 1.0 again
+with the master's sag compensation (``link_compensation: sag``, the motor reference
+q_d + g(q_d)/k); the same ratios on the rigid sim for comparison, and the paper's Table 1
+gains on both; two runs at once (:func:`.flex_study.run_cases`). Writes
 ``<out>/<timestamp>-resonance/`` with ``report.md``, ``resonance_sweep.png``,
 ``resonance_responses.png`` and per run ``recording.mcap`` and ``series.npz`` (the series
-read from the recording). The report sets the ankle's link error at the bound against the
-spring's static sag under the foot, in closed form (:mod:`.flex_sag`).
+read from the recording). The report says which of the two runs at the bound stays within
+2× of the rigid robot's error, and sets the ankle's link error there against the spring's
+static sag under the foot, in closed form (:mod:`.flex_sag`).
 """
 from __future__ import annotations
 

@@ -6,7 +6,8 @@ the launcher (:class:`~lower_body_bringup.launcher.Launcher`, as ``lower_body_la
 starts it), or, where a test needs the speed, every node in this process
 (:func:`~lower_body_bringup.inprocess.run_inprocess`; the same run bit for bit). Its
 figures come from the recording alone (:mod:`.flex_recording`): the encoders and the
-link side the sim publishes, and each slave's servo state.
+link side the sim publishes, and each slave's servo state. A study's runs go through
+:func:`run_cases`, several at once, each stack on its own ROS domain.
 """
 from __future__ import annotations
 
