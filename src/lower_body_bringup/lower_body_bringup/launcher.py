@@ -297,7 +297,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--link-compensation', choices=('none', 'sag'), default='none',
                    help="the master's set-point correction for elastic joints: sag raises "
                         'each motor reference by g(q_d)/k so that the link reaches q_d '
-                        '(with the sim\'s links: flexible; docs/flexible-links.md)')
+                        '(with the sim\'s links: flexible; ppd only; docs/flexible-links.md)')
     p.add_argument('--record', metavar='FILE.mcap', help='record every topic to this file')
     p.add_argument('--params-file', help='ROS parameter YAML passed to every node')
     p.add_argument('--keep-running', action='store_true',

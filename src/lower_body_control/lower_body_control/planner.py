@@ -20,12 +20,12 @@ the error measured at t, and M, H, G are evaluated where the joint is expected t
 trajectory the slaves track exactly this is the measured-state law itself.
 
 With a link compensation (:class:`~lower_body_control.link_compensation.SagCompensation`,
-the master's ``link_compensation: sag``) the set-points carry the motor reference
-θ_d = q_d + K⁻¹ g(q_d) and its rates instead of q_d, in both modes: the servo's error is
-then the motor's against the reference that puts the link on q_d. In ``ctc`` the servo
-command u is formed on that motor-side error, as the slave forms it, and M, H, G are
-evaluated at the predicted link state, the predicted motor state less the offset. The
-torque share is unchanged otherwise: at rest it is g(q_d), which the spring then carries.
+the master's ``link_compensation: sag``; ``ppd`` only) the set-points carry the motor
+reference θ_d = q_d + K⁻¹ g(q_d) and its rates instead of q_d: the servo's error is then the
+motor's against the reference that puts the link on q_d. ``ctc`` refuses it: its rigid-body
+law assumes stiff joints (with the elastic joints of the flexible sim ctc alone tracks the
+ankle a hundred times worse than ppd, and with the offset the run was lost;
+docs/flexible-links.md).
 """
 from __future__ import annotations
 
@@ -91,6 +91,9 @@ class Planner:
                  servo: ServoModel | None = None, dynamics=None, compensation=None):
         if mode == 'ctc' and (servo is None or dynamics is None):
             raise ValueError('ctc mode needs the servo model and the rigid-body dynamics')
+        if mode == 'ctc' and compensation is not None:
+            raise ValueError('the link compensation is for ppd: ctc\'s rigid-body law '
+                             'assumes stiff joints')
         self.joints = tuple(joints)
         self.index = np.array([ALL_JOINTS.index(j) for j in self.joints])
         self.mode = mode
@@ -132,15 +135,13 @@ class Planner:
             self.hold(q_all[self.index], t_ns)
         q_d, v_d, a_d = self.task.sample(max(self.task_time_s(t_ns), 0.0))
         self.last_desired = q_d  # the link's desired posture (a hold keeps it)
-        offset = None
         if self.compensation is not None:  # the motor reference that puts the link on q_d
-            offset = self.compensation.offsets(q_all, q_d, v_d, a_d)
-            q_d, v_d, a_d = q_d + offset[0], v_d + offset[1], a_d + offset[2]
+            dq, dv, da = self.compensation.offsets(q_all, q_d, v_d, a_d)
+            q_d, v_d, a_d = q_d + dq, v_d + dv, a_d + da
         ff = None
         if self.mode == 'ctc':
             q_at, v_at = self._predicted_state(t_ns, q_all, v_all, measured_ns, q_d, v_d)
-            ff = self._feedforward(q_at, v_at, q_d, v_d, a_d,
-                                   None if offset is None else offset[:2])
+            ff = self._feedforward(q_at, v_at, q_d, v_d, a_d)
         sps = [Setpoint(t_ns, float(q_d[k]), float(v_d[k]), float(a_d[k]),
                         0.0 if ff is None else float(ff[k]), self.period_ns)
                for k in range(len(self.joints))]
@@ -169,16 +170,10 @@ class Planner:
         v_at[self.index] += v_d - then[1]
         return q_at, v_at
 
-    def _feedforward(self, q_all, v_all, q_d, v_d, a_d, link_offset=None) -> np.ndarray:
-        """τ_ff,i = (M u)_i − m_i u_i + H_i + G_i at the measured state (driven joints).
-        ``link_offset``: (position, velocity) of the motor above the link (the sag
-        compensation's): u on the motor-side error, M, H, G at the link state."""
+    def _feedforward(self, q_all, v_all, q_d, v_d, a_d) -> np.ndarray:
+        """τ_ff,i = (M u)_i − m_i u_i + H_i + G_i at the measured state (driven joints)."""
         s, idx = self.servo, self.index
         u_all = np.zeros(len(ALL_JOINTS))
         u_all[idx] = a_d + s.kd * (v_d - v_all[idx]) + s.kp * (q_d - q_all[idx])
-        if link_offset is not None:
-            q_all, v_all = np.array(q_all, float), np.array(v_all, float)
-            q_all[idx] -= link_offset[0]
-            v_all[idx] -= link_offset[1]
         tau = self.dynamics.inverse_dynamics(q_all, v_all, u_all)   # M u + H + G
         return tau[idx] - s.nominal_inertia_kg_m2 * u_all[idx]

@@ -1,5 +1,5 @@
 """The sag compensation: θ_d = q_d + K⁻¹ g(q_d) and its rates, and how the planner sends it
-in ppd and ctc (link_compensation.py, planner.py)."""
+(link_compensation.py, planner.py)."""
 import numpy as np
 import pytest
 from lower_body_control.dynamics import RigidBodyDynamics
@@ -69,24 +69,19 @@ def _planner(mode, dynamics, comp, q_hold):
     return p
 
 
-def test_the_set_points_carry_the_motor_reference_in_both_modes(comp, dynamics):
-    """ppd and ctc send θ_d = q_d + g(q_d)/k. In ctc, with the motor at θ_d at rest (the link
-    then at q_d), the feed-forward share is exactly g(q_d): the torque the spring carries."""
+def test_the_set_points_carry_the_motor_reference_and_ctc_refuses_it(comp, dynamics):
+    """ppd sends θ_d = q_d + g(q_d)/k (no feed-forward); a hold keeps the link's posture.
+    ctc's rigid-body law assumes stiff joints: the planner refuses the compensation there."""
     q_d = np.array([0.05, 0.1, -0.4, 0.7, -0.3])
     sag = comp.offsets(_posture(q_d), q_d, np.zeros(5), np.zeros(5))[0]
     assert np.max(np.abs(sag)) > 1e-3
-    for mode in ('ppd', 'ctc'):
-        p = _planner(mode, dynamics, comp, q_d)
-        motor = _posture(q_d + sag)
-        sps = p.setpoints(0, motor, np.zeros(len(ALL_JOINTS)))
-        assert [sp.position_rad for sp in sps] == pytest.approx(list(q_d + sag), abs=1e-15)
-        assert all(sp.velocity_rad_s == 0.0 for sp in sps)
-        assert np.array_equal(p.last_desired, q_d)  # a hold keeps the link's posture
-        ff = np.array([sp.feedforward_nm for sp in sps])
-        if mode == 'ppd':
-            assert np.all(ff == 0.0)
-        else:
-            assert ff == pytest.approx(dynamics.gravity(_posture(q_d))[IDX], abs=1e-12)
+    p = _planner('ppd', dynamics, comp, q_d)
+    sps = p.setpoints(0, _posture(q_d + sag), np.zeros(len(ALL_JOINTS)))
+    assert [sp.position_rad for sp in sps] == pytest.approx(list(q_d + sag), abs=1e-15)
+    assert all(sp.velocity_rad_s == 0.0 and sp.feedforward_nm == 0.0 for sp in sps)
+    assert np.array_equal(p.last_desired, q_d)
+    with pytest.raises(ValueError, match='ppd'):
+        _planner('ctc', dynamics, comp, q_d)
 
 
 def test_without_compensation_the_set_points_are_unchanged(dynamics):

@@ -133,7 +133,10 @@ def declare_and_load(node: Node) -> MasterSettings:
         node, 'link_compensation', 'none', LINK_COMPENSATIONS,
         'none: the set-points carry q_d (the paper); sag: the motor reference '
         'q_d + g(q_d)/k that puts the link of an elastic joint (stiffness k, as the flexible '
-        'sim builds it) on q_d against gravity, in ppd and ctc.')
+        'sim builds it) on q_d against gravity; ppd only.')
+    if link_compensation != 'none' and mode == 'ctc':
+        raise ConfigError(src, 'link_compensation', "'none' with mode ctc (its rigid-body law "
+                          'assumes stiff joints; docs/flexible-links.md)', link_compensation)
     dynamics = compensation = None
     if mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
