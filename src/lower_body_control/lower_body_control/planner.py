@@ -23,8 +23,7 @@ With a link compensation (:class:`~lower_body_control.link_compensation.SagCompe
 the master's ``link_compensation: sag``; ``ppd`` only) the set-points carry the motor
 reference θ_d = q_d + K⁻¹ g(q_d) and its rates instead of q_d: the servo's error is then the
 motor's against the reference that puts the link on q_d. ``ctc`` refuses it: its rigid-body
-law assumes stiff joints (with the elastic joints of the flexible sim ctc alone tracks the
-ankle a hundred times worse than ppd, and with the offset the run was lost;
+law assumes stiff joints (on the flexible sim ctc is lost with or without the offset;
 docs/flexible-links.md).
 """
 from __future__ import annotations
