@@ -69,6 +69,9 @@ class StackSpec:
     #: (the launcher refuses that combination there, see launcher.check_rt_priority).
     realtime_priority: int = 0
     base: str = 'fixed'
+    #: The master's ``link_compensation``: 'none' (set-points carry q_d) or 'sag' (the motor
+    #: reference q_d + g(q_d)/k that puts an elastic joint's link on q_d).
+    link_compensation: str = 'none'
     #: role -> parameter overrides; 'slave:<joint>' overrides one slave's (after 'slave').
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -115,6 +118,7 @@ class StackSpec:
         return {'legs': self.legs, 'joints': list(self.joints), 'mode': self.mode,
                 'clock_mode': self.clock_mode, 'task': self.task,
                 'paper_start': self.paper_start, 'duration_s': self.duration_s,
+                'link_compensation': self.link_compensation,
                 **({'base': self.base} if self.base != 'fixed' else {})}
 
     def task_state_period_steps(self) -> int:
@@ -148,7 +152,7 @@ class StackSpec:
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
-            'exit_when_done': self.exit_when_done,
+            'exit_when_done': self.exit_when_done, 'link_compensation': self.link_compensation,
             'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
             **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
             **({'base': self.base} if self.base != 'fixed' else {}),

@@ -18,6 +18,13 @@ desired state there plus the tracking error measured at t, against the desired m
 slaves were tracking at t (the set-point sent for t, extrapolated as they do). So u carries
 the error measured at t, and M, H, G are evaluated where the joint is expected to be. For a
 trajectory the slaves track exactly this is the measured-state law itself.
+
+With a link compensation (:class:`~lower_body_control.link_compensation.SagCompensation`,
+the master's ``link_compensation: sag``; ``ppd`` only) the set-points carry the motor
+reference θ_d = q_d + K⁻¹ g(q_d) and its rates instead of q_d: the servo's error is then the
+motor's against the reference that puts the link on q_d. ``ctc`` refuses it: its rigid-body
+law assumes stiff joints (on the flexible sim ctc is lost with or without the offset;
+docs/flexible-links.md).
 """
 from __future__ import annotations
 
@@ -80,15 +87,19 @@ class Planner:
     """
 
     def __init__(self, joints: Sequence[str], mode: str, task_period_ns: int,
-                 servo: ServoModel | None = None, dynamics=None):
+                 servo: ServoModel | None = None, dynamics=None, compensation=None):
         if mode == 'ctc' and (servo is None or dynamics is None):
             raise ValueError('ctc mode needs the servo model and the rigid-body dynamics')
+        if mode == 'ctc' and compensation is not None:
+            raise ValueError('the link compensation is for ppd: ctc\'s rigid-body law '
+                             'assumes stiff joints')
         self.joints = tuple(joints)
         self.index = np.array([ALL_JOINTS.index(j) for j in self.joints])
         self.mode = mode
         self.period_ns = task_period_ns
         self.servo = servo
         self.dynamics = dynamics
+        self.compensation = compensation  # a SagCompensation, or None: the reference is q_d
         self.task: Task | None = None
         self.task_name = 'idle'
         self.task_start_ns = 0
@@ -122,7 +133,10 @@ class Planner:
         if self.task is None:
             self.hold(q_all[self.index], t_ns)
         q_d, v_d, a_d = self.task.sample(max(self.task_time_s(t_ns), 0.0))
-        self.last_desired = q_d
+        self.last_desired = q_d  # the link's desired posture (a hold keeps it)
+        if self.compensation is not None:  # the motor reference that puts the link on q_d
+            dq, dv, da = self.compensation.offsets(q_all, q_d, v_d, a_d)
+            q_d, v_d, a_d = q_d + dq, v_d + dv, a_d + da
         ff = None
         if self.mode == 'ctc':
             at_task_time = getattr(self.dynamics, 'at_task_time', None)

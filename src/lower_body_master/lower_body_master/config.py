@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 from lower_body_control.gait import GaitParams, GaitTask
 from lower_body_control.ground_walk import GroundWalkParams, walk_table
+from lower_body_control.link_compensation import LINK_COMPENSATIONS
 from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
@@ -68,6 +69,8 @@ class MasterSettings:
     base: str = 'fixed'
     phase_reset: bool = False
     zmp_feedback: tuple[float, float] | None = None  # (k_zmp, k_com) [1/s], or off
+    link_compensation: str = 'none'
+    compensation: object | None = None  # a SagCompensation with link_compensation 'sag'
 
 
 def declare_and_load(node: Node) -> MasterSettings:
@@ -169,13 +172,25 @@ def declare_and_load(node: Node) -> MasterSettings:
                               'Node name of each slave ({joint} is replaced).')
     if '{joint}' not in name_format:
         raise ConfigError(src, 'slave_name_format', 'a format containing {joint}', name_format)
-    dynamics = None
+    link_compensation = params.choice(
+        node, 'link_compensation', 'none', LINK_COMPENSATIONS,
+        'none: the set-points carry q_d (the paper); sag: the motor reference '
+        'q_d + g(q_d)/k that puts the link of an elastic joint (stiffness k, as the flexible '
+        'sim builds it) on q_d against gravity; ppd only.')
+    if link_compensation != 'none' and mode == 'ctc':
+        raise ConfigError(src, 'link_compensation', "'none' with mode ctc (its rigid-body law "
+                          'assumes stiff joints; docs/flexible-links.md)', link_compensation)
+    dynamics = compensation = None
     if mode == 'ctc' and task == 'ground_walk':
         from lower_body_control.walking.ground_dynamics import PlanarizedInverseDynamics
         dynamics = PlanarizedInverseDynamics(contacts)
     elif mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
         dynamics = RigidBodyDynamics.from_urdf()
+    if link_compensation == 'sag':  # its own model (a Pinocchio Data per user)
+        from lower_body_control.dynamics import RigidBodyDynamics
+        from lower_body_control.link_compensation import SagCompensation
+        compensation = SagCompensation(joints, RigidBodyDynamics.from_urdf())
     return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
                           task_period_ns=period_ns, autostart=autostart,
                           exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
@@ -185,7 +200,8 @@ def declare_and_load(node: Node) -> MasterSettings:
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
                           joint_states_topic=states_topic, ground_walk=ground_walk, base=base,
-                          phase_reset=phase_reset, zmp_feedback=zmp_feedback)
+                          phase_reset=phase_reset, zmp_feedback=zmp_feedback,
+                          link_compensation=link_compensation, compensation=compensation)
 
 
 def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,
