@@ -73,7 +73,7 @@ def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[s
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_title(f'{mode}: top view, {m.steps} steps, {m.distance_m:.2f} m')
-    ax.legend(loc='upper left', fontsize=8)
+    ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.3), ncol=3, fontsize=8)  # below
     names.append(_save(fig, folder / f'{mode}_top_view.png'))
 
     zmp_x, lo, hi, tz = [], [], [], []
@@ -135,8 +135,11 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
              f'{args.steps} steps of {args.step_length} m and a closing step, gait period '
              f'{args.gait_period} s (0.4 s per step); phase reset at touchdown '
              f'{"off" if args.no_phase_reset else "on"}, CoM-ZMP feedback '
-             f'{"off" if args.no_zmp_feedback else "on"}. Figures from the sim\'s ground '
-             f'truth after t = {START_S} s.', '',
+             f'{"off" if args.no_zmp_feedback else "on"}. The sim, the master and the ten '
+             'slaves run in this process (`lower_body_bringup.inprocess`), each node as in its '
+             'own. The robot stands for the first 1.4 s (the pattern\'s start hold and shift) '
+             'before its first step, which the whole run\'s speed counts. Figures from the '
+             f'sim\'s ground truth after t = {START_S} s (no controller reads it).', '',
              '| figure | ' + ' | '.join(results) + ' |', '| --- |' + ' --- |' * len(results)]
     rows = [
         ('steps (landings)', lambda m, r: f'{m.steps}'),
@@ -162,13 +165,33 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
         ('wall time [s]', lambda m, r: f'{r[2]:.1f}'),
     ]
     for name, cell in rows:
-        lines.append(f'| {name} | ' + ' | '.join(cell(r[3], r) for r in results.values()) + ' |')
-    lines.append('')
+        cells = (cell(r[3], r) for r in results.values())
+        lines.append(f'| {name} | ' + ' | '.join(_no_negative_zero(c) for c in cells) + ' |')
+    lines += ['', '**What the figures mean.**', '',
+              '- *ZMP margin*: the distance of the ZMP of the measured foot wrenches inside the '
+              'support polygon (the loaded soles\' outline); negative is outside. "Along x" '
+              'counts the sagittal extent only. On the planarizer, which holds the pelvis\'s '
+              'roll, the walk has no lateral sway, so the stance sole bears on its inner edge '
+              'and the 2-D margin sits near 0 while the margin along x is the walk\'s.',
+              '- *lowest pelvis / standing*: the lowest pelvis height over the standing '
+              'height, a ratio; a fall is below 0.8 (or any link but a sole on the ground).',
+              '- *scuffs and bounces*: touchdowns of a swing sole that are not landings (a '
+              'toe brushing the ground in flight, a heel bouncing once after a landing).',
+              '- *final clock shift*: how far the phase reset moved the pattern\'s clock by '
+              'the end; positive is a delay (the feet landed late), negative an advance.',
+              '- *ticks with late sensor readings*: master ticks whose IMU or wrench reading '
+              'of one task period before was not there (docs/walking.md).', '']
     for mode, r in results.items():
         lines += [f'## {mode}', ''] + [f'![{n}]({n})' for n in r[4]] + ['']
     text = '\n'.join(lines)
     (folder / 'report.md').write_text(text)
     return text
+
+
+def _no_negative_zero(cell: str) -> str:
+    """'-0.00' as '0.00' (a margin rounded to zero from below)."""
+    return ' / '.join(v[1:] if v.startswith('-0') and not v.strip('-0.') else v
+                      for v in cell.split(' / '))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--no-zmp-feedback', action='store_true')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
     args = p.parse_args(argv)
-    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H%M%S}-ground-walk'
+    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-ground-walk'
     folder.mkdir(parents=True, exist_ok=True)
     results = {}
     for mode in args.modes:
@@ -194,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'demo: {mode}: {m.steps} steps, {m.distance_m:.2f} m in {wall:.1f} s wall',
               flush=True)
     print(report(results, folder, args))
-    print(f'demo: run folder {folder}')
+    print(f'demo: run folder {folder.resolve()}')
     return 0
 
 

@@ -284,9 +284,13 @@ class Launcher:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options of ``lower_body_launch``."""
-    p = argparse.ArgumentParser(prog='lower_body_launch', description=__doc__.split('\n\n')[0])
-    p.add_argument('--legs', choices=('right', 'left', 'both'), default='right')
-    p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd')
+    p = argparse.ArgumentParser(prog='lower_body_launch', description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument('--legs', choices=('right', 'left', 'both'), default='right',
+                   help='the legs whose joints get a slave each (5 or 10 slaves)')
+    p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd',
+                   help='ppd: each joint alone (the paper); ctc: with the computed-torque '
+                        'feed-forward of the master')
     p.add_argument('--clock-mode', choices=('lockstep', 'realtime'), default='lockstep')
     p.add_argument('--task', choices=('paper', 'walk', 'turn', 'ground_walk', 'hold', 'none'),
                    default='paper',

@@ -128,8 +128,8 @@ def declare_and_load(node: Node) -> MasterSettings:
     ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns)
     base = params.choice(node, 'base', 'fixed', ('fixed', 'planarized', 'floating'),
                          "The sim's base (its parameter 'base'): on the ground the walk's "
-                         'ctc feed-forward comes from the planarized model with the measured '
-                         'foot wrenches.')
+                         'ctc feed-forward comes from the planarized model, with the contact '
+                         'wrenches that ground_contacts names.')
     contacts = params.choice(node, 'ground_contacts', 'planned', ('planned', 'measured'),
                              "Task 'ground_walk', ctc: the contact wrenches of the feed-forward "
                              "(the floating-base model's): the walking pattern's, or the foot "

@@ -48,7 +48,7 @@ def expected_writer(node, name: str, default: str, what: str) -> str:
     """The parameter ``name`` naming the node whose writer alone ``what`` is taken from
     (empty: from any writer)."""
     return params.text(node, name, default,
-                       f'{what} is taken only from this node\'s writer (empty: from any; '
+                       f'{what}: taken only from this node\'s writer (empty: from any; '
                        'docs/supervision.md, "Who may publish").')
 
 

@@ -142,7 +142,7 @@ def declare_and_load(node: Node) -> SimSettings:
         '(Eq. 36); the encoders read the motor side (docs/flexible-links.md).')
     zeta_s = params.number(node, 'structural_damping_ratio', 0.02,
                            'links: flexible: damping ratio of the joint springs at the largest '
-                           'link inertia, c = 2 zeta_s sqrt(k I_max).', minimum=0.0)
+                           'link inertia, c = 2 zeta_s sqrt(k M_max).', minimum=0.0)
     substeps = params.integer(node, 'flexible_substeps', 2,
                               'links: flexible: physics sub-steps per step (the stiff two-mass '
                               'modes: omega h < 0.5 at 2 for the leg at rest).', minimum=1)
