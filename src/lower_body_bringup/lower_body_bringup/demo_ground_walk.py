@@ -73,7 +73,7 @@ def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[s
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_title(f'{mode}: top view, {m.steps} steps, {m.distance_m:.2f} m')
-    ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.3), ncol=3, fontsize=8)  # below
+    ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.55), ncol=3, fontsize=8)  # below
     names.append(_save(fig, folder / f'{mode}_top_view.png'))
 
     zmp_x, lo, hi, tz = [], [], [], []
