@@ -152,10 +152,12 @@ class StackSpec:
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
-            'exit_when_done': self.exit_when_done, 'link_compensation': self.link_compensation,
+            'exit_when_done': self.exit_when_done,
             'joint_states_topic': topics.TASK_JOINT_STATES if feed else topics.JOINT_STATES,
             **({'walk_duration_s': self.duration_s} if self.task in GAIT_TASKS else {}),
             **({'base': self.base} if self.base != 'fixed' else {}),
+            **({'link_compensation': self.link_compensation}  # none: as before
+               if self.link_compensation != 'none' else {}),
             **self.extra.get('master', {})}))
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {

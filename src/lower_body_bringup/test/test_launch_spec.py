@@ -83,6 +83,6 @@ def test_the_ground_walk_without_a_ground_or_both_legs_is_a_usage_error(argv, ca
 
 
 def test_the_sag_compensation_is_the_masters_and_off_by_default():
-    assert _params([])['master']['link_compensation'] == 'none'
+    assert 'link_compensation' not in _params([])['master']  # the master's default: none
     assert _params(['--link-compensation', 'sag'])['master']['link_compensation'] == 'sag'
     assert 'link_compensation' not in _params(['--link-compensation', 'sag'])['sim']
