@@ -33,6 +33,9 @@ from lower_body_control.gain_design import PAPER_TABLE_1, RESONANCE_BOUND
 from lower_body_msgs_py.joints import leg_joints, paper_number
 
 RATIOS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
+#: The sag-compensated runs by default: the bound, and the top of the paper's range (all of
+#: RATIOS with ``--sag-ratios``: five runs more, about a minute here).
+SAG_RATIOS = (0.5, 1.0)
 BEYOND = (1.1, 1.2, 1.3, 1.5, 2.0)
 RIGID_RATIOS = (0.5, 1.0, 1.2, 1.5, 2.0)
 #: An encoder count at the link (2π/(4096·η), η = 100…160): 1.0–1.5e-5 rad. Vibration below
@@ -473,7 +476,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='runs', help='parent folder of the run folder')
     p.add_argument('--ratios', type=float, nargs='+', default=list(RATIOS + BEYOND),
                    help='ω_n/ω_res of the flexible runs')
-    p.add_argument('--sag-ratios', type=float, nargs='*', default=list(RATIOS),
+    p.add_argument('--sag-ratios', type=float, nargs='*', default=list(SAG_RATIOS),
                    help='the same with the master\'s sag compensation (link_compensation: '
                         'sag)')
     p.add_argument('--rigid-ratios', type=float, nargs='*', default=list(RIGID_RATIOS),
