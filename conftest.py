@@ -4,7 +4,6 @@ Every test session that may start DDS participants gets a ROS_DOMAIN_ID no other
 on the machine holds, so parallel runs never see each other; each of pytest-xdist's workers
 (`make test` runs several) is a session of its own.
 """
-import contextlib
 import fcntl
 import os
 import tempfile
@@ -41,31 +40,55 @@ def context():
     ctx.try_shutdown()
 
 
-@contextlib.contextmanager
-def _machine(exclusive: bool):
-    """Under pytest-xdist, hold this run's machine lock for one test: shared by ordinary
-    tests, exclusive for a ``realtime`` one, which then has the machine to itself (its
-    stack keeps wall-clock deadlines; the other workers wait between two of their tests).
-    A turnstile keeps a waiting exclusive test from being overtaken by shared ones."""
-    run = os.environ.get('PYTEST_XDIST_TESTRUNUID')
-    if run is None:  # one process: nothing runs beside the test
-        yield
-        return
-    folder = Path(tempfile.gettempdir())
-    with open(folder / f'lower_body_tests_{run}.turnstile', 'a') as turnstile, \
-            open(folder / f'lower_body_tests_{run}.lock', 'a') as lock:
-        fcntl.flock(turnstile, fcntl.LOCK_EX)
-        fcntl.flock(lock, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
-        fcntl.flock(turnstile, fcntl.LOCK_UN)
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+class _MachineLock:
+    """Under pytest-xdist, this run's machine lock: shared by ordinary tests, exclusive for
+    ``realtime`` ones, which then have the machine to themselves (their stacks keep
+    wall-clock deadlines; the other workers wait between two of their tests). A run of
+    consecutive real-time tests (a file of them) keeps it exclusive throughout, so that no
+    long test of another worker slips in between two of them. A turnstile keeps a waiting
+    exclusive holder from being overtaken by shared ones."""
+
+    def __init__(self, run: str):
+        folder = Path(tempfile.gettempdir())
+        self._turnstile = open(folder / f'lower_body_tests_{run}.turnstile', 'a')
+        self._lock = open(folder / f'lower_body_tests_{run}.lock', 'a')
+        self.held = None  # None, 'shared' or 'exclusive'
+
+    def take(self, exclusive: bool) -> None:
+        kind = 'exclusive' if exclusive else 'shared'
+        if self.held == kind:
+            return
+        self.release()
+        fcntl.flock(self._turnstile, fcntl.LOCK_EX)
+        fcntl.flock(self._lock, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        fcntl.flock(self._turnstile, fcntl.LOCK_UN)
+        self.held = kind
+
+    def release(self) -> None:
+        if self.held is not None:
+            fcntl.flock(self._lock, fcntl.LOCK_UN)
+            self.held = None
+
+
+_RUN = os.environ.get('PYTEST_XDIST_TESTRUNUID')  # None: one process, nothing beside a test
+_MACHINE = _MachineLock(_RUN) if _RUN is not None else None
+
+
+def _realtime(item) -> bool:
+    return item is not None and item.get_closest_marker('realtime') is not None
 
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    """Setup, call and teardown of every test under :func:`_machine` (a module's fixtures
-    are set up in its first test's setup and torn down in its last one's teardown)."""
-    with _machine(item.get_closest_marker('realtime') is not None):
+    """Setup, call and teardown of every test under the machine lock (a module's fixtures
+    are set up in its first test's setup and torn down in its last one's teardown); an
+    exclusive hold lasts while the next test is real-time too."""
+    if _MACHINE is None:
         yield
+        return
+    _MACHINE.take(_realtime(item))
+    try:
+        yield
+    finally:
+        if not (_realtime(item) and _realtime(nextitem)):
+            _MACHINE.release()
