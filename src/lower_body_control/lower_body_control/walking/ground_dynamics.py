@@ -22,7 +22,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-from lower_body_description.base import FEET, sole
+from lower_body_control.walking.leg_ik import add_sole_frames
 from lower_body_description.paths import urdf_path
 from lower_body_description.robot_model import import_pinocchio
 from lower_body_msgs_py.errors import InvalidInputError
@@ -80,12 +80,7 @@ class PlanarizedInverseDynamics:
         self.model = pin.buildModelFromUrdf(str(urdf_path()), root)
         if tuple(self.model.names[2:]) != ALL_JOINTS or self.model.nv != NB + len(ALL_JOINTS):
             raise InvalidInputError(f'the planarized model needs the joints {ALL_JOINTS}')
-        self.frame = {}
-        for side in LEGS:
-            foot = self.model.frames[self.model.getFrameId(FEET[side])]
-            placement = foot.placement * pin.SE3(np.eye(3), np.array(sole(side).center))
-            self.frame[side] = self.model.addFrame(pin.Frame(
-                f'{side}_sole', foot.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.frame = add_sole_frames(self.model)
         self.data = self.model.createData()
         self.pitch_rad = 0.0
         self.pitch_rate_rad_s = 0.0

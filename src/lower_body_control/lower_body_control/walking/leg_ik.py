@@ -65,6 +65,19 @@ class LegSolution:
     iterations: int
 
 
+
+def add_sole_frames(model) -> dict[str, int]:
+    """Add each foot's ``<side>_sole`` frame (its collision box's bottom centre,
+    :func:`lower_body_description.base.sole`) to the Pinocchio ``model``; their ids by side."""
+    pin = import_pinocchio()
+    frames = {}
+    for side in LEGS:
+        foot = model.frames[model.getFrameId(FEET[side])]
+        placement = foot.placement * pin.SE3(np.eye(3), np.array(sole(side).center))
+        frames[side] = model.addFrame(pin.Frame(f'{side}_sole', foot.parentJoint, placement,
+                                                pin.FrameType.OP_FRAME))
+    return frames
+
 class LegIk:
     """IK of both legs on the fixed-base model (the pelvis is the root), sole centres as
     the end frames (``<side>_sole``: the foot's collision-box bottom centre). Not
@@ -72,15 +85,10 @@ class LegIk:
     Jacobian estimate of :meth:`solve_com`)."""
 
     def __init__(self, damping: float = 1e-3, max_iter: int = 100):
-        pin = self._pin = import_pinocchio()
+        self._pin = import_pinocchio()
         self.model, _ = build_pinocchio_model()
         self.damping, self.max_iter = float(damping), int(max_iter)
-        self.frame: dict[str, int] = {}
-        for side in LEGS:
-            foot = self.model.frames[self.model.getFrameId(FEET[side])]
-            placement = foot.placement * pin.SE3(np.eye(3), np.array(sole(side).center))
-            self.frame[side] = self.model.addFrame(pin.Frame(
-                f'{side}_sole', foot.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.frame = add_sole_frames(self.model)
         self.data = self.model.createData()
         self.lower = np.array(self.model.lowerPositionLimit)
         self.upper = np.array(self.model.upperPositionLimit)
