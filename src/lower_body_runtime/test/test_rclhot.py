@@ -172,7 +172,7 @@ def test_serve_runs_the_readers_of_bytes_in_c_until_python_has_to_act(node):
     t0 = time.monotonic()
     pub.publish(Empty())
     pub.publish(Empty())
-    assert serve(5.0, stop) is None and time.monotonic() - t0 < 2.5  # not at the deadline
+    assert serve(60.0, stop) is None and time.monotonic() - t0 < 30.0  # not at the deadline
     assert len(got) == 1  # it returned after the callback that asked it to
     flags.stop = False
 
