@@ -20,7 +20,7 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-paper-start demo-walk demo-walk-fixed demo-turn demo-turn-fixed \
+.PHONY: install test demo demo-paper-start demo-walk demo-push demo-walk-fixed demo-turn demo-turn-fixed \
 	analysis bench bench-quick lint live \
 	docker-build docker-up clean
 
@@ -58,6 +58,10 @@ demo-paper-start: $(STAMP)
 # The walk on the ground (docs/walking.md): the planarizer, ten slaves, ppd and ctc.
 demo-walk: $(STAMP)
 	$(BIN)/python -m lower_body_bringup.demo_ground_walk --out $(RUNS)
+
+# Pushes on the pelvis mid-walk (docs/walking.md): the largest survived, ppd and ctc.
+demo-push: $(STAMP)
+	$(BIN)/python -m lower_body_bringup.demo_push --out $(RUNS)
 
 # The CPG gait with the pelvis bolted in the air (no ground), and its sudden turn: the
 # planarizer holds the yaw, so a turn on the ground waits for the free 3-D walk.

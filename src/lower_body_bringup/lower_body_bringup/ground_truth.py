@@ -31,7 +31,9 @@ MIN_STANCE_S = 0.1
 class GroundTruthLog:
     """Per sim step: time [s], pelvis position (3) and pitch [rad], each foot's wrench in
     its sole frame (force, torque about the sole centre), sole centre and corners in the
-    world, and the links other than the feet touching the ground."""
+    world, the links other than the feet touching the ground, the sim's push on the pelvis
+    over the step (N, world) and, with ``com=True``, the whole robot's centre-of-mass
+    velocity (m/s, world)."""
 
     dt_s: float
     standing_height_m: float = math.nan
@@ -44,18 +46,26 @@ class GroundTruthLog:
     sole_rotation: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     corners: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     other_contacts: list = field(default_factory=list)  # (t, pybullet link index)
+    push: list = field(default_factory=list)
+    com_velocity: list = field(default_factory=list)
+    mass_kg: float = math.nan
 
     @classmethod
-    def attach(cls, sim_node) -> GroundTruthLog:
-        """Record every step of ``sim_node``'s ground physics from now on."""
+    def attach(cls, sim_node, com: bool = False) -> GroundTruthLog:
+        """Record every step of ``sim_node``'s ground physics from now on (``com``: the
+        centre-of-mass velocity too, from every link's)."""
         physics = sim_node.physics
-        log = cls(physics.dt_s, physics.standing_height_m)
+        log = cls(physics.dt_s, physics.standing_height_m, mass_kg=physics.total_mass_kg())
         step = physics.step
         feet = set(physics._foot_index.values())
+        links = list(range(physics._p.getNumJoints(physics._body,
+                                                   physicsClientId=physics._client)))
 
         def recording_step(torque):
             result = step(torque)
             log._record(physics, feet)
+            if com:
+                log.com_velocity.append(_com_velocity(physics, links))
             return result
         physics.step = recording_step
         return log
@@ -80,6 +90,24 @@ class GroundTruthLog:
                                     physicsClientId=cid):
             if c[3] not in feet:
                 self.other_contacts.append((self.t_s[-1], c[3]))
+        self.push.append(np.array(physics.push_force_n, dtype=float))
+
+
+def _com_velocity(physics, links) -> np.ndarray:
+    """Σ m_i v_i / Σ m_i over the pybullet body's links (each link's centre-of-mass
+    velocity; the base's too, if it moves)."""
+    p, cid, body = physics._p, physics._client, physics._body
+    momentum, mass = np.zeros(3), 0.0
+    for k, s in zip(links, p.getLinkStates(body, links, computeLinkVelocity=1,
+                                          physicsClientId=cid), strict=True):
+        m = p.getDynamicsInfo(body, k, physicsClientId=cid)[0]
+        momentum += m * np.array(s[6])
+        mass += m
+    m_base = p.getDynamicsInfo(body, -1, physicsClientId=cid)[0]
+    if physics.base == 'floating':
+        momentum += m_base * np.array(p.getBaseVelocity(body, physicsClientId=cid)[0])
+        mass += m_base
+    return momentum / mass
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:

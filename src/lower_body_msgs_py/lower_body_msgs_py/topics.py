@@ -41,6 +41,9 @@ RIGHT_FOOT_WRENCH = '/lower_body/right_foot/wrench'
 LEFT_FOOT_WRENCH = '/lower_body/left_foot/wrench'
 FOOT_WRENCH = {'right': RIGHT_FOOT_WRENCH, 'left': LEFT_FOOT_WRENCH}
 GROUND_TRUTH_ODOMETRY = '/lower_body/ground_truth/odometry'
+#: The sim's push on the pelvis (geometry_msgs/WrenchStamped, world: the force at the
+#: pelvis's centre of mass), published when it changes: at a push's first and last step.
+GROUND_TRUTH_PUSH = '/lower_body/ground_truth/push'
 CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 JOINT_TRAJECTORY = '/lower_body/joint_trajectory'

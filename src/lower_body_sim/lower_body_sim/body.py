@@ -7,6 +7,7 @@ from lower_body_description.paths import urdf_path
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_sim.config import SimSettings
 from lower_body_sim.physics import make_physics
+from lower_body_sim.push import PushSchedule
 from lower_body_sim.sensor import Sensor, SensorModel
 
 
@@ -26,6 +27,7 @@ def make_body(c: SimSettings):
         physics.hold_passive(held, {j: initial[ALL_JOINTS.index(j)] for j in held})
     if c.base != 'fixed':  # onto the soles, every joint held, before step 0
         physics.settle(c.ground_settle_s)
+        physics.pushes = PushSchedule(c.pushes)
     sensor = Sensor(SensorModel.from_encoders(
         np.array([actuators[j].encoder_counts_per_rev for j in ALL_JOINTS]),
         np.array([actuators[j].gear_ratio for j in ALL_JOINTS]),

@@ -11,6 +11,7 @@ from lower_body_msgs_py.rates import SIM_DT_S
 from lower_body_runtime import params, qos
 from lower_body_runtime.senders import expected_writer
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
+from lower_body_sim.push import push_schedule
 from rclpy.node import Node
 
 
@@ -48,6 +49,7 @@ class SimSettings:
     base: str = 'fixed'
     ground_friction: float = 0.8
     ground_settle_s: float = 0.2
+    pushes: tuple = ()  # lower_body_sim.push.Push, in sim time
 
 
 def declare_and_load(node: Node) -> SimSettings:
@@ -161,6 +163,7 @@ def declare_and_load(node: Node) -> SimSettings:
                            'base: planarized/floating: before step 0, let the robot settle '
                            'onto its soles this long [s of sim time] with every joint held '
                            'at initial_positions.', minimum=0.0)
+    pushes = _pushes(node, src, base)
     return SimSettings(
         driven=tuple(driven), clock_mode=clock_mode, dt_s=dt,
         initial_positions_rad=tuple(initial), gui=gui, rotor_model=rotor,
@@ -173,4 +176,21 @@ def declare_and_load(node: Node) -> SimSettings:
         wait_for_nodes=tuple(wait_for_nodes), probe_output=probe_output,
         slave_name_format=slave_format, links=links,
         structural_damping_ratio=zeta_s, flexible_substeps=substeps, base=base,
-        ground_friction=friction, ground_settle_s=settle)
+        ground_friction=friction, ground_settle_s=settle, pushes=pushes)
+
+
+def _pushes(node: Node, src: str, base: str) -> tuple:
+    """The push parameters: parallel lists, one entry per push (docs/walking.md)."""
+    lists = [params.number_list(node, name, [0.0], text) for name, text in (
+        ('push_start_s', 'base: planarized/floating: pushes on the pelvis, their start [s of '
+         'sim time], one entry per push.'),
+        ('push_duration_s', 'Each push\'s duration [s].'),
+        ('push_force_n', 'Each push\'s horizontal force at the pelvis\'s centre of mass [N] '
+         '(0: no push; the default [0.0] is none).'),
+        ('push_direction_deg', 'Each push\'s heading in the world [deg]: 0 = +x (forward), '
+         '90 = +y (to the left).'))]
+    schedule = push_schedule(*lists, source=src)
+    if schedule and base == 'fixed':
+        raise ConfigError(src, 'push_force_n', "no push with base: fixed (nothing moves the "
+                          "pelvis there)", lists[2])
+    return schedule.pushes

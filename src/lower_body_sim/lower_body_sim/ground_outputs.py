@@ -34,6 +34,11 @@ class GroundOutputs:
                            for side, name in topics.FOOT_WRENCH.items()}
         self.pub_odometry = node.create_publisher(Odometry, topics.GROUND_TRUTH_ODOMETRY,
                                                   qos.CONTROL)
+        self._push = WrenchStamped()
+        self._push.header.frame_id = 'world'
+        self._push_last = (0.0, 0.0, 0.0)
+        self.pub_push = node.create_publisher(WrenchStamped, topics.GROUND_TRUTH_PUSH,
+                                              qos.CONTROL)
         if TFMessage is not None:
             self._tf_wrap = lambda t: TFMessage(transforms=[t])
             self.pub_base_tf = node.create_publisher(TFMessage, topics.TF, qos.TF)
@@ -73,6 +78,12 @@ class GroundOutputs:
         _vector(t.transform.translation, s.position)
         _quaternion(t.transform.rotation, s.orientation)
         self.pub_base_tf.publish(self._tf_wrap(t))
+        push = tuple(float(f) for f in ph.push_force_n)
+        if push != self._push_last:  # a push began or ended in the step just taken
+            self._push_last = push
+            self._push.header.stamp = stamp
+            _vector(self._push.wrench.force, push)
+            self.pub_push.publish(self._push)
 
 
 def _vector(msg, values) -> None:

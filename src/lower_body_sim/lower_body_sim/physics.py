@@ -54,6 +54,7 @@ from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyE
 from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
 from lower_body_runtime import acceleration
 from lower_body_sim.body_cache import make_body_cache
+from lower_body_sim.push import PushSchedule
 
 try:  # the per-step small-matrix arithmetic in C (_shaping.c), built by setup.py
     from lower_body_sim import _shaping
@@ -790,6 +791,9 @@ class GroundLowerBody(PybulletLowerBody):
       x-z-pitch joint), under the last step's ground contacts (:meth:`prepare`,
       docs/walking.md).
     - :meth:`imu`, :meth:`foot_wrench`, :meth:`base_state`: the sensors and the ground truth.
+    - :attr:`pushes` (a :class:`~lower_body_sim.push.PushSchedule`, none by default): forces on
+      the pelvis's centre of mass in sim time (:attr:`time_s`, 0 after :meth:`settle`); the
+      force of the last step is :attr:`push_force_n`, and the shaping counts it.
     """
 
     def __init__(self, urdf_path: str | Path, actuators: Mapping[str, ActuatorParams], *,
@@ -811,6 +815,9 @@ class GroundLowerBody(PybulletLowerBody):
         self._nb = 3 if base == 'planarized' else 6  # base degrees of freedom
         self._accel = np.zeros(3)
         self._base_cache: BaseState | None = None
+        self.pushes = PushSchedule()
+        self.push_force_n = np.zeros(3)  # the push of the last step (N, world)
+        self._steps = 0  # steps since the reset or the settle: the pushes' clock
         self.standing_height_m = float('nan')
         load = (description.planarized_urdf(self.source_urdf) if base == 'planarized'
                 else self.source_urdf)
@@ -905,6 +912,7 @@ class GroundLowerBody(PybulletLowerBody):
         self.standing_height_m = -float(lowest)
         self._place_base(self.standing_height_m)
         self._accel = np.zeros(3)
+        self._steps = 0
 
     def _place_base(self, height: float) -> None:
         p, cid = self._p, self._client
@@ -984,16 +992,45 @@ class GroundLowerBody(PybulletLowerBody):
         return float(sum(p.getDynamicsInfo(self._body, k, physicsClientId=cid)[0]
                          for k in range(-1, p.getNumJoints(self._body, physicsClientId=cid))))
 
+    def _pelvis_com_world(self) -> tuple[float, float, float]:
+        """The pelvis link's centre of mass in the world (m)."""
+        p, cid = self._p, self._client
+        return (p.getLinkState(self._body, self._pelvis_index, physicsClientId=cid)[0]
+                if self._pelvis_index >= 0 else
+                p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0])
+
     def apply_base_force(self, force_n, position=None) -> None:
         """An external force (N, world) on the pelvis for the next step, at ``position``
         (world; default the pelvis's centre of mass). Tests: a push."""
         p, cid = self._p, self._client
-        at = (self._p.getLinkState(self._body, self._pelvis_index, physicsClientId=cid)[0]
-              if self._pelvis_index >= 0 else
-              p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0])
+        at = self._pelvis_com_world() if position is None else position
         p.applyExternalForce(self._body, self._pelvis_index, [float(f) for f in force_n],
-                             list(at if position is None else position), p.WORLD_FRAME,
-                             physicsClientId=cid)
+                             list(at), p.WORLD_FRAME, physicsClientId=cid)
+
+    @property
+    def time_s(self) -> float:
+        """Sim time at the start of the next step (s; 0 after :meth:`reset` and
+        :meth:`settle`): the clock of :attr:`pushes`."""
+        return self._steps * self.dt_s
+
+    def _next_push_n(self) -> np.ndarray | None:
+        """The pushes' force (N, world) over the next step, None if there is none."""
+        if not self.pushes:
+            return None
+        force = self.pushes.force_at(self.time_s)
+        return force if force.any() else None
+
+    def _push_generalized_force(self, q: np.ndarray, force_n: np.ndarray) -> np.ndarray:
+        """Jᵀ F of a force (world) at the pelvis's centre of mass, in Pinocchio's velocity
+        coordinates."""
+        pin, model, data = self._pin, self._model, self._data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        fid = self._pin_frame[self._pelvis_index]
+        j6 = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        d = np.array(self._pelvis_com_world()) - data.oMf[fid].translation
+        skew = np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+        return (j6[:3] - skew @ j6[3:]).T @ force_n
 
     # --- actuation ------------------------------------------------------------------------
 
@@ -1041,6 +1078,9 @@ class GroundLowerBody(PybulletLowerBody):
             wjt = w @ j_f.T
             w = w - wjt @ np.linalg.pinv(j_f @ wjt, rcond=1e-10, hermitian=True) @ wjt.T
         r = -self._damping_f * v[free] - b[free]
+        push = self._next_push_n()
+        if push is not None:  # the push is known ahead: the drive train answers it too
+            r = r + self._push_generalized_force(q, push)[free]
         k = self._eye_d - self._armature_d[:, None] * w[nb:, nb:]
         c = -self._armature_d * (w[nb:] @ r) - self._damping_d * v[self._drive]
         self._set_terms(k, c)
@@ -1087,9 +1127,15 @@ class GroundLowerBody(PybulletLowerBody):
         self._eye_d = np.eye(self._d_idx.size)
 
     def step(self, torque_link_nm) -> StepResult:
-        """As :meth:`PybulletLowerBody.step`; also the IMU's acceleration over the step."""
+        """As :meth:`PybulletLowerBody.step`; also the IMU's acceleration over the step, and
+        the pushes due in it."""
         before = self.base_state().linear_velocity
+        push = self._next_push_n()
+        if push is not None:
+            self.apply_base_force(push)  # pybullet clears it after the step
+        self.push_force_n = push if push is not None else np.zeros(3)
         result = super().step(torque_link_nm)
+        self._steps += 1
         self._accel = (self.base_state().linear_velocity - before) / self.dt_s
         return result
 
@@ -1110,6 +1156,8 @@ class GroundLowerBody(PybulletLowerBody):
         held_targets = {j: float(q[i]) for i, j in enumerate(ALL_JOINTS)}
         self.hold_passive(driven, held_targets)
         zeros = np.zeros(len(ALL_JOINTS))
+        pushes, self.pushes = self.pushes, PushSchedule()  # no push before sim time 0
         for _ in range(steps):
             self.step(zeros)
         self.release(driven)
+        self.pushes, self._steps = pushes, 0  # sim time starts after the settle
