@@ -8,7 +8,8 @@ figures are the sim's ground truth, read from its physics
 Writes ``<out>/<timestamp>-ground-walk/`` with ``report.md`` and, per mode,
 ``<mode>_top_view.png`` (pelvis path and footprints), ``<mode>_zmp.png`` (the measured ZMP
 against the support polygon along x), ``<mode>_contacts.png`` (each foot's vertical force,
-the landings) and ``<mode>_pelvis.png`` (pelvis height and pitch).
+the landings), ``<mode>_pelvis.png`` (pelvis height and pitch) and ``<mode>_filmstrip.png``
+(side views of the robot every 0.25 s, rendered by pybullet without a display).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+from lower_body_bringup.filmstrip import walk_filmstrip
 from lower_body_bringup.ground_truth import (
     GroundTruthLog,
     WalkMetrics,
@@ -32,6 +34,8 @@ from lower_body_msgs_py.joints import LEGS
 
 #: The walk's figures start after the sim's settle onto the soles [s].
 START_S = 0.1
+#: The filmstrip's frames, every this long of sim time [s].
+FILMSTRIP_PERIOD_S = 0.25
 
 
 def run_mode(mode: str, args: argparse.Namespace) -> tuple[GroundTruthLog, object, float]:
@@ -118,6 +122,8 @@ def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[s
     a2.set_xlabel('t [s]')
     a1.set_title(f'{mode}: pelvis height and pitch')
     names.append(_save(fig, folder / f'{mode}_pelvis.png'))
+    walk_filmstrip(log, folder / f'{mode}_filmstrip.png', FILMSTRIP_PERIOD_S)
+    names.append(f'{mode}_filmstrip.png')
     return names
 
 
@@ -180,7 +186,10 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
               '- *final clock shift*: how far the phase reset moved the pattern\'s clock by '
               'the end; positive is a delay (the feet landed late), negative an advance.',
               '- *ticks with late sensor readings*: master ticks whose IMU or wrench reading '
-              'of one task period before was not there (docs/walking.md).', '']
+              'of one task period before was not there (docs/walking.md).',
+              f'- *filmstrip*: the robot seen from its right every {FILMSTRIP_PERIOD_S} s of '
+              'sim time (left to right, then down), the camera following the pelvis; ground '
+              'marks every 0.25 m.', '']
     for mode, r in results.items():
         lines += [f'## {mode}', ''] + [f'![{n}]({n})' for n in r[4]] + ['']
     text = '\n'.join(lines)

@@ -29,7 +29,8 @@ MIN_STANCE_S = 0.1
 
 @dataclass
 class GroundTruthLog:
-    """Per sim step: time [s], pelvis position (3) and pitch [rad], each foot's wrench in
+    """Per sim step: time [s], pelvis position (3), pitch [rad] and orientation, the joints'
+    positions [rad], each foot's wrench in
     its sole frame (force, torque about the sole centre), sole centre and corners in the
     world, the links other than the feet touching the ground, the sim's push on the pelvis
     over the step (N, world) and, with ``com=True``, the whole robot's centre-of-mass
@@ -40,6 +41,8 @@ class GroundTruthLog:
     t_s: list = field(default_factory=list)
     pelvis: list = field(default_factory=list)
     pitch: list = field(default_factory=list)
+    orientation: list = field(default_factory=list)  # the pelvis's quaternion (x, y, z, w)
+    q: list = field(default_factory=list)  # joint positions [rad], ALL_JOINTS order
     force: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     torque: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     sole_center: dict = field(default_factory=lambda: {s: [] for s in LEGS})
@@ -77,6 +80,8 @@ class GroundTruthLog:
         self.pelvis.append(s.position.copy())
         r = s.rotation
         self.pitch.append(math.atan2(-r[2, 0], r[2, 2]))
+        self.orientation.append(np.array(s.orientation, dtype=float))
+        self.q.append(np.array(physics.read()[0], dtype=float))
         for side in LEGS:
             w = physics.foot_wrench(side)
             self.force[side].append(w.force)
