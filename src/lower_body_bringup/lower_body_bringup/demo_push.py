@@ -12,7 +12,9 @@ planarized robot), so the lateral pushes are taken by the boom: they are applied
 walk is shown to go on, not a measure of balance.
 
 Writes ``<out>/<timestamp>-push/`` with ``report.md`` (the sweep table) and, per mode,
-``<mode>_push_velocity.png`` (the pelvis's forward velocity under each forward push).
+``<mode>_push_velocity.png`` (the pelvis's forward velocity under each forward push) and
+``<mode>_push_filmstrip.png`` (the walk under the largest forward push survived, side views
+every 0.25 s).
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
+from lower_body_bringup.filmstrip import walk_filmstrip
 from lower_body_bringup.ground_truth import GroundTruthLog, WalkMetrics, walk_metrics
 from lower_body_bringup.inprocess import run_inprocess
 from lower_body_bringup.stack import StackSpec
@@ -207,6 +210,10 @@ def main(argv: list[str] | None = None) -> int:
         lateral = [run_one(mode, 'lateral', f, args) for f in args.lateral]
         results[mode] = {'forward': forward, 'lateral': lateral}
         figures[mode] = [plot_velocity(mode, forward, folder, args)]
+        best = largest_survived(forward)
+        if best is not None:
+            walk_filmstrip(best.log, folder / f'{mode}_push_filmstrip.png')
+            figures[mode].append(f'{mode}_push_filmstrip.png')
     print(report(results, figures, folder, args))
     print(f'demo-push: run folder {folder.resolve()}')
     return 0
