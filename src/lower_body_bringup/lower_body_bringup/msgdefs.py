@@ -20,6 +20,21 @@ def _share_dirs() -> list[Path]:
     return [Path(p) / 'share' for p in prefixes + [sys.prefix]]
 
 
+#: Definitions of types whose package the PyPI wheels lack, written out (their .msg file's
+#: fields): the recorder writes them itself (tf2_msgs/TFMessage: the recorded /tf).
+NOT_INSTALLED = {('tf2_msgs', 'TFMessage'): 'geometry_msgs/TransformStamped[] transforms\n'}
+
+
+def _msg_text(pkg: str, name: str) -> str:
+    """The .msg file's text, or the definition written out in :data:`NOT_INSTALLED`."""
+    try:
+        return _msg_file(pkg, name).read_text()
+    except FileNotFoundError:
+        if (pkg, name) in NOT_INSTALLED:
+            return NOT_INSTALLED[pkg, name]
+        raise
+
+
 def _msg_file(pkg: str, name: str) -> Path:
     for share in _share_dirs():
         path = share / pkg / 'msg' / f'{name}.msg'
@@ -50,7 +65,7 @@ def _field_types(text: str, pkg: str) -> list[str]:
 def message_definition(datatype: str) -> str:
     """Full definition text of ``pkg/msg/Type`` (or ``pkg/Type``)."""
     pkg, name = datatype.split('/')[0], datatype.split('/')[-1]
-    main = _msg_file(pkg, name).read_text()
+    main = _msg_text(pkg, name)
     parts, seen, todo = [main], set(), _field_types(main, pkg)
     while todo:
         dep = todo.pop(0)
@@ -58,7 +73,7 @@ def message_definition(datatype: str) -> str:
             continue
         seen.add(dep)
         dpkg, dname = dep.split('/')
-        text = _msg_file(dpkg, dname).read_text()
+        text = _msg_text(dpkg, dname)
         parts.append('=' * 80 + f'\nMSG: {dep}\n' + text)
         todo.extend(_field_types(text, dpkg))
     return '\n'.join(parts)

@@ -8,6 +8,12 @@ record with ``serialized_metadata`` (version 9) that tells readers how to parse 
 that appear later are picked up by a graph scan, like ``ros2 bag record -a``. Foxglove and
 ``ros2 bag info`` open the file.
 
+Without tf2_msgs the transforms travel as single ``TransformStamped`` messages on
+``/lower_body/tf`` and ``/lower_body/tf_static`` (docs/topics.md); each is also written on
+``/tf`` (``/tf_static``) as a ``tf2_msgs/msg/TFMessage`` (:mod:`lower_body_bringup.tf_cdr`),
+so Foxglove's 3D panel finds the robot's frames, the floating base's among them, where it
+looks for them (docs/tooling.md).
+
 The file survives a crash of the recorder: every chunk goes to the OS as soon as it is
 complete, and a chunk is closed at most :data:`FLUSH_PERIOD_S` after its first message, so a
 SIGKILL loses at most that much. Such a file has no summary; it reads linearly
@@ -22,6 +28,7 @@ from pathlib import Path
 
 import yaml
 from lower_body_bringup.msgdefs import message_definition
+from lower_body_bringup.tf_cdr import tf_message_cdr
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_runtime import params, qos
@@ -38,6 +45,10 @@ KNOWN_TYPES = {
     topics.JOINT_TRAJECTORY: 'trajectory_msgs/msg/JointTrajectory',
 }
 
+
+#: Transforms without tf2_msgs, and where the recording puts them as tf2_msgs/TFMessage too.
+TF_COPIES = {topics.TF_FALLBACK: topics.TF, topics.TF_STATIC_FALLBACK: topics.TF_STATIC}
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
 
 #: The sim starts once every node of the launcher reads one of these (its start gate).
 _START_GATE = (topics.JOINT_STATES, topics.TASK_JOINT_STATES)
@@ -292,6 +303,17 @@ class RecorderNode(Node):
         if self._stream is None:
             self._open()
         now = time.time_ns()
+        self._add(topic, data, now)
+        copy = TF_COPIES.get(topic)
+        if copy is not None and self._types.get(topic) == 'geometry_msgs/msg/TransformStamped':
+            if copy not in self._types:  # the recording's own /tf: no publisher has it
+                self._types[copy] = TF_MESSAGE
+                self._seq[copy] = 0
+            if self._types[copy] == TF_MESSAGE:
+                self._add(copy, tf_message_cdr(data), now)
+
+    def _add(self, topic: str, data: bytes, now: int) -> None:
+        """One message on ``topic``'s channel at wall time ``now`` [ns]."""
         channel = self._channels.get(topic)
         if channel is None:
             channel = self._channel(topic)
