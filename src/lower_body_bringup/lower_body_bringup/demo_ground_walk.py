@@ -9,7 +9,10 @@ Writes ``<out>/<timestamp>-ground-walk/`` with ``report.md`` and, per mode,
 ``<mode>_top_view.png`` (pelvis path and footprints), ``<mode>_zmp.png`` (the measured ZMP
 against the support polygon along x), ``<mode>_contacts.png`` (each foot's vertical force,
 the landings), ``<mode>_pelvis.png`` (pelvis height and pitch) and ``<mode>_filmstrip.png``
-(side views of the robot every 0.25 s, rendered by pybullet without a display).
+(side views of the robot every 0.25 s, rendered by pybullet without a display), and
+``<mode>/recording.mcap``: every topic of the run, with ``/robot_description`` and the robot's
+frames on ``/tf`` (world → pelvis, the links below it), which Foxglove's 3D panel shows
+walking in the world (docs/tooling.md; ``--no-record``: none).
 """
 from __future__ import annotations
 
@@ -38,8 +41,10 @@ START_S = 0.1
 FILMSTRIP_PERIOD_S = 0.25
 
 
-def run_mode(mode: str, args: argparse.Namespace) -> tuple[GroundTruthLog, object, float]:
-    """One walk in ``mode``: its ground truth, the master, the wall time [s]."""
+def run_mode(mode: str, args: argparse.Namespace,
+             record: Path | None = None) -> tuple[GroundTruthLog, object, float]:
+    """One walk in ``mode`` (``record``: into that MCAP file, with the state publisher):
+    its ground truth, the master, the wall time [s]."""
     lease = {'liveliness_lease_s': 1.0}
     master = {'walk_steps': args.steps, 'step_length_m': args.step_length,
               'gait_period_s': args.gait_period,
@@ -47,7 +52,10 @@ def run_mode(mode: str, args: argparse.Namespace) -> tuple[GroundTruthLog, objec
               **({'zmp_feedback_k_zmp': 0.0, 'zmp_feedback_k_com': 0.0}
                  if args.no_zmp_feedback else {})}
     spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
-                     extra={'master': master, 'slave': lease, 'sim': lease})
+                     record=str(record) if record else None, tf=record is not None,
+                     extra={'master': master, 'slave': lease, 'sim': lease,
+                            'state_publisher': {'publish_frequency': 50.0},
+                            'recorder': {'log_time_from_clock': True}})  # a sim-time timeline
     logs = {}
     t0 = time.monotonic()
     nodes = run_inprocess(spec, args.timeout, started=lambda _c, nodes: logs.setdefault(
@@ -213,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--gait-period', type=float, default=0.8)
     p.add_argument('--no-phase-reset', action='store_true')
     p.add_argument('--no-zmp-feedback', action='store_true')
+    p.add_argument('--no-record', action='store_true', help='no MCAP recording')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
     args = p.parse_args(argv)
     folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-ground-walk'
@@ -220,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for mode in args.modes:
         print(f'demo: {mode}: sim, master and ten slaves in this process', flush=True)
-        log, master, wall = run_mode(mode, args)
+        log, master, wall = run_mode(
+            mode, args, None if args.no_record else folder / mode / 'recording.mcap')
         m = walk_metrics(log, START_S)
         results[mode] = (log, master, wall, m, plot(mode, log, m, folder))
         print(f'demo: {mode}: {m.steps} steps, {m.distance_m:.2f} m in {wall:.1f} s wall',

@@ -22,6 +22,7 @@ SIGKILL loses at most that much. Such a file has no summary; it reads linearly
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -37,6 +38,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+#: Transforms without tf2_msgs, and where the recording puts them as tf2_msgs/TFMessage too.
+TF_COPIES = {topics.TF_FALLBACK: topics.TF, topics.TF_STATIC_FALLBACK: topics.TF_STATIC}
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
+
 #: Topics subscribed from the start (so step 0 is never missed), with their types.
 KNOWN_TYPES = {
     topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -46,20 +51,26 @@ KNOWN_TYPES = {
 }
 
 
-#: Transforms without tf2_msgs, and where the recording puts them as tf2_msgs/TFMessage too.
-TF_COPIES = {topics.TF_FALLBACK: topics.TF, topics.TF_STATIC_FALLBACK: topics.TF_STATIC}
-TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
-
 #: The sim starts once every node of the launcher reads one of these (its start gate).
 _START_GATE = (topics.JOINT_STATES, topics.TASK_JOINT_STATES)
 
 
-def known_topics(joints, link_states: bool = False) -> dict[str, str]:
+def known_topics(joints, link_states: bool = False, ground: bool = False) -> dict[str, str]:
     """Topic -> type of everything the stack publishes for ``joints`` (``link_states``: and
-    the flexible sim's link side)."""
+    the flexible sim's link side; ``ground``: and a sim on the ground's sensors, ground truth
+    and floating base)."""
     found = dict(KNOWN_TYPES)
     if link_states:
         found[topics.LINK_STATES] = 'sensor_msgs/msg/JointState'
+    if ground:
+        found |= {topics.IMU: 'sensor_msgs/msg/Imu',
+                  topics.GROUND_TRUTH_ODOMETRY: 'nav_msgs/msg/Odometry',
+                  topics.GROUND_TRUTH_PUSH: 'geometry_msgs/msg/WrenchStamped',
+                  **{t: 'geometry_msgs/msg/WrenchStamped' for t in topics.FOOT_WRENCH.values()}}
+        if importlib.util.find_spec('tf2_msgs') is not None:
+            found[topics.TF] = TF_MESSAGE
+        else:  # the sim's fallback (ground_outputs.py)
+            found[topics.TF_FALLBACK] = 'geometry_msgs/msg/TransformStamped'
     for j in joints:
         found[topics.setpoint(j)] = 'trajectory_msgs/msg/JointTrajectory'
         found[topics.effort_command(j)] = 'sensor_msgs/msg/JointState'
@@ -196,11 +207,22 @@ class RecorderNode(Node):
         run_info = params.text(self, 'run_info', '{}',
                                'JSON describing the run, stored as MCAP metadata '
                                '"lower_body_run".')
+        ground = params.flag(
+            self, 'ground', False,
+            'The sim is on the ground (base planarized or floating): record its IMU, foot '
+            'wrenches, ground truth and floating base from the first step, as topics of the '
+            'loop.')
         link_states = params.flag(
             self, 'link_states', False,
             'The sim\'s links are flexible: record its link side '
             f'({topics.LINK_STATES}) from the first step, as one of the loop\'s topics '
             '(subscribed at once, and awaited with them by hold_joint_states_s).')
+        self.log_time_from_clock = params.flag(
+            self, 'log_time_from_clock', False,
+            'Stamp each message\'s log and publish time with this node\'s clock (sim time '
+            'from /clock under use_sim_time, as ros2 bag record --use-sim-time) instead of '
+            'the wall clock: a player\'s timeline is then the sim\'s, that of the header '
+            'stamps and transforms (docs/tooling.md).')
         self.path = Path(out)
         self._run_info = run_info
         # The file is made at the first message (or at the end of a run without any), so
@@ -224,7 +246,7 @@ class RecorderNode(Node):
             'commands are missing from it.', minimum=0.0)
         self._holding = bool(self.hold_s)  # the start gate's topics not subscribed yet
         self._recorded: dict[str, object] = {}
-        known = known_topics(joints, link_states)
+        known = known_topics(joints, link_states, ground)
         for topic, datatype in known.items():
             if not (self._holding and topic in _START_GATE):
                 self._subscribe(topic, datatype)
@@ -302,7 +324,8 @@ class RecorderNode(Node):
             return
         if self._stream is None:
             self._open()
-        now = time.time_ns()
+        now = (self.get_clock().now().nanoseconds if self.log_time_from_clock
+               else time.time_ns())
         self._add(topic, data, now)
         copy = TF_COPIES.get(topic)
         if copy is not None and self._types.get(topic) == 'geometry_msgs/msg/TransformStamped':

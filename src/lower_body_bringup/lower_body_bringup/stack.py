@@ -169,7 +169,9 @@ class StackSpec:
                                   {**common, 'output': self.record, 'joints': joints,
                                    'run_info': json.dumps(self.run_info()),
                                    'hold_joint_states_s': RECORDER_HOLD_S,
-                                   'link_states': self.flexible_links}))
+                                   'link_states': self.flexible_links,
+                                   **({'ground': True} if self.base != 'fixed' else {}),
+                                   **self.extra.get('recorder', {})}))
         if self.tf:
             specs.append(NodeSpec('state_publisher', 'robot_state_publisher',
                                   'lower_body_bringup.state_publisher',
