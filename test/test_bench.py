@@ -28,7 +28,13 @@ def test_pure_parts_schema():
         assert _is_summary(res['compute_us'][name]), name
     mono = res['monolithic']['N5-ppd']
     assert mono['steps'] == 200 and _is_summary(mono['steps_per_s'])
-    assert 'Compute' in tables(res)
+    contacts = res['contacts']
+    assert contacts['fixed']['contact_points'] == 0
+    for base in ('planarized', 'floating'):  # standing on its soles: some points touch
+        assert _is_summary(contacts[base]['us_per_step']) and contacts[base]['contact_points']
+        assert contacts[base]['ratio_to_fixed'] > 0
+    text = tables(res)
+    assert 'Compute' in text and 'with and without contacts' in text
 
 
 def test_main_writes_json_and_markdown(tmp_path, monkeypatch):

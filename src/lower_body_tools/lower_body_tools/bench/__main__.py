@@ -1,9 +1,11 @@
 """``python -m lower_body_tools.bench --out runs/bench [--quick] [--repeat N]``.
 
 Runs, in this order and in one process tree: the compute costs (timeit), the monolithic
-baseline, the tracking comparison with pybullet's position motors, the distributed stack in
-lockstep (N = 5, 10; ppd, ctc), in real time (1 kHz, 500 Hz), real time with packet loss
-across two hosts and the synthetic scaling stack (N = 5, 10, 20). Every timed figure is
+baseline, the tracking comparison with pybullet's position motors, the physics step with
+and without ground contacts, the distributed stack in lockstep (N = 5, 10; ppd, ctc), in
+real time (1 kHz, 500 Hz), the A/B comparisons (the ground walk with contacts against the
+fixed base among them), real time with packet loss across two hosts and the synthetic
+scaling stack (N = 5, 10, 20). Every timed figure is
 repeated; the JSON keeps every sample, the table shows the median and the spread (min-max).
 Ratios are taken between figures of the same run.
 """
@@ -146,6 +148,27 @@ def bench_ab(what: str, variants: dict[str, dict], repeat: int, window_s: float,
     return out
 
 
+def bench_contacts(steps: int, repeat: int) -> dict[str, dict]:
+    """µs per physics step on the fixed base (no ground) and standing on the ground, both
+    legs driven (:mod:`.contacts`); each ground base's ratio to the fixed base."""
+    from lower_body_tools.bench.contacts import contact_costs
+    out = {base: {'us_per_step': summary(v['us']), 'contact_points': v['contacts']}
+           for base, v in contact_costs(steps, repeat).items()}
+    fixed = out['fixed']['us_per_step']['median']
+    for base in ('planarized', 'floating'):
+        out[base]['ratio_to_fixed'] = out[base]['us_per_step']['median'] / max(fixed, 1e-9)
+    return out
+
+
+def bench_ground_ab(repeat: int, window_s: float, mode: str) -> dict[str, dict]:
+    """Lockstep with contacts: the ground walk on the planarizer against the fixed base's
+    paper experiment, both legs (ten slaves), distributed, alternating runs."""
+    return bench_ab(f'ground walk ({mode})', {
+        'fixed base, paper task': {},
+        'planarized, ground walk': {'task': 'ground_walk', 'base': 'planarized'}},
+        repeat, window_s, mode, legs='both')
+
+
 def bench_executor_ab(repeat: int, window_s: float) -> dict[str, dict]:
     """rclpy's SingleThreadedExecutor vs the LeanExecutor (N5-ppd lockstep)."""
     return bench_ab('executor', {name: {'env': {'LOWER_BODY_EXECUTOR': name}}
@@ -258,6 +281,8 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
     if not quick:
         _log('tracking vs pybullet position motors ...')
         res['tracking'] = bench_tracking()
+    _log('physics step with and without contacts ...')
+    res['contacts'] = bench_contacts(300 if quick else 3000, repeat)
     if not pure_only:
         lock = ([('right', 'ppd', 'lockstep', 1e-3)] if quick else
                 [(legs, mode, 'lockstep', 1e-3) for legs in ('right', 'both')
@@ -274,6 +299,8 @@ def collect(quick: bool = False, repeat: int | None = None, pure_only: bool = Fa
         res['lookahead_ab'] = {mode: bench_lookahead_ab(repeat, window, mode)
                                for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['feed_ab'] = bench_feed_ab(repeat, window)
+        res['ground_ab'] = {mode: bench_ground_ab(repeat, window, mode)
+                            for mode in (('ppd',) if quick else ('ppd', 'ctc'))}
         res['flood_ab'] = bench_flood_ab(repeat, window)
         if not quick:
             _log('real time with packet loss across two hosts ...')
@@ -375,6 +402,24 @@ def tables(res: dict) -> str:
                            f"{cpu['median']:.0f} |" if cpu else
                            f"| {name} | {_ms(ab[name]['steps_per_s'])} | – |")
             out.append(f"\ntask rate / every step = {ab['ratio']:.2f}")
+        if 'ground_ab' in res:
+            out += ['', '### Walking on the ground: lockstep with contacts (N10, distributed, '
+                    'alternating runs)', '',
+                    '| mode | run | steps/s | RTF @1 kHz | sim CPU % | CPU per step [ms], '
+                    'all nodes |', '|---|---|---|---|---|---|']
+            for mode, ab in res['ground_ab'].items():
+                for name, v in ab.items():
+                    if name == 'ratio':
+                        continue
+                    cpu = v.get('cpu_percent', {})
+                    sps = v['steps_per_s']['median']
+                    total = sum(c['median'] for c in cpu.values())
+                    sim = cpu.get('lower_body_sim')
+                    out.append(f"| {mode} | {name} | {_ms(v['steps_per_s'])} | "
+                               f"{v['real_time_factor']['median']:.3f} | "
+                               f"{sim['median'] if sim else float('nan'):.0f} | "
+                               f"{total / sps * 10 if sps else float('nan'):.2f} |")
+                out.append(f"| {mode} | ground / fixed | {ab['ratio']:.2f}× | | | |")
         if 'flood_ab' in res:
             out += ['', '### Sender checks under a foreign 10 kHz effort flood (N5-ppd, '
                     'alternating runs)', '',
@@ -446,6 +491,16 @@ def tables(res: dict) -> str:
                        f"tracking error {spread} × the lossless run's (goal ≤ 1.5); "
                        f"{pl['completed']} of {pl['runs']} lossy runs completed (the rest "
                        'stopped safely).')
+    if 'contacts' in res:
+        out += ['', '### The physics step with and without contacts (one process, both legs '
+                'driven by a PD about the walk\'s start posture)', '',
+                '| base | what touches | contact points | µs per step | ratio to fixed |',
+                '|---|---|---|---|---|']
+        from lower_body_tools.bench.contacts import BASES
+        for base, v in res['contacts'].items():
+            ratio = v.get('ratio_to_fixed')
+            out.append(f"| {base} | {BASES[base]} | {v['contact_points']} | "
+                       f"{_ms(v['us_per_step'])} | {f'{ratio:.1f}' if ratio else '1'} |")
     out += ['', '### Compute (µs per call, from Python, timeit)', '', '| function | µs |',
             '|---|---|']
     out += [f'| {k} | {_ms(v)} |' for k, v in res['compute_us'].items()]

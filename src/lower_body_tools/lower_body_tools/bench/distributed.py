@@ -21,6 +21,10 @@ from lower_body_bringup.stack import StackSpec
 from lower_body_tools.bench.procstat import context_switches, cpu_seconds, peak_rss_mb
 
 
+#: The bench's ground walk: 60 steps, 25 s of sim time, more than a window at any speed.
+GROUND_WALK_STEPS = 60
+
+
 class _StartWatch:
     """The launcher's log sink: remembers when the sim starts stepping, keeps errors."""
 
@@ -63,20 +67,25 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
               dt_s: float = 1e-3, warmup_s: float = 1.0, window_s: float = 5.0,
               start_timeout_s: float = 90.0, extra: dict | None = None,
               env: dict[str, str] | None = None, flood_hz: int = 0,
-              flood_joint: str = 'right_knee_pitch') -> StackRun:
+              flood_joint: str = 'right_knee_pitch', task: str = 'paper',
+              base: str = 'fixed') -> StackRun:
     """Start sim + master + slaves through the launcher, measure ``window_s``, stop.
 
     ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``);
     ``flood_hz``: a foreign writer floods ``flood_joint``'s effort commands at this rate
-    from the start of stepping on (:mod:`.flood`).
+    from the start of stepping on (:mod:`.flood`); ``task`` and ``base``: the master's
+    task and the sim's base (``ground_walk`` on ``planarized``: the walk on the ground,
+    :data:`GROUND_WALK_STEPS` steps, longer than any window).
     """
     import os
     with tempfile.TemporaryDirectory(prefix='lower_body_bench_') as tmp:
         probe = str(Path(tmp) / 'probe.npz')
         overrides = {role: dict(v) for role, v in (extra or {}).items()}
         overrides.setdefault('sim', {}).update(probe_output=probe, dt_s=dt_s)
-        spec = StackSpec(legs=legs, mode=mode, clock_mode=clock_mode, task='paper',
-                         duration_s=600.0, exit_when_done=False, extra=overrides)
+        if task == 'ground_walk':
+            overrides.setdefault('master', {}).setdefault('walk_steps', GROUND_WALK_STEPS)
+        spec = StackSpec(legs=legs, mode=mode, clock_mode=clock_mode, task=task,
+                         duration_s=600.0, exit_when_done=False, base=base, extra=overrides)
         watch = _StartWatch()
         launcher = Launcher(spec, log=watch)
         saved = {k: os.environ.get(k) for k in (env or {})}
