@@ -20,7 +20,6 @@ from lower_body_bringup.launcher import Launcher
 from lower_body_bringup.stack import StackSpec
 from lower_body_tools.bench.procstat import context_switches, cpu_seconds, peak_rss_mb
 
-
 #: The bench's ground walk: 60 steps, 25 s of sim time, more than a window at any speed.
 GROUND_WALK_STEPS = 60
 
