@@ -130,3 +130,20 @@ def test_flexible_links_need_the_fixed_base(context):
     with pytest.raises(ConfigError, match='links'):
         SimNode(context=context, parameter_overrides=[
             Parameter('links', value='flexible'), Parameter('base', value='floating')])
+
+
+def test_pushes_need_a_ground_base_and_reach_the_physics(context):
+    from lower_body_msgs_py.errors import ConfigError
+    from lower_body_sim.push import Push
+
+    push = [Parameter('push_start_s', value=[0.5]), Parameter('push_duration_s', value=[0.1]),
+            Parameter('push_force_n', value=[40.0]), Parameter('push_direction_deg', value=[90.0])]
+    with pytest.raises(ConfigError, match='push_force_n'):
+        SimNode(context=context, parameter_overrides=push)
+    sim = SimNode(context=context, parameter_overrides=push + [
+        Parameter('base', value='floating')])
+    try:
+        assert sim.physics.pushes.pushes == (Push(0.5, 0.1, 40.0, 90.0),)
+        assert sim.physics.time_s == 0.0  # the settle does not count
+    finally:
+        sim.destroy_node()
