@@ -336,7 +336,7 @@ class RecorderNode(Node):
                 self._add(copy, tf_message_cdr(data), now)
 
     def _add(self, topic: str, data: bytes, now: int) -> None:
-        """One message on ``topic``'s channel at wall time ``now`` [ns]."""
+        """One message on ``topic``'s channel at log time ``now`` [ns]."""
         channel = self._channels.get(topic)
         if channel is None:
             channel = self._channel(topic)
