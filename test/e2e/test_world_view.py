@@ -106,17 +106,29 @@ def test_the_feet_hang_from_the_world_as_the_ground_truth_puts_them(walk):
     checked = 0
     for stamp, at in frames.items():
         k = stamp // dt_ns
-        if 'right_foot' not in at or not 1 <= k <= len(log.t_s):
+        if not 1 <= k <= len(log.t_s):
             continue
         for side in ('right', 'left'):
-            chain, frame = np.eye(4), f'{side}_foot'
-            while frame != 'world':
-                parent, m = at.get(frame) or static[frame]
-                chain, frame = m @ chain, parent
+            chain = _chain(at, static, f'{side}_foot')
+            if chain is None:  # a set the run's end cut short
+                continue
             sole = np.array([0.04, 0.0, -0.0468, 1.0])  # the sole's centre, foot frame
             assert np.abs((chain @ sole)[:3] - log.sole_center[side][k - 1]).max() < 5e-4
-        checked += 1
-    assert checked >= 50  # 50 Hz over the walk's 2.6 s
+            checked += 1
+    assert checked >= 100  # both feet at 50 Hz over the walk's 3.6 s (more than 300)
+
+
+def _chain(at: dict, static: dict, frame: str) -> np.ndarray | None:
+    """world → ``frame`` composed from one stamp's transforms and the static ones, or None
+    if one of the chain's transforms is not in the recording at that stamp."""
+    chain = np.eye(4)
+    while frame != 'world':
+        link = at.get(frame) or static.get(frame)
+        if link is None:
+            return None
+        frame, m = link
+        chain = m @ chain
+    return chain
 
 
 def test_the_timeline_is_sim_time(walk):
