@@ -10,6 +10,7 @@
   <exec_depend>lower_body_msgs_py</exec_depend>
   <exec_depend>lower_body_description</exec_depend>
   <exec_depend>lower_body_control</exec_depend>
+  <build_depend>lower_body_runtime</build_depend>
   <exec_depend>lower_body_runtime</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

@@ -26,6 +26,17 @@ def _ros_prefix() -> Path:
     return Path(sys.prefix)
 
 
+def _writerset_include() -> str:
+    """Where lower_body_runtime's _writerset.h is: beside the installed package (it ships the
+    header as package data), else in this source tree's sibling."""
+    spec = importlib.util.find_spec('lower_body_runtime')  # located, not imported
+    here = Path(spec.origin).parent if spec is not None and spec.origin else None
+    if here is not None and (here / '_writerset.h').is_file():
+        return str(here)
+    return str(Path(__file__).resolve().parent.parent / 'lower_body_runtime'
+               / 'lower_body_runtime')
+
+
 # The slave's nominal servo tick in C (joint_slave/_fasttick.c, see fast_tick.py) and its
 # typed loop state (_loopstate.c, the twin of loop_state.py), against
 # rcl's headers and libraries from the ROS wheels (the environment's include/ and lib/), as
@@ -35,8 +46,7 @@ _fast_tick = Extension(
     f'{package_name}._fasttick',
     sources=[f'{package_name}/_fasttick.c', f'{package_name}/_loopstate.c'],
     # lower_body_runtime's _writerset.h: the interface of the WriterSet the tick checks
-    include_dirs=[str(Path(__file__).resolve().parent.parent / 'lower_body_runtime'
-                      / 'lower_body_runtime')]
+    include_dirs=[_writerset_include()]
     + sorted(str(p) for p in (_prefix / 'include').glob('*') if p.is_dir()),
     library_dirs=[str(_prefix / 'lib')], runtime_library_dirs=[str(_prefix / 'lib')],
     libraries=['rcl', 'rmw', 'rcutils'],

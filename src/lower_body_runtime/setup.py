@@ -66,8 +66,9 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,
+    # _writerset.h too: the WriterSet's C interface, which joint_slave's tick builds against
     package_data={package_name: ['fastdds_profiles.xml', 'fastdds_profiles_localhost.xml',
-                                 'fastdds_profiles_localhost_unicast.xml']},
+                                 'fastdds_profiles_localhost_unicast.xml', '_writerset.h']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='Lower-body control team',

@@ -2,12 +2,15 @@
 (lower_body_runtime.duplicates).
 
 A master started beside a running one refuses to start: one line, a non-zero exit code,
-and the first master runs on. Two nodes of one name that started together both report
-ERROR on /diagnostics, and a master that hears of it stops the motion. Every wait polls
-a condition, with a generous deadline, never a fixed time.
+and the first master runs on. On one host the name's lock refuses it; from another host
+(stood in for by a lock directory of its own) the first master's claim does. Two nodes of
+one name that started together both report ERROR on /diagnostics, and a master that hears
+of it stops the motion. Every wait polls a condition, with a generous deadline, never a
+fixed time.
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -21,7 +24,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lower_body_master.node import MasterNode
 from lower_body_msgs_py import topics
 from lower_body_runtime import qos
-from lower_body_runtime.duplicates import CLAIMS_TOPIC, EXIT_CODE, Claim, DuplicateGuard
+from lower_body_runtime.duplicates import (
+    CLAIMS_TOPIC,
+    EXIT_CODE,
+    LOCK_DIR_ENV,
+    Claim,
+    DuplicateGuard,
+)
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
@@ -53,8 +62,10 @@ def listener(context):
     node.destroy_node()
 
 
-def test_a_master_started_beside_a_running_one_refuses_to_start(listener):
+@pytest.mark.parametrize('host', ['same', 'other'])
+def test_a_master_started_beside_a_running_one_refuses_to_start(listener, host, tmp_path):
     executor, heard = listener
+    env = None if host == 'same' else {**os.environ, LOCK_DIR_ENV: str(tmp_path)}
     first = subprocess.Popen(MASTER, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True)
     try:
@@ -65,7 +76,7 @@ def test_a_master_started_beside_a_running_one_refuses_to_start(listener):
         spin_until(executor, announced, 'the first master announced its start')
         try:
             second = subprocess.run(MASTER, capture_output=True, text=True,
-                                    timeout=DEADLINE_S)
+                                    timeout=DEADLINE_S, env=env)
         except subprocess.TimeoutExpired as err:  # say which claims it heard
             pytest.fail(f'the second master ran on for {DEADLINE_S} s; claims heard here: '
                         f'{heard}; its stderr: {err.stderr!r}')
@@ -94,9 +105,11 @@ class Twin:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('twin', context=self.context)
-        self.guard = DuplicateGuard('twin', self.node, start_ns)
+        # as on two hosts: no host lock, which would refuse the second at once
+        self.guard = DuplicateGuard('twin', self.node, start_ns, host_lock=False)
 
     def close(self) -> None:
+        self.guard.close()
         self.node.destroy_node()
         self.context.try_shutdown()
 
@@ -105,7 +118,7 @@ def test_two_nodes_started_together_both_report_an_error_and_the_master_stops(co
     master = MasterNode(context=context, parameter_overrides=[
         Parameter('joints', value=['right_knee_pitch']),
         Parameter('task', value='none')])
-    DuplicateGuard('master', master, time.time_ns())  # as run_node wires it
+    master_guard = DuplicateGuard('master', master, time.time_ns())  # as run_node wires it
     errors: dict[str, set[str]] = {}
 
     def on_diag(arr: DiagnosticArray) -> None:
@@ -156,4 +169,5 @@ def test_two_nodes_started_together_both_report_an_error_and_the_master_stops(co
         for t in twins:
             t.close()
         peer.destroy_node()
+        master_guard.close()
         master.destroy_node()

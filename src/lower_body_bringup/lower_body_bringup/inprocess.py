@@ -2,9 +2,13 @@
 one process). Same nodes, same parameters as the launcher (:mod:`.stack`)."""
 from __future__ import annotations
 
+import time
+
 import rclpy
 from lower_body_bringup.stack import StackSpec
+from lower_body_msgs_py.errors import LowerBodyError
 from lower_body_runtime.dds_profile import use_stack_dds_profile
+from lower_body_runtime.duplicates import DuplicateGuard
 from lower_body_runtime.executor import make_executor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -31,6 +35,10 @@ def _node_class(role: str):
     return RecorderNode
 
 
+class NameTakenError(LowerBodyError):
+    """A node of the run found its name held by a node already running on the domain."""
+
+
 def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None,
                   extra=None) -> dict:
     """Run ``spec`` in this process until the master finishes (or ``timeout_s`` of wall
@@ -41,11 +49,16 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None,
     this in a thread uses it to watch the nodes and to stop the run with
     ``context.try_shutdown()``). ``extra(context)``, if given, returns more nodes (a user's
     client, say) spun with the stack's and destroyed with them.
+
+    Each of the stack's nodes claims its name as a node process does
+    (:class:`~lower_body_runtime.duplicates.DuplicateGuard`); if one finds its name taken,
+    the run ends before it spins and :class:`NameTakenError` says which.
     """
     use_stack_dds_profile()
+    start_ns = time.time_ns()
     context = rclpy.Context()
     rclpy.init(context=context)
-    nodes = {}
+    nodes, guards = {}, []
     executor = make_executor(context)
     try:
         for ns in spec.nodes():
@@ -53,6 +66,11 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None,
             node = _node_class(ns.role)(ns.name, context=context, parameter_overrides=overrides)
             nodes[ns.name] = node
             executor.add_node(node)
+        guards = [DuplicateGuard(name, node, start_ns) for name, node in nodes.items()]
+        taken = [g.own.node for g in guards if g.exit_code]
+        if taken:
+            raise NameTakenError(f'nodes already running on ROS domain '
+                                 f'{context.get_domain_id()}: {", ".join(taken)}')
         for node in (extra(context) if extra is not None else ()):
             nodes[node.get_name()] = node
             executor.add_node(node)
@@ -66,6 +84,8 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None,
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
     finally:
+        for guard in guards:
+            guard.close()
         for node in reversed(list(nodes.values())):
             node.destroy_node()
         executor.shutdown()

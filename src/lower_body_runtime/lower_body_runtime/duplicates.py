@@ -16,6 +16,17 @@ at random. Each node hears every claim and judges those of its own name
   motion. Both sides see the same two stamps, so they reach the same verdict.
 
 Nothing waits for any of this: the claims arrive while the node runs, as discovery goes.
+A node announces :data:`ANNOUNCE_AFTER_S` after it is built, or as soon as the ROS graph
+shows another node of its name, whichever comes first: a stack started together keeps its
+claim endpoints out of its loop topics' discovery.
+
+On one host the claim is also a lock (:class:`HostNameLock`: a file per ROS domain and node
+name, locked with ``flock``, which the kernel releases when the process dies, killed or
+not). A node that finds the lock of its name held refuses at once, as the newcomer, without
+waiting for DDS discovery, whose first exchange of endpoints can take Fast DDS's built-in
+heartbeat period (1 s) or two when its first messages cross. Across hosts the claims on
+the topic decide.
+
 For the first :data:`GRAPH_CHECK_S` the node also looks at the ROS graph for a node of its
 name that announced nothing (not started through ``run_node``, or killed and not yet
 expired from the graph) and warns about it; such a node is not proof of a live rival, so
@@ -26,10 +37,12 @@ node.
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import socket
 import sys
+import tempfile
 import time
 import uuid
 from dataclasses import asdict, dataclass
@@ -50,12 +63,16 @@ CLAIMS_TOPIC = '/lower_body/node_starts'
 #: another one announced is always the newcomer; the hosts' clocks must agree better.
 TOGETHER_S = 0.05
 #: How long after its construction a node announces its start and starts hearing the
-#: others' [s]: after the stack's own topics had their start to be discovered.
+#: others' [s], unless the graph shows a node of its name earlier: after the stack's own
+#: topics had their start to be discovered.
 ANNOUNCE_AFTER_S = 1.0
 #: How long after its start a node looks at the graph for an unannounced node of its
-#: name [s], and how often.
+#: name [s], and how often (also how soon it sees a rival of its name before it announces).
 GRAPH_CHECK_S = 2.0
-GRAPH_CHECK_PERIOD_S = 0.25
+GRAPH_CHECK_PERIOD_S = 0.05
+#: The variable that moves the host's name locks (default: the temporary directory's
+#: ``lower_body_node_names``, one directory per ROS domain).
+LOCK_DIR_ENV = 'LOWER_BODY_NAME_LOCK_DIR'
 #: How often a node in conflict reports it on /diagnostics and re-reads the graph [s].
 CONFLICT_PERIOD_S = 0.5
 #: The exit code of a node that refused to start because its name was taken.
@@ -111,6 +128,55 @@ def judge(own: Claim, other: Claim, together_ns: int) -> Verdict:
     if abs(dt) <= together_ns:
         return Verdict.TOGETHER
     return Verdict.KEEP if dt > 0 else Verdict.REFUSE
+
+
+class HostNameLock:
+    """The host-wide lock of one node name on one ROS domain: a file holding the claim of
+    the node that has it, locked with ``flock`` (per open file, so two nodes of one name in
+    one process exclude each other too; released by the kernel when the process ends).
+    "Host" is the network namespace: nodes in two namespaces are on two hosts for DDS.
+
+    :meth:`take` returns None once the lock is ours, else the holder's claim (an unreadable
+    one as a claim of unknown start). A directory that cannot be written leaves the name
+    unlocked (:attr:`path` None): the claims on the topic still decide.
+    """
+
+    def __init__(self, domain_id: int, node: str, directory: str | None = None):
+        root = directory or os.environ.get(LOCK_DIR_ENV) or os.path.join(
+            tempfile.gettempdir(), 'lower_body_node_names')
+        self.path: str | None = os.path.join(root, f'domain_{domain_id}', _network_namespace(),
+                                             node.strip('/').replace('/', '%') + '.lock')
+        self._fd: int | None = None
+
+    def take(self, own: Claim) -> Claim | None:
+        try:
+            os.makedirs(os.path.dirname(self.path), mode=0o777, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            self.path = None
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = Claim.decode(os.read(fd, 4096).decode(errors='replace'))
+            os.close(fd)
+            return holder or Claim(own.node, 0, '', 0, 'this host')
+        os.ftruncate(fd, 0)
+        os.write(fd, own.encode().encode())
+        self._fd = fd
+        return None
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the last descriptor releases the lock
+            self._fd = None
+
+
+def _network_namespace() -> str:
+    try:
+        return f'netns_{os.stat("/proc/self/ns/net").st_ino}'
+    except OSError:
+        return 'netns'
 
 
 class NameGraph(Protocol):
@@ -186,9 +252,10 @@ class RosNameGraph:
 class DuplicateGuard:
     """Announces ``node``'s start (``start_ns``, wall clock) and acts on what the claims
     say; ``prog`` names the process in its messages. ``exit_code`` is :data:`EXIT_CODE`
-    once the node refused to start (and its context is shut down), else 0."""
+    once the node refused to start (and its context is shut down), else 0. ``host_lock``
+    False leaves out the host's name lock (a test's stand-in for nodes on two hosts)."""
 
-    def __init__(self, prog: str, node, start_ns: int):
+    def __init__(self, prog: str, node, start_ns: int, host_lock: bool = True):
         self.prog, self.node = prog, node
         self.claims = Claims(Claim.new(node.get_fully_qualified_name(), start_ns),
                              round(TOGETHER_S * 1e9))
@@ -200,6 +267,12 @@ class DuplicateGuard:
         self._started_s = time.monotonic()
         self._conflict_timer = None
         self._pub = None
+        self.lock = HostNameLock(node.context.get_domain_id(), self.own.node) if host_lock \
+            else None
+        holder = self.lock.take(self.own) if self.lock is not None else None
+        if holder is not None:
+            self._refuse(holder)
+            return
         # The claims' endpoints a moment after the start: the stack's own topics are
         # discovered first (their matching is what a lockstep start waits for).
         self._announce_timer = node.create_timer(ANNOUNCE_AFTER_S, self._announce,
@@ -207,8 +280,15 @@ class DuplicateGuard:
         self._graph_timer = node.create_timer(GRAPH_CHECK_PERIOD_S, self._check_graph,
                                               clock=self._steady)
 
+    def close(self) -> None:
+        """Release the host's lock of the name (a process's end releases it too)."""
+        if self.lock is not None:
+            self.lock.release()
+
     def _announce(self) -> None:
         self._announce_timer.cancel()
+        if self._pub is not None or self.exit_code:
+            return
         self._pub = self.node.create_publisher(String, CLAIMS_TOPIC, qos.NAME_CLAIM_WRITER)
         self._pub.publish(String(data=self.claims.own.encode()))
         self.node.create_subscription(String, CLAIMS_TOPIC, self._on_claim,
@@ -239,16 +319,24 @@ class DuplicateGuard:
             self._on_conflicts_changed()
 
     def _refuse(self, older: Claim) -> None:
-        earlier_s = (self.own.start_ns - older.start_ns) * 1e-9
+        since = (f', started {(self.own.start_ns - older.start_ns) * 1e-9:.1f} s earlier'
+                 if older.start_ns else '')
         print(f'{self.prog}: another node named {self.own.node} is already running '
-              f'({older.where()}, started {earlier_s:.1f} s earlier): this one refuses to '
-              f'start (exit code {EXIT_CODE})', file=sys.stderr, flush=True)
+              f'({older.where()}{since}): this one refuses to start (exit code {EXIT_CODE}; '
+              f'{time.monotonic() - self._started_s:.2f} s after it was built)',
+              file=sys.stderr, flush=True)
         self.exit_code = EXIT_CODE
         self.node.context.try_shutdown()
 
     def _check_graph(self) -> None:
-        """After GRAPH_CHECK_S: a node of our name in the graph that announced nothing."""
+        """Before the announcement: a node of our name in the graph makes it now. After
+        GRAPH_CHECK_S: a node of our name in the graph that announced nothing."""
+        if self.exit_code:
+            self._graph_timer.cancel()
+            return
         if time.monotonic() - self._started_s < GRAPH_CHECK_S:
+            if self._pub is None and self.graph.nodes_named(self.own.node) > 1:
+                self._announce()
             return
         self._graph_timer.cancel()
         unannounced = self.claims.unannounced(self.graph)

@@ -186,6 +186,9 @@ def run_node(prog: str, factory, args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 0
     guard = DuplicateGuard(prog, node, start_ns)
+    if guard.exit_code:  # refused at once (the host's lock of its name is held)
+        _clean_up((node,), TEARDOWN_DEADLINE_S, (guard,))
+        return guard.exit_code
     return spin_until_shutdown(node, teardown_deadline_s=TEARDOWN_DEADLINE_S, also=(guard,))
 
 

@@ -1,7 +1,10 @@
 """One node per name (lower_body_runtime.duplicates): the rule, on claims and a fake graph."""
 from __future__ import annotations
 
-from lower_body_runtime.duplicates import TOGETHER_S, Claim, Claims, Verdict, judge
+import subprocess
+import sys
+
+from lower_body_runtime.duplicates import TOGETHER_S, Claim, Claims, HostNameLock, Verdict, judge
 
 S = 1_000_000_000
 TOGETHER_NS = round(TOGETHER_S * S)
@@ -83,3 +86,41 @@ def test_a_claim_survives_its_wire_format_and_anything_else_is_no_claim():
     assert Claim.decode(c.encode()) == c and c.pid > 0 and len(c.id) == 32
     assert Claim.decode('not json') is None and Claim.decode('{"node": "/x"}') is None
     assert Claim.decode('[1, 2]') is None
+
+
+def test_the_host_lock_of_a_name_is_held_until_released_and_names_its_holder(tmp_path):
+    first, second = claim('/master', 1.0, 'a'), claim('/master', 5.0, 'b')
+    held = HostNameLock(7, '/master', str(tmp_path))
+    assert held.take(first) is None
+    assert HostNameLock(7, '/master', str(tmp_path)).take(second) == first
+    assert HostNameLock(8, '/master', str(tmp_path)).take(second) is None  # another domain
+    assert HostNameLock(7, '/ns/master', str(tmp_path)).take(second) is None  # another name
+    held.release()
+    assert HostNameLock(7, '/master', str(tmp_path)).take(second) is None
+
+
+def test_a_killed_holder_leaves_its_name_free(tmp_path):
+    holder = subprocess.Popen(
+        [sys.executable, '-c', 'import sys, time\n'
+         'from lower_body_runtime.duplicates import Claim, HostNameLock\n'
+         f'lock = HostNameLock(7, "/sim", {str(tmp_path)!r})\n'
+         'assert lock.take(Claim("/sim", 1, "a", 1, "h")) is None\n'
+         'print("held", flush=True)\n'
+         'time.sleep(600)\n'], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        assert HostNameLock(7, '/sim', str(tmp_path)).take(claim('/sim', 2.0, 'b')) is not None
+        holder.kill()
+        holder.wait(timeout=60)
+        assert HostNameLock(7, '/sim', str(tmp_path)).take(claim('/sim', 3.0, 'c')) is None
+    finally:
+        holder.kill()
+        holder.wait(timeout=60)
+
+
+def test_an_unwritable_lock_directory_leaves_the_name_to_the_claims(tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('')  # a file where the directory would be
+    lock = HostNameLock(7, '/master', str(blocker))
+    assert lock.take(claim('/master', 1.0, 'a')) is None
+    assert lock.path is None

@@ -15,7 +15,6 @@ import contextlib
 import dataclasses
 import os
 import tempfile
-import time
 from pathlib import Path
 
 from lower_body_bringup.inprocess import run_inprocess
@@ -23,7 +22,7 @@ from lower_body_bringup.launcher import enclave
 from lower_body_bringup.stack import StackSpec
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import LowerBodyError
-from lower_body_runtime.duplicates import CLAIMS_TOPIC, DuplicateGuard
+from lower_body_runtime.duplicates import CLAIMS_TOPIC
 from lower_body_tools.security.policy import NodeAccess
 from rclpy.clock import Clock, ClockType
 
@@ -94,11 +93,9 @@ def stack_access(spec: StackSpec, timeout_s: float = READ_TIMEOUT_S) -> list[Nod
         specs = run.nodes()
         recorder = next((ns.name for ns in specs if ns.role == 'recorder'), None)
         result: dict[str, list[NodeAccess]] = {}
-        keep = []  # the guards and the poll timer, alive while the nodes spin
+        keep = []  # the poll timer, alive while the nodes spin
 
         def started(context, nodes) -> None:
-            start_ns = time.time_ns()
-            keep.extend(DuplicateGuard(ns.name, nodes[ns.name], start_ns) for ns in specs)
             graph_node = nodes[specs[0].name]
 
             def poll() -> None:  # in the executor: between callbacks, never inside one
