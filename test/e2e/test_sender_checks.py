@@ -8,17 +8,20 @@ topic, set-points 1 rad away to the hip pitch's slave, and joint states 1 rad of
 held, and the sim, the two slaves and the master name the intruder's writers on
 /diagnostics. Both paths: compiled (the checks in C, in the receive thread) and
 LOWER_BODY_ACCELERATION=python (the executor's ctypes take; in lockstep, where a loaded
-host's missed deadlines move no joint). The figures (excursions, detection times) are
-printed (pytest -s).
+host's missed deadlines move no joint). Then (lockstep, compiled) a second knee slave and a
+second master, started as node processes under the stack's names, refuse to start, and
+still no joint moves. The figures (excursions, detection times) are printed (pytest -s).
 """
 from __future__ import annotations
 
 import re
+import subprocess
 import time
 
 import pytest
-from lower_body_bringup.launcher import Launcher, LogLines
+from lower_body_bringup.launcher import Launcher, LogLines, command
 from lower_body_bringup.stack import StackSpec
+from lower_body_runtime.duplicates import EXIT_CODE
 
 from ..support.intruder import Intruder
 
@@ -89,6 +92,26 @@ def test_a_foreign_writer_moves_no_joint_and_is_named_on_diagnostics(
             assert intruder.status[name]['_level'] == '2', (name, intruder.status[name])
         assert 'intruder' in intruder.status['lower_body_sim']['foreign_writers']
         assert launcher.children and all(c.process.poll() is None for c in launcher.children)
+        if (clock_mode, acceleration) == ('lockstep', 'compiled'):
+            duplicates_refused(launcher, intruder)
     finally:
         intruder.close()
         launcher.stop()
+
+
+def duplicates_refused(launcher: Launcher, intruder: Intruder) -> None:
+    """A second knee slave and a second master beside the running stack: each refuses to
+    start (exit code 3, naming the node that holds its name), and no joint moves."""
+    since = time.monotonic()
+    for spec, args in (
+            (next(c.spec for c in launcher.children if c.spec.parameters.get('joint') == KNEE),
+             ['-p', f'joint:={KNEE}']),
+            (next(c.spec for c in launcher.children if c.spec.role == 'master'), [])):
+        second = subprocess.run(command(spec, []) + args, capture_output=True, text=True,
+                                timeout=120)
+        assert second.returncode == EXIT_CODE, second.stderr[-2000:]
+        assert f'another node named /{spec.name} is already running' in second.stderr
+        print(f'\nsecond {spec.name}: ' + second.stderr.strip().splitlines()[-1])
+    excursion = intruder.excursion_deg(since)
+    assert max(excursion.values()) < 0.1, excursion
+    assert all(c.process.poll() is None for c in launcher.children)

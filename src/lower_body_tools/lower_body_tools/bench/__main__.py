@@ -378,15 +378,20 @@ def tables(res: dict) -> str:
         if 'flood_ab' in res:
             out += ['', '### Sender checks under a foreign 10 kHz effort flood (N5-ppd, '
                     'alternating runs)', '',
-                    '| clock | foreign writer | steps/s | deadline-miss rate | sim CPU % |',
-                    '|---|---|---|---|---|']
+                    '| clock | foreign writer | steps/s | deadline-miss rate | sim CPU % | '
+                    'sim CPU per step [µs] |', '|---|---|---|---|---|---|']
             for clock, ab in res['flood_ab'].items():
                 for name in ('none', 'foreign 10 kHz, unread', 'foreign 10 kHz'):
                     v = ab[name]
                     cpu = v.get('cpu_percent', {}).get('lower_body_sim')
+                    rate = v['steps_per_s']['median']
                     cells = (f"{_ms(v['steps_per_s'])} | {_ms(v['deadline_miss_rate'])} | "
-                             f"{cpu['median']:.0f}" if cpu else '– | – | –')
+                             f"{cpu['median']:.0f} | {cpu['median'] * 1e4 / rate:.0f}"
+                             if cpu and rate else '– | – | – | –')
                     out.append(f'| {clock} | {name} | {cells} |')
+            out.append('\nThe flooder is a process of its own on the same cores (about 40 % '
+                       'of one at 10 kHz), so steps/s carry its CPU; the sim\'s CPU per '
+                       'step is what receiving and dropping the samples costs.')
         out += ['', '### Real-time mode (wall-clock sim; N = 5, ppd)', '',
                 '| rate | deadline-miss rate | sensor→command latency p50 / p99 / max [µs] |',
                 '|---|---|---|']

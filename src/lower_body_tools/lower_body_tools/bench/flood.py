@@ -25,8 +25,10 @@ def start(hz: int, joint: str = 'right_knee_pitch') -> subprocess.Popen:
 
 def main(argv: list[str] | None = None) -> int:
     import rclpy
+    from lower_body_msgs_py.cdr import header_stamp_ns_from_cdr
     from lower_body_runtime import qos
     from rclpy.executors import ExternalShutdownException
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     parser = argparse.ArgumentParser(description=__doc__)
@@ -38,19 +40,26 @@ def main(argv: list[str] | None = None) -> int:
     pub = node.create_publisher(JointState, topics.effort_command(args.joint), qos.CONTROL)
     newest = [0]
 
-    def on_states(msg: JointState) -> None:
-        newest[0] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    def on_states(raw: bytes) -> None:  # the stamp alone, read from the bytes
+        newest[0] = header_stamp_ns_from_cdr(raw)
 
-    node.create_subscription(JointState, topics.JOINT_STATES, on_states, qos.LOOP_READER)
+    node.create_subscription(JointState, topics.JOINT_STATES, on_states, qos.LOOP_READER,
+                             raw=True)
+    # Published as bytes, serialized once per new stamp: the flood's own CPU kept small, so
+    # that the bench sees the receiving side's cost rather than the flooder's.
     msg = JointState(name=[args.joint], effort=[1e6])
+    stamped, wire = -1, b''
     period, due = 1.0 / args.hz, time.monotonic()
     try:
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(newest[0], 1_000_000_000)
+            if newest[0] != stamped:
+                stamped = newest[0]
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamped, 1_000_000_000)
+                wire = serialize_message(msg)
             now = time.monotonic()
             while due <= now:
-                pub.publish(msg)
+                pub.publish(wire)
                 due += period
             time.sleep(max(0.0, due - time.monotonic()))
     except (KeyboardInterrupt, ExternalShutdownException):
