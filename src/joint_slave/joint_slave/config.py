@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 from lower_body_control.servo import ServoConfig, servo_config
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.joints import PAPER, ROBOTS, robot_named
 from lower_body_runtime import params, qos
 from rclpy.node import Node
 
@@ -30,9 +30,13 @@ def declare_and_load(node: Node) -> SlaveSettings:
     """Declare every slave parameter and build the validated settings."""
     joint = params.text(node, 'joint', '', 'Joint this slave servos, e.g. right_knee_pitch.',
                         required=True)
-    if joint not in ALL_JOINTS:
+    robot = robot_named(params.choice(
+        node, 'robot', PAPER.name, tuple(ROBOTS),
+        'The robot description: paper (five joints a leg, the default) or ankle_roll (an '
+        'ankle roll joint after each ankle pitch, twelve joints).'))
+    if joint not in robot.all_joints:
         raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}', 'joint',
-                          f'one of {list(ALL_JOINTS)}', joint)
+                          f'one of {list(robot.all_joints)}', joint)
     mode = params.choice(node, 'mode', 'ppd', MODES,
                          'Control law: ppd (independent joint) or ctc (with the feed-forward '
                          'share of the master computed-torque model).')
@@ -66,7 +70,7 @@ def declare_and_load(node: Node) -> SlaveSettings:
     if brake < hold:
         raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}',
                           'brake_timeout_s', f'>= hold_timeout_s ({hold})', brake)
-    servo = servo_config(joint, mode, omega_n, zeta, hold_timeout_s=hold,
+    servo = servo_config(joint, mode, omega_n, zeta, robot=robot, hold_timeout_s=hold,
                          brake_timeout_s=brake, position_margin_rad=margin)
     return SlaveSettings(servo=servo, mode=mode, clock_mode=clock_mode,
                          lockstep_wait_timeout_s=wait, lease_s=lease, autostart=autostart,

@@ -299,6 +299,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--base', choices=('fixed', 'planarized', 'floating'), default='fixed',
                    help="the sim's base: fixed (in the air), planarized (on the ground, "
                         'the pelvis on a planarizer: x, z, pitch), floating (free)')
+    p.add_argument('--robot', choices=('paper', 'ankle_roll'), default='paper',
+                   help='the robot description: paper (five joints a leg) or ankle_roll '
+                        '(an ankle roll after each ankle pitch: six a leg, 12 slaves)')
     p.add_argument('--paper-start', action='store_true',
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
     p.add_argument('--duration', type=float, default=5.0,
@@ -377,7 +380,7 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
                      paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
                      foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority,
-                     base=a.base, link_compensation=a.link_compensation)
+                     base=a.base, link_compensation=a.link_compensation, robot=a.robot)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,7 +13,7 @@ from typing import Any
 from lower_body_control.gait import start_posture
 from lower_body_control.trajectory import paper_experiment
 from lower_body_msgs_py import topics
-from lower_body_msgs_py.joints import ALL_JOINTS, joints_for
+from lower_body_msgs_py.joints import PAPER, ROBOTS, robot_named
 from lower_body_msgs_py.rates import SIM_DT_S, TASK_RATE_HZ
 
 #: Tasks whose duration_s is the walk's duration (ramps included).
@@ -41,7 +41,8 @@ class NodeSpec:
 class StackSpec:
     """A run: the driven legs, the control mode, clock mode and task (``duration_s``: the
     paper trajectory's or the walk's duration), the sim's base (``fixed``: in the air, as
-    always; ``planarized`` or ``floating``: on the ground, docs/walking.md)."""
+    always; ``planarized`` or ``floating``: on the ground, docs/walking.md), the robot
+    (``paper``: five joints a leg, as always; ``ankle_roll``: six, the W2 walk)."""
 
     legs: str = 'right'
     mode: str = 'ppd'
@@ -72,10 +73,14 @@ class StackSpec:
     #: The master's ``link_compensation``: 'none' (set-points carry q_d) or 'sag' (the motor
     #: reference q_d + g(q_d)/k that puts an elastic joint's link on q_d).
     link_compensation: str = 'none'
+    #: The robot description (lower_body_msgs_py.joints.ROBOTS); 'paper' adds no parameter.
+    robot: str = PAPER.name
     #: role -> parameter overrides; 'slave:<joint>' overrides one slave's (after 'slave').
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.robot not in ROBOTS:
+            raise ValueError(f'robot must be one of {tuple(ROBOTS)}, got {self.robot!r}')
         if self.base not in BASES:
             raise ValueError(f'base must be one of {BASES}, got {self.base!r}')
         if self.task in GROUND_TASKS and (self.base == 'fixed' or self.legs != 'both'):
@@ -86,7 +91,7 @@ class StackSpec:
     @property
     def joints(self) -> tuple[str, ...]:
         """The driven joints."""
-        return joints_for(self.legs)
+        return robot_named(self.robot).joints_for(self.legs)
 
     @property
     def flexible_links(self) -> bool:
@@ -98,19 +103,20 @@ class StackSpec:
         """Where the sim starts: at the task's first desired posture, or at 0
         (``paper_start``: the paper's scenario of joints at 0 while the trajectory starts
         elsewhere)."""
-        q0 = [0.0] * len(ALL_JOINTS)
+        robot = robot_named(self.robot)
+        q0 = [0.0] * len(robot.all_joints)
         if self.task in GAIT_TASKS:  # a walk starts (and ends) standing
             for joint, value in zip(self.joints, start_posture(self.joints)):
-                q0[ALL_JOINTS.index(joint)] = value
+                q0[robot.index(joint)] = value
         if self.task in GROUND_TASKS:  # standing, the CoM over the soles
             from lower_body_control.ground_walk import GroundWalkParams
             from lower_body_control.ground_walk import start_posture as ground_start
 
-            q0 = [float(v) for v in ground_start(GroundWalkParams())]
+            q0 = [float(v) for v in ground_start(GroundWalkParams(robot=self.robot))]
         if self.task == 'paper' and not self.paper_start:
             start = paper_experiment(joints=self.joints, duration_s=self.duration_s).sample(0.0)[0]
             for joint, value in zip(self.joints, start):
-                q0[ALL_JOINTS.index(joint)] = float(value)
+                q0[robot.index(joint)] = float(value)
         return q0
 
     def run_info(self) -> dict[str, Any]:
@@ -119,7 +125,8 @@ class StackSpec:
                 'clock_mode': self.clock_mode, 'task': self.task,
                 'paper_start': self.paper_start, 'duration_s': self.duration_s,
                 'link_compensation': self.link_compensation,
-                **({'base': self.base} if self.base != 'fixed' else {})}
+                **({'base': self.base} if self.base != 'fixed' else {}),
+                **({'robot': self.robot} if self.robot != PAPER.name else {})}
 
     def task_state_period_steps(self) -> int:
         """Sim steps per master task period if the master reads the task-rate feed (0: it
@@ -143,12 +150,13 @@ class StackSpec:
         common = {'use_sim_time': lockstep}
         loop = {'realtime_priority': self.realtime_priority} if self.realtime_priority else {}
         feed = self.task_state_period_steps()
+        robot = {'robot': self.robot} if self.robot != PAPER.name else {}  # paper: as before
         specs = [NodeSpec('sim', 'lower_body_sim', 'lower_body_sim.node', {
             'joints': joints, 'clock_mode': self.clock_mode,
             'initial_positions': self.initial_positions(),
             'wait_for_subscribers': n_subscribers, 'task_state_period_steps': feed, **loop,
             **({'base': self.base} if self.base != 'fixed' else {}),  # fixed: as before
-            **self.extra.get('sim', {})})]
+            **robot, **self.extra.get('sim', {})})]
         specs.append(NodeSpec('master', 'master', 'lower_body_master.node', {
             'joints': joints, 'mode': self.mode, 'clock_mode': self.clock_mode,
             'task': self.task, 'duration_s': self.duration_s, 'settle_s': self.settle_s,
@@ -158,11 +166,11 @@ class StackSpec:
             **({'base': self.base} if self.base != 'fixed' else {}),
             **({'link_compensation': self.link_compensation}  # none: as before
                if self.link_compensation != 'none' else {}),
-            **self.extra.get('master', {})}))
+            **robot, **self.extra.get('master', {})}))
         for j in joints:
             specs.append(NodeSpec('slave', f'{j}_slave', 'joint_slave.node', {
                 'joint': j, 'mode': self.mode, 'clock_mode': self.clock_mode,
-                **loop, **self.extra.get('slave', {}),
+                **loop, **robot, **self.extra.get('slave', {}),
                 **self.extra.get(f'slave:{j}', {})}))  # one slave's own overrides
         if self.record:
             specs.append(NodeSpec('recorder', 'recorder', 'lower_body_bringup.recorder',

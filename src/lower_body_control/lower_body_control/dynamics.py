@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from lower_body_description.robot_model import import_pinocchio
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
+from lower_body_msgs_py.joints import PAPER, Robot
 
 ArrayLike = Sequence[float] | np.ndarray
 
@@ -80,15 +81,16 @@ class RigidBodyDynamics:
 
     @classmethod
     def from_urdf(cls, path: str | Path | None = None,
-                  armature: Mapping[str, float] | None = None) -> RigidBodyDynamics:
-        """Load a URDF; ``None`` is the robot's own (via ``robot_model.build_pinocchio_model``).
+                  armature: Mapping[str, float] | None = None,
+                  robot: Robot = PAPER) -> RigidBodyDynamics:
+        """Load a URDF; ``None`` is ``robot``'s own (``robot_model.build_pinocchio_model``).
 
         ``armature`` maps joint names to reflected rotor inertias η² I_a [kg·m²].
         :raises ConfigError: the file does not load, a joint name is unknown, bad values.
         """
         if path is None:
             from lower_body_description.robot_model import build_pinocchio_model
-            model, data = build_pinocchio_model(None, armature)
+            model, data = build_pinocchio_model(None, armature, robot=robot)
             return cls(model, data)
         pin = import_pinocchio()
         try:

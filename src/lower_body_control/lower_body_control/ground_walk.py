@@ -1,5 +1,6 @@
-"""The walk on the ground as a planner task: the walking pattern turned into the ten joints'
-(q, q̇, q̈) by the legs' inverse kinematics (docs/walking.md).
+"""The walk on the ground as a planner task: the walking pattern turned into the joints'
+(q, q̇, q̈) by the legs' inverse kinematics (docs/walking.md), for the paper's robot (ten
+joints, W1 on the planarizer) or the ``ankle_roll`` one (twelve, W2 free in 3-D).
 
 **Timing** from the gait's: one step every half gait period (the CPG's 0.8 s gives 0.4 s
 per step), the feet in anti-phase (:mod:`.walking.footsteps`).
@@ -37,7 +38,7 @@ from typing import Sequence
 import numpy as np
 from lower_body_control.gait import smoothstep5
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS, LEGS
+from lower_body_msgs_py.joints import LEGS, ROBOTS, robot_named
 
 #: The CoM is solved to this [m] at every sample (the IK's own tolerance is 1e-9 m).
 COM_TOLERANCE_M = 1e-7
@@ -50,7 +51,9 @@ class GroundWalkParams:
     feet side by side; ``lateral``: the CoM sways over the stance foot (free 3-D walking) or
     stays on the midline (the planarizer); ``dt_s``: the pattern's grid (the master's task
     period); ``settle_s``: how long the pattern runs on after the closing step (the CoM
-    comes to rest)."""
+    comes to rest); ``robot``: the robot's name (``lower_body_msgs_py.joints.ROBOTS``);
+    ``turn_rad``: a change of heading spread over ``turn_steps`` steps from step
+    ``turn_first_step`` on (0 steps: over the whole walk; the hip yaws turn the legs)."""
 
     gait_period_s: float = 0.8
     n_steps: int = 20
@@ -61,10 +64,15 @@ class GroundWalkParams:
     start_hold_s: float = 1.0
     settle_s: float = 0.5
     dt_s: float = 0.005
+    robot: str = 'paper'
+    turn_rad: float = 0.0
+    turn_first_step: int = 1
+    turn_steps: int = 0
 
     def __post_init__(self) -> None:
         numbers = (self.gait_period_s, self.step_length_m, self.double_support_fraction,
-                   self.clearance_m, self.start_hold_s, self.settle_s, self.dt_s)
+                   self.clearance_m, self.start_hold_s, self.settle_s, self.dt_s,
+                   self.turn_rad)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
             raise InvalidInputError(f'bad ground-walk parameters: every number must be '
                                     f'finite, got {self}')
@@ -84,6 +92,11 @@ class GroundWalkParams:
              f'start_hold_s >= 0.5 s: the preview starts the CoM before the ZMP '
              f'(got {self.start_hold_s})'),
             (self.settle_s >= 0.0, f'settle_s >= 0 s (got {self.settle_s})'),
+            (self.robot in ROBOTS, f'robot one of {tuple(ROBOTS)} (got {self.robot!r})'),
+            (abs(self.turn_rad) <= math.pi, f'|turn_rad| <= pi (got {self.turn_rad})'),
+            (isinstance(self.turn_first_step, int) and self.turn_first_step >= 1
+             and isinstance(self.turn_steps, int) and self.turn_steps >= 0,
+             'turn_first_step >= 1 and turn_steps >= 0, integers'),
         ]
         bad = [why for ok, why in checks if not ok]
         if bad:
@@ -97,8 +110,8 @@ class GroundWalkParams:
 
 @dataclass(frozen=True)
 class WalkTable:
-    """The solved walk on the pattern's grid ``t_s`` (n,): the ten joints' ``q``, ``v``,
-    ``a`` (n, 10) [rad, rad/s, rad/s²] (:data:`ALL_JOINTS` order), the pelvis origin
+    """The solved walk on the pattern's grid ``t_s`` (n,): the joints' ``q``, ``v``, ``a``
+    (n, joints) [rad, rad/s, rad/s²] (the robot's ``all_joints`` order), the pelvis origin
     ``pelvis_m`` (n, 3) in the pattern's world, its velocity and acceleration (central
     differences), and the pattern itself."""
 
@@ -118,12 +131,15 @@ def _pattern(params: GroundWalkParams):
     from lower_body_control.walking.standing import standing_geometry
     from lower_body_control.walking.zmp_preview import PreviewController, PreviewParams
 
-    geometry = standing_geometry()
+    robot = robot_named(params.robot)
+    geometry = standing_geometry(robot=robot)
     steps = FootstepParams(step_length_m=params.step_length_m,
                            step_width_m=geometry.hip_spacing_m,
                            step_period_s=params.step_period_s,
                            double_support_fraction=params.double_support_fraction,
-                           n_steps=params.n_steps, start_hold_s=params.start_hold_s)
+                           n_steps=params.n_steps, start_hold_s=params.start_hold_s,
+                           turn_rad=params.turn_rad, turn_first_step=params.turn_first_step,
+                           turn_steps=params.turn_steps)
     # the soles start where the standing posture has them, the pelvis near x = 0
     sole_x = float(geometry.sole_in_pelvis_m['right'][0])
     plan = plan_footsteps(steps, start_x_m=sole_x)
@@ -153,15 +169,17 @@ def _solve(ik, pattern, t_s: float, q: np.ndarray, guess: np.ndarray):
 
 
 def start_posture(params: GroundWalkParams) -> np.ndarray:
-    """The ten angles [rad] the walk starts from (its first sample; the sim's initial
-    posture): the standing posture with the CoM over the soles' midpoint. Cheap: one IK."""
+    """The angles [rad] the walk starts from (its first sample; the sim's initial posture):
+    the standing posture with the CoM over the soles' midpoint. Cheap: one IK."""
     from lower_body_control.walking.leg_ik import LegIk
     from lower_body_control.walking.standing import standing_posture
 
+    robot = robot_named(params.robot)
     pattern, geometry = _pattern(params)
-    ik = LegIk()
+    ik = LegIk(robot=robot)
     com0 = pattern.sample(0.0).com
-    _, q = _solve(ik, pattern, 0.0, standing_posture(), com0 - geometry.com_in_pelvis_m)
+    _, q = _solve(ik, pattern, 0.0, standing_posture(robot=robot),
+                  com0 - geometry.com_in_pelvis_m)
     return q
 
 
@@ -174,20 +192,21 @@ def walk_table(params: GroundWalkParams) -> WalkTable:
     from lower_body_control.walking.standing import standing_posture
     from lower_body_description.limits import load_joint_limits
 
+    robot = robot_named(params.robot)
     pattern, geometry = _pattern(params)
-    ik = LegIk()
+    ik = LegIk(robot=robot)
     t = pattern.t_s
-    q_all = np.empty((len(t), len(ALL_JOINTS)))
+    q_all = np.empty((len(t), len(robot.all_joints)))
     pelvis = np.empty((len(t), 3))
-    q = standing_posture()
+    q = standing_posture(robot=robot)
     guess = pattern.sample(0.0).com - geometry.com_in_pelvis_m
     for k, t_k in enumerate(t):
         guess, q = _solve(ik, pattern, float(t_k), q, guess)
         q_all[k], pelvis[k] = q, guess
     v, a = _differences(q_all, params.dt_s)
     pelvis_v, pelvis_a = _differences(pelvis, params.dt_s)
-    limits = load_joint_limits()
-    for j, name in enumerate(ALL_JOINTS):
+    limits = load_joint_limits(robot=robot)
+    for j, name in enumerate(robot.all_joints):
         peak = float(np.abs(v[:, j]).max())
         if peak > limits[name].velocity_rad_s:
             raise InvalidInputError(f'the walk needs {peak:.2f} rad/s at {name}, above its '
@@ -238,17 +257,18 @@ class ClockShift:
 
 
 class GroundWalkTask:
-    """The walk of :class:`GroundWalkParams` for the driven ``joints`` (both legs: all ten;
-    planner Task protocol: ``end_time``, ``sample``). Building it solves the IK of the
-    whole walk (:func:`walk_table`, cached)."""
+    """The walk of :class:`GroundWalkParams` for the driven ``joints`` (both legs: every joint
+    of the robot; planner Task protocol: ``end_time``, ``sample``). Building it solves the
+    IK of the whole walk (:func:`walk_table`, cached)."""
 
     def __init__(self, joints: Sequence[str], params: GroundWalkParams | None = None):
         self.params = params or GroundWalkParams()
+        self.robot = robot = robot_named(self.params.robot)
         self.joints = tuple(joints)
-        if sorted(self.joints) != sorted(ALL_JOINTS):
-            raise InvalidInputError(f'the ground walk drives both legs, all of {ALL_JOINTS}; '
-                                    f'got {list(self.joints)}')
-        self._cols = np.array([ALL_JOINTS.index(j) for j in self.joints])
+        if sorted(self.joints) != sorted(robot.all_joints):
+            raise InvalidInputError(f'the ground walk drives both legs, all of '
+                                    f'{robot.all_joints}; got {list(self.joints)}')
+        self._cols = np.array([robot.index(j) for j in self.joints])
         self.table = walk_table(self.params)
         self.pattern = self.table.pattern
         self.shifts: list[ClockShift] = []
@@ -297,7 +317,7 @@ class GroundWalkTask:
     # --- sampling ----------------------------------------------------------------------------
 
     def sample_all(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Desired (q, q̇, q̈) of all ten joints at task time ``t_s``."""
+        """Desired (q, q̇, q̈) of every joint at task time ``t_s``."""
         d, dd, ddd = self.delay(t_s)
         q, v, a = self._at(t_s - d)
         if np.any(self.com_offset != 0.0):
@@ -313,7 +333,7 @@ class GroundWalkTask:
 
         pin = import_pinocchio()
         if self._ik is None:
-            self._ik = LegIk()
+            self._ik = LegIk(robot=self.robot)
         tab = self.table
         k = min(max(int(round(tau / self.params.dt_s)), 0), len(tab.t_s) - 1)
         guess_q = q_table if self._last is None else self._last

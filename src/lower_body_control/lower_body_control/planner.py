@@ -34,7 +34,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 from lower_body_control.servo import servo_config
-from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.joints import PAPER, Robot
 from lower_body_msgs_py.values import Setpoint
 
 
@@ -69,9 +69,9 @@ class ServoModel:
 
     @classmethod
     def of_slaves(cls, joints: Sequence[str], mode: str, omega_n: float = 0.0,
-                  zeta: float = 1.0) -> ServoModel:
+                  zeta: float = 1.0, robot: Robot = PAPER) -> ServoModel:
         """The slaves' gains and nominal inertias, from the same design the slaves use."""
-        configs = [servo_config(j, mode, omega_n, zeta) for j in joints]
+        configs = [servo_config(j, mode, omega_n, zeta, robot=robot) for j in joints]
         return cls(kp=np.array([c.gains.kp for c in configs]),
                    kd=np.array([c.gains.kd for c in configs]),
                    nominal_inertia_kg_m2=np.array(
@@ -82,19 +82,21 @@ class Planner:
     """Set-points for the driven joints, task after task.
 
     ``joints`` are the driven joints; ``dynamics`` (a
-    :class:`~lower_body_control.dynamics.RigidBodyDynamics` over :data:`ALL_JOINTS`) is needed
-    for ``mode='ctc'`` only.
+    :class:`~lower_body_control.dynamics.RigidBodyDynamics` over ``robot.all_joints``) is
+    needed for ``mode='ctc'`` only; the measured states carry every joint of ``robot``.
     """
 
     def __init__(self, joints: Sequence[str], mode: str, task_period_ns: int,
-                 servo: ServoModel | None = None, dynamics=None, compensation=None):
+                 servo: ServoModel | None = None, dynamics=None, compensation=None,
+                 robot: Robot = PAPER):
         if mode == 'ctc' and (servo is None or dynamics is None):
             raise ValueError('ctc mode needs the servo model and the rigid-body dynamics')
         if mode == 'ctc' and compensation is not None:
             raise ValueError('the link compensation is for ppd: ctc\'s rigid-body law '
                              'assumes stiff joints')
         self.joints = tuple(joints)
-        self.index = np.array([ALL_JOINTS.index(j) for j in self.joints])
+        self.robot = robot
+        self.index = np.array([robot.index(j) for j in self.joints])
         self.mode = mode
         self.period_ns = task_period_ns
         self.servo = servo
@@ -175,7 +177,7 @@ class Planner:
     def _feedforward(self, q_all, v_all, q_d, v_d, a_d) -> np.ndarray:
         """τ_ff,i = (M u)_i − m_i u_i + H_i + G_i at the measured state (driven joints)."""
         s, idx = self.servo, self.index
-        u_all = np.zeros(len(ALL_JOINTS))
+        u_all = np.zeros(len(self.robot.all_joints))
         u_all[idx] = a_d + s.kd * (v_d - v_all[idx]) + s.kp * (q_d - q_all[idx])
         tau = self.dynamics.inverse_dynamics(q_all, v_all, u_all)   # M u + H + G
         return tau[idx] - s.nominal_inertia_kg_m2 * u_all[idx]

@@ -26,6 +26,7 @@ from lower_body_control.gain_design import design_gains
 from lower_body_control.ppd import ServoGains, ppd_torque
 from lower_body_description.actuators import ActuatorParams, load_actuators
 from lower_body_description.limits import JointLimits, load_joint_limits
+from lower_body_msgs_py.joints import PAPER, Robot
 from lower_body_msgs_py.values import EffortCommand, JointReading, ServoState, Setpoint
 
 
@@ -76,14 +77,15 @@ class ServoConfig:
 
 
 def servo_config(joint: str, mode: str = 'ppd', natural_frequency_rad_s: float = 0.0,
-                 damping_ratio: float = 1.0, **overrides) -> ServoConfig:
+                 damping_ratio: float = 1.0, robot: Robot = PAPER,
+                 **overrides) -> ServoConfig:
     """The servo configuration of ``joint`` from the robot description.
 
     ``natural_frequency_rad_s`` = 0 takes the designed ω_n (half the lowest structural
     resonance, Eq. 37); ``damping_ratio`` defaults to critical damping (Eq. 35).
     """
     actuator = load_actuators(joints=[joint])[joint]
-    limits = load_joint_limits()[joint]
+    limits = load_joint_limits(robot=robot)[robot.check_joint(joint)]
     omega_n = natural_frequency_rad_s or design_gains(actuator, zeta=damping_ratio).omega_n
     gains = ServoGains(kp=omega_n ** 2, kd=2.0 * damping_ratio * omega_n)
     return ServoConfig(joint=joint, actuator=actuator, limits=limits, gains=gains,

@@ -36,6 +36,16 @@
 #                 M = foot 0.5075 kg -> ω_o = 319 rad/s
 #     ankle:      foot sole plate 66 x 4 mm: I = 3.52e-10 m⁴, L (ankle to toe) 0.1312 m,
 #                 M = foot 0.5075 kg -> ω_o = 254 rad/s
+#     ankle roll: the shank tube bent sideways (its reaction): I = 6.346e-9 m⁴, L 0.2952 m,
+#                 M = foot + the roll housing 1.1075 kg -> ω_o = 216 rad/s
+#
+# The ankle roll (robot `ankle_roll` only, urdf/lower_body_ankle_roll.urdf; the paper robot
+# ignores these two records): the ankle pitch's drive (EC 45 flat 50 W, CSF ratio 100, 8 A:
+# the same peak link torque, 62.88 N·m), its link inertias from
+# `python -m lower_body_description.inertia_survey --robot ankle_roll`. On that robot the
+# paper's joints keep their records above (the same drives); their survey figures there are
+# larger (the two 0.6-kg roll housings at the ankles: hip pitch M_ii max 0.806 against 0.597,
+# knee 0.153 against 0.100 kg·m²), see docs/walking.md.
 
 actuators:
 
@@ -228,3 +238,41 @@ actuators:
       area_moment_m4: 3.5200e-10
       length_m: 0.1312
       mass_kg: 0.5075
+
+  right_ankle_roll:                      # peak link torque η K_T i_max = 62.880 N·m
+    gear_ratio: 100                       # Harmonic Drive CSF, ratio 100
+    rotor_inertia_kg_m2: 1.35e-05         # EC 45 flat 50 W, line 16
+    rotor_damping_nm_s_rad: 1.36e-05      # K_T · no-load current / no-load speed
+    link_damping_nm_s_rad: 0.1            # estimate (see header)
+    torque_constant_nm_a: 0.0786          # line 12
+    back_emf_v_s_rad: 0.0789              # 60 / (2π · line 13)
+    armature_resistance_ohm: 3.61         # line 10
+    voltage_limit_v: 48.0                 # supply
+    current_limit_a: 8.0                  # driver limit
+    encoder_counts_per_rev: 4096          # 1024 CPT x 4
+    link_inertia_nominal_kg_m2: 0.00055474 # inertia_survey --robot ankle_roll: M_ii(q = 0)
+    link_inertia_max_kg_m2: 0.00055474    # inertia_survey --robot ankle_roll: max M_ii(q)
+    structure:                            # shank tube 22 x 2 mm bent sideways, tip mass = foot + housing
+      youngs_modulus_pa: 70.0e+9          # aluminium
+      area_moment_m4: 6.3460e-09
+      length_m: 0.2952
+      mass_kg: 1.1075
+
+  left_ankle_roll:                       # peak link torque η K_T i_max = 62.880 N·m
+    gear_ratio: 100                       # Harmonic Drive CSF, ratio 100
+    rotor_inertia_kg_m2: 1.35e-05         # EC 45 flat 50 W, line 16
+    rotor_damping_nm_s_rad: 1.36e-05      # K_T · no-load current / no-load speed
+    link_damping_nm_s_rad: 0.1            # estimate (see header)
+    torque_constant_nm_a: 0.0786          # line 12
+    back_emf_v_s_rad: 0.0789              # 60 / (2π · line 13)
+    armature_resistance_ohm: 3.61         # line 10
+    voltage_limit_v: 48.0                 # supply
+    current_limit_a: 8.0                  # driver limit
+    encoder_counts_per_rev: 4096          # 1024 CPT x 4
+    link_inertia_nominal_kg_m2: 0.00055474 # inertia_survey --robot ankle_roll: M_ii(q = 0)
+    link_inertia_max_kg_m2: 0.00055474    # inertia_survey --robot ankle_roll: max M_ii(q)
+    structure:                            # shank tube 22 x 2 mm bent sideways, tip mass = foot + housing
+      youngs_modulus_pa: 70.0e+9          # aluminium
+      area_moment_m4: 6.3460e-09
+      length_m: 0.2952
+      mass_kg: 1.1075

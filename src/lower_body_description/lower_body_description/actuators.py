@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 from lower_body_description.paths import actuators_path
 from lower_body_msgs_py.errors import ConfigError, UnknownJointError
-from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
+from lower_body_msgs_py.joints import ALL_JOINTS, KNOWN_JOINTS, check_known_joint
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,10 +190,10 @@ def load_actuators(path: str | Path | None = None,
     wanted = tuple(joints) if joints is not None else ALL_JOINTS
     for name in (*wanted, *entries):
         try:
-            check_joint(name)
+            check_known_joint(name)
         except UnknownJointError:
             raise ConfigError(source, f'actuators.{name}',
-                              f'a joint name, one of {", ".join(ALL_JOINTS)}') from None
+                              f'a joint name, one of {", ".join(KNOWN_JOINTS)}') from None
     records = {name: _actuator(name, entry, source) for name, entry in entries.items()}
     for name in wanted:
         if name not in records:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
-from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.joints import PAPER, Robot, robot_named
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,15 +41,15 @@ def survey_configurations(lower: np.ndarray, upper: np.ndarray, samples: int,
 
 
 def survey_inertia(urdf: str | Path | None = None, samples: int = 2000,
-                   seed: int = 20240601) -> dict[str, InertiaSurvey]:
+                   seed: int = 20240601, robot: Robot = PAPER) -> dict[str, InertiaSurvey]:
     """M_ii at q = 0 and max M_ii over the joint range, per joint (kg·m², no armature)."""
     pin = import_pinocchio()
-    model, data = build_pinocchio_model(urdf)
+    model, data = build_pinocchio_model(urdf, robot=robot)
     configs = survey_configurations(np.asarray(model.lowerPositionLimit),
                                     np.asarray(model.upperPositionLimit), samples, seed)
     diagonals = np.array([np.diagonal(pin.crba(model, data, q)) for q in configs])
     return {name: InertiaSurvey(float(diagonals[0, i]), float(diagonals[:, i].max()))
-            for i, name in enumerate(ALL_JOINTS)}
+            for i, name in enumerate(robot.all_joints)}
 
 
 def main(args: list[str] | None = None) -> None:
@@ -57,6 +57,7 @@ def main(args: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--urdf', default=None, help='URDF (default: the package one)')
     parser.add_argument('--samples', type=int, default=2000)
+    parser.add_argument('--robot', default='paper', help='paper (default) or ankle_roll')
     opts = parser.parse_args(args)
     from lower_body_description.actuators import load_actuators
     try:
@@ -65,7 +66,8 @@ def main(args: list[str] | None = None) -> None:
         print(f'(actuators.yaml not loaded: {exc})')
         records = {}
     print(f'{"joint":20s} {"nominal":>10s} {"max":>10s}   {"yaml nominal":>12s} {"yaml max":>10s}')
-    for name, s in survey_inertia(opts.urdf, opts.samples).items():
+    for name, s in survey_inertia(opts.urdf, opts.samples,
+                                            robot=robot_named(opts.robot)).items():
         rec = records.get(name)
         held = (f'{rec.link_inertia_nominal_kg_m2:12.5g} {rec.link_inertia_max_kg_m2:10.5g}'
                 if rec else '')

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from lower_body_description.paths import urdf_path
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import ALL_JOINTS
+from lower_body_msgs_py.joints import PAPER, Robot
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,13 +55,15 @@ def _joint_limits(joint: ET.Element, source: str) -> JointLimits:
     return JointLimits(lower, upper, velocity, effort)
 
 
-def load_joint_limits(urdf: str | Path | None = None) -> dict[str, JointLimits]:
-    """Limits of every joint of :data:`ALL_JOINTS` from the URDF (default :func:`urdf_path`).
+def load_joint_limits(urdf: str | Path | None = None,
+                      robot: Robot = PAPER) -> dict[str, JointLimits]:
+    """Limits of every joint of ``robot`` (default the paper's) from the URDF (default the
+    robot's, :func:`urdf_path`).
 
-    Returns them in :data:`ALL_JOINTS` order. Raises :class:`ConfigError` if the file is
+    Returns them in ``robot.all_joints`` order. Raises :class:`ConfigError` if the file is
     unreadable or malformed, or lacks a revolute joint of the table.
     """
-    path = Path(urdf) if urdf is not None else urdf_path()
+    path = Path(urdf) if urdf is not None else urdf_path(robot.name)
     source = str(path)
     try:
         root = ET.parse(path).getroot()
@@ -71,7 +73,7 @@ def load_joint_limits(urdf: str | Path | None = None) -> dict[str, JointLimits]:
         raise ConfigError(source, 'robot', 'a <robot> root element', root.tag)
     found = {j.get('name'): j for j in root.iter('joint')}
     limits: dict[str, JointLimits] = {}
-    for name in ALL_JOINTS:
+    for name in robot.all_joints:
         joint = found.get(name)
         if joint is None:
             raise ConfigError(source, f'joint[{name}]', 'a joint of that name')

@@ -16,6 +16,8 @@ from lower_body_msgs_py.errors import ConfigError
 PACKAGE = 'lower_body_description'
 ENV_VAR = 'LOWER_BODY_DESCRIPTION_DIR'
 URDF_NAME = 'lower_body.urdf'
+#: The URDF of each robot (``lower_body_msgs_py.joints.ROBOTS``).
+URDF_NAMES = {'paper': URDF_NAME, 'ankle_roll': 'lower_body_ankle_roll.urdf'}
 ACTUATORS_NAME = 'actuators.yaml'
 
 
@@ -46,9 +48,11 @@ def description_dir() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
-def urdf_path() -> Path:
-    """Path of the robot's URDF."""
-    return description_dir() / 'urdf' / URDF_NAME
+def urdf_path(robot: str = 'paper') -> Path:
+    """Path of the URDF of ``robot`` (a name of :data:`URDF_NAMES`; default the paper's)."""
+    if robot not in URDF_NAMES:
+        raise ConfigError('robot', 'robot', f'one of {tuple(URDF_NAMES)}', robot)
+    return description_dir() / 'urdf' / URDF_NAMES[robot]
 
 
 def actuators_path() -> Path:
@@ -56,9 +60,9 @@ def actuators_path() -> Path:
     return description_dir() / 'config' / ACTUATORS_NAME
 
 
-def urdf_text() -> str:
-    """The URDF as a string (for ``robot_description``)."""
-    path = urdf_path()
+def urdf_text(robot: str = 'paper') -> str:
+    """The URDF of ``robot`` as a string (for ``robot_description``)."""
+    path = urdf_path(robot)
     try:
         return path.read_text(encoding='utf-8')
     except OSError as exc:

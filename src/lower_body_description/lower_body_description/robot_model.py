@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from lower_body_description.paths import urdf_path
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
+from lower_body_msgs_py.joints import PAPER, Robot
 
 
 def import_pinocchio() -> Any:
@@ -28,27 +28,30 @@ def import_pinocchio() -> Any:
 
 
 def build_pinocchio_model(urdf: str | Path | None = None,
-                          armature: Mapping[str, float] | None = None) -> tuple[Any, Any]:
-    """``(model, data)`` of the fixed-base robot, joints in :data:`ALL_JOINTS` order.
+                          armature: Mapping[str, float] | None = None,
+                          robot: Robot = PAPER) -> tuple[Any, Any]:
+    """``(model, data)`` of the fixed-base ``robot`` (default the paper's; ``urdf`` defaults to
+    its URDF), joints in ``robot.all_joints`` order.
 
     ``armature`` maps joint names to the reflected rotor inertia η² I_a (kg·m²) to put in
     ``model.armature``; joints not named keep 0. Raises :class:`ConfigError` if Pinocchio
-    is missing, the URDF does not load, or its joints are not :data:`ALL_JOINTS`.
+    is missing, the URDF does not load, or its joints are not the robot's.
     """
     pin = import_pinocchio()
-    path = Path(urdf) if urdf is not None else urdf_path()
+    path = Path(urdf) if urdf is not None else urdf_path(robot.name)
+    joints = robot.all_joints
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError, OSError) as exc:
         raise ConfigError(str(path), 'robot', 'a URDF that Pinocchio can load', str(exc)) from exc
     names = tuple(model.names[1:])
-    if names != ALL_JOINTS or model.nq != len(ALL_JOINTS) or model.nv != len(ALL_JOINTS):
-        raise ConfigError(str(path), 'joints', f'the revolute joints {ALL_JOINTS} in this order',
+    if names != joints or model.nq != len(joints) or model.nv != len(joints):
+        raise ConfigError(str(path), 'joints', f'the revolute joints {joints} in this order',
                           names)
     if armature:
         values = np.zeros(model.nv)
         for name, value in armature.items():
-            values[ALL_JOINTS.index(check_joint(name))] = float(value)
+            values[robot.index(name)] = float(value)
         if not np.all(np.isfinite(values)) or np.any(values < 0.0):
             raise ConfigError('armature', 'armature', 'finite non-negative inertias (kg m^2)',
                               dict(armature))

@@ -10,7 +10,7 @@ from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from lower_body_msgs_py.joints import PAPER, ROBOTS, Robot, robot_named
 from lower_body_msgs_py.rates import MAX_SETPOINT_VALIDITY_S, MIN_TASK_RATE_HZ, TASK_RATE_HZ
 from lower_body_runtime import params, qos
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
@@ -71,16 +71,22 @@ class MasterSettings:
     zmp_feedback: tuple[float, float] | None = None  # (k_zmp, k_com) [1/s], or off
     link_compensation: str = 'none'
     compensation: object | None = None  # a SagCompensation with link_compensation 'sag'
+    robot: Robot = PAPER
 
 
 def declare_and_load(node: Node) -> MasterSettings:
     """Declare every master parameter and build the validated settings."""
     src = f'parameters of node {node.get_fully_qualified_name()}'
-    joints = tuple(params.string_list(node, 'joints', list(leg_joints('right')),
+    robot = robot_named(params.choice(
+        node, 'robot', PAPER.name, tuple(ROBOTS),
+        'The robot description: paper (five joints a leg, the default) or ankle_roll (an '
+        'ankle roll joint after each ankle pitch, twelve joints; task ground_walk or hold).'))
+    joints = tuple(params.string_list(node, 'joints', list(robot.leg_joints('right')),
                                       'Joints driven by slaves.'))
-    bad = [j for j in joints if j not in ALL_JOINTS]
+    bad = [j for j in joints if j not in robot.all_joints]
     if bad or not joints or len(set(joints)) != len(joints):
-        raise ConfigError(src, 'joints', f'distinct names from {list(ALL_JOINTS)}', list(joints))
+        raise ConfigError(src, 'joints', f'distinct names from {list(robot.all_joints)}',
+                          list(joints))
     mode = params.choice(node, 'mode', 'ppd', ('ppd', 'ctc'),
                          'ppd: independent joints; ctc: computed-torque feed-forward shares.')
     clock_mode = params.choice(node, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
@@ -124,8 +130,11 @@ def declare_and_load(node: Node) -> MasterSettings:
     omega_n = params.number(node, 'natural_frequency_rad_s', 0.0,
                             'Slaves\' ω_n for the ctc split (0 = designed).', minimum=0.0)
     zeta = params.number(node, 'damping_ratio', 1.0, 'Slaves\' ζ.', strictly_positive=True)
-    gait, turn_time = _declare_gait(node, joints)
-    ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns)
+    if robot is not PAPER and task in ('paper', 'walk', 'turn'):
+        raise ConfigError(src, 'task', f"ground_walk, hold or none with robot {robot.name} "
+                          '(the fixed-base tasks are the paper robot\'s)', task)
+    gait, turn_time = _declare_gait(node, tuple(j for j in joints if j in PAPER.all_joints))
+    ground_walk = _declare_ground_walk(node, joints, task, gait.period_s, period_ns, robot)
     base = params.choice(node, 'base', 'fixed', ('fixed', 'planarized', 'floating'),
                          "The sim's base (its parameter 'base'): on the ground the walk's "
                          'ctc feed-forward comes from the planarized model, with the contact '
@@ -155,9 +164,6 @@ def declare_and_load(node: Node) -> MasterSettings:
     if task == 'ground_walk' and base == 'fixed':
         raise ConfigError(src, 'base', "planarized or floating for task 'ground_walk' (it "
                           'walks on the ground)', base)
-    if task == 'ground_walk' and mode == 'ctc' and base == 'floating':
-        raise ConfigError(src, 'mode', "ppd for task 'ground_walk' on the floating base (the "
-                          "ctc ground model is the planarizer's)", mode)
     lease = params.number(node, 'liveliness_lease_s', qos.default_lease_s(clock_mode),
                           'Liveliness lease of the set-points and of the slaves\' states [s] '
                           f'(default {qos.LEASE_S:g} in real time, {qos.LOCKSTEP_LEASE_S:g} in '
@@ -182,11 +188,11 @@ def declare_and_load(node: Node) -> MasterSettings:
                           'assumes stiff joints; docs/flexible-links.md)', link_compensation)
     dynamics = compensation = None
     if mode == 'ctc' and task == 'ground_walk':
-        from lower_body_control.walking.ground_dynamics import PlanarizedInverseDynamics
-        dynamics = PlanarizedInverseDynamics(contacts)
+        from lower_body_control.walking.ground_dynamics import ground_inverse_dynamics
+        dynamics = ground_inverse_dynamics(base, contacts, robot)
     elif mode == 'ctc':
         from lower_body_control.dynamics import RigidBodyDynamics
-        dynamics = RigidBodyDynamics.from_urdf()
+        dynamics = RigidBodyDynamics.from_urdf(robot=robot)
     if link_compensation == 'sag':  # its own model (a Pinocchio Data per user)
         from lower_body_control.dynamics import RigidBodyDynamics
         from lower_body_control.link_compensation import SagCompensation
@@ -194,18 +200,20 @@ def declare_and_load(node: Node) -> MasterSettings:
     return MasterSettings(joints=joints, mode=mode, clock_mode=clock_mode, task=task,
                           task_period_ns=period_ns, autostart=autostart,
                           exit_when_done=exit_when_done, settle_s=settle, duration_s=duration,
-                          limits=load_joint_limits(),
-                          servo_model=ServoModel.of_slaves(joints, mode, omega_n, zeta),
+                          limits=load_joint_limits(robot=robot),
+                          servo_model=ServoModel.of_slaves(joints, mode, omega_n, zeta,
+                                                           robot),
                           dynamics=dynamics, gait=gait, turn_time_s=turn_time, lease_s=lease,
                           brake_after_s=brake_after, slave_name_format=name_format,
                           lockstep_grace_s=grace, setpoint_lookahead=lookahead,
                           joint_states_topic=states_topic, ground_walk=ground_walk, base=base,
                           phase_reset=phase_reset, zmp_feedback=zmp_feedback,
-                          link_compensation=link_compensation, compensation=compensation)
+                          link_compensation=link_compensation, compensation=compensation,
+                          robot=robot)
 
 
 def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_period_s: float,
-                         period_ns: int) -> GroundWalkParams | None:
+                         period_ns: int, robot: Robot) -> GroundWalkParams | None:
     """The ground walk's parameters (task 'ground_walk'); its IK is solved here, before the
     node spins, so that the task's ticks only read it (lower_body_control.ground_walk)."""
     steps = params.integer(node, 'walk_steps', GroundWalkParams.n_steps,
@@ -221,13 +229,13 @@ def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_pe
     if task != 'ground_walk':
         return None
     src = f'parameters of node {node.get_fully_qualified_name()}'
-    if sorted(joints) != sorted(ALL_JOINTS):
-        raise ConfigError(src, 'joints', "both legs (all ten joints) for task 'ground_walk'",
-                          list(joints))
+    if sorted(joints) != sorted(robot.all_joints):
+        raise ConfigError(src, 'joints', f"both legs (all {len(robot.all_joints)} joints) for "
+                          "task 'ground_walk'", list(joints))
     try:
         walk = GroundWalkParams(gait_period_s=gait_period_s, n_steps=steps,
                                 step_length_m=length, clearance_m=clearance, lateral=lateral,
-                                dt_s=period_ns * 1e-9)
+                                dt_s=period_ns * 1e-9, robot=robot.name)
         walk_table(walk)
     except InvalidInputError as err:
         raise ConfigError(src, 'walk_steps/step_length_m/swing_clearance_m/gait_period_s',

@@ -45,9 +45,10 @@ class GroundLoop:
 
     def on_imu(self, msg) -> None:
         """A ``sensor_msgs/Imu``."""
-        o = msg.orientation
+        o, w = msg.orientation, msg.angular_velocity
         self.sensors.add_imu(stamp_ns(msg.header.stamp),
-                             pitch_from_quaternion(o.x, o.y, o.z, o.w), msg.angular_velocity.y)
+                             pitch_from_quaternion(o.x, o.y, o.z, o.w), w.y,
+                             (o.x, o.y, o.z, o.w), (w.x, w.y, w.z))
 
     def on_wrench(self, side: str, msg) -> None:
         """A ``geometry_msgs/WrenchStamped`` of the ``side`` foot."""
@@ -68,7 +69,7 @@ class GroundLoop:
             from lower_body_control.walking.stabilizer import ComOffset, ZmpFeedback
             self.com_feedback = ComOffset(ZmpFeedback(*self.settings.zmp_feedback),
                                           self.settings.task_period_ns * 1e-9)
-            self._stance_ik = LegIk()
+            self._stance_ik = LegIk(robot=self.settings.robot)
 
     def tick(self, t: int, planner, q, next_change_ns: int) -> None:
         """The tick at ``t`` [ns]: the planner's dynamics and task get this tick's readings;
@@ -77,10 +78,10 @@ class GroundLoop:
         reading = self.sensors.for_tick(t)
         if reading is None:
             return
-        measure = getattr(planner.dynamics, 'measure', None)
+        measure = getattr(planner.dynamics, 'measure_reading', None)
         if measure is not None:
             try:
-                measure(reading.pitch_rad, reading.pitch_rate_rad_s, reading.wrenches)
+                measure(reading)
             except InvalidInputError as err:
                 self._reject(f'ground sensors: {err}')
         task = planner.task
@@ -118,8 +119,12 @@ class GroundLoop:
             return
         zmp = measured_zmp(soles, wrenches)
         pattern = task.pattern_sample(at)
-        com = stance_com(self._stance_ik, q, pin.utils.rotate('y', reading.pitch_rad),
-                         stance, soles[stance])
+        if self.settings.base == 'planarized':
+            rotation = pin.utils.rotate('y', reading.pitch_rad)
+        else:  # free: the IMU's whole orientation
+            x, y, z, w = reading.orientation
+            rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        com = stance_com(self._stance_ik, q, rotation, stance, soles[stance])
         axes = (0,) if self.settings.base == 'planarized' else (0, 1)
         task.com_offset = self.com_feedback.update(zmp, pattern.zmp, com, pattern.com,
                                                    axes).copy()

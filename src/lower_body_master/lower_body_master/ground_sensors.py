@@ -24,12 +24,16 @@ KEEP = 50
 @dataclass(frozen=True)
 class GroundReading:
     """The IMU's pitch [rad] and pitch rate [rad/s] (planarized: the pelvis's rotation is
-    a pitch), each sole's wrench (fx, fy, fz, τx, τy, τz) in its frame, their stamp."""
+    a pitch), each sole's wrench (fx, fy, fz, τx, τy, τz) in its frame, their stamp; and the
+    IMU's whole orientation (x, y, z, w: world from pelvis) and body rates [rad/s] (the
+    free base's)."""
 
     stamp_ns: int
     pitch_rad: float
     pitch_rate_rad_s: float
     wrenches: dict
+    orientation: tuple = (0.0, 0.0, 0.0, 1.0)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
 
 
 def pitch_from_quaternion(x: float, y: float, z: float, w: float) -> float:
@@ -46,8 +50,10 @@ class GroundSensors:
         self._wrench = {side: deque(maxlen=KEEP) for side in LEGS}
         self.late = 0  # ticks that used an older reading than the rule's
 
-    def add_imu(self, stamp_ns: int, pitch_rad: float, pitch_rate_rad_s: float) -> None:
-        self._imu.append((stamp_ns, float(pitch_rad), float(pitch_rate_rad_s)))
+    def add_imu(self, stamp_ns: int, pitch_rad: float, pitch_rate_rad_s: float,
+                orientation=(0.0, 0.0, 0.0, 1.0), angular_velocity=(0.0, 0.0, 0.0)) -> None:
+        self._imu.append((stamp_ns, float(pitch_rad), float(pitch_rate_rad_s),
+                          tuple(orientation), tuple(angular_velocity)))
 
     def add_wrench(self, side: str, stamp_ns: int, wrench: np.ndarray) -> None:
         self._wrench[side].append((stamp_ns, np.asarray(wrench, float)))
@@ -61,7 +67,8 @@ class GroundSensors:
             return None
         if imu[0] != want or any(w[0] != want for w in wrenches.values()):
             self.late += 1
-        return GroundReading(want, imu[1], imu[2], {s: w[1] for s, w in wrenches.items()})
+        return GroundReading(want, imu[1], imu[2], {s: w[1] for s, w in wrenches.items()},
+                             imu[3], imu[4])
 
 
 def _at(readings: deque, stamp_ns: int):

@@ -61,7 +61,7 @@ class MasterNode(Node):
         super().__init__(name, **kwargs)
         self.settings = s = declare_and_load(self)
         self.planner = Planner(s.joints, s.mode, s.task_period_ns, s.servo_model, s.dynamics,
-                               s.compensation)
+                               s.compensation, s.robot)
         lockstep = s.clock_mode == 'lockstep'
         self.rejections = Rejections(config.REJECTION_LOG_PERIOD_S)
         tolerance_s = config.LOCKSTEP_STAMP_TOLERANCE_S if lockstep \
@@ -166,7 +166,7 @@ class MasterNode(Node):
         if self.ticker.skips(t) or not self._believe(t):
             return
         try:
-            q, v = measured_state(msg)
+            q, v = measured_state(msg, self.settings.robot.all_joints)
         except InvalidInputError as err:
             self._reject(rejections.STATES, str(err))
             return

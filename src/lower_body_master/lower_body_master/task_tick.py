@@ -27,11 +27,12 @@ from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import Setpoint
 
 
-def measured_state(msg) -> tuple[np.ndarray, np.ndarray]:
-    """Positions [rad] and velocities [rad/s] of every joint of the table from a joint
-    state (``name``, ``position``, ``velocity``); InvalidInputError says why it is unusable."""
-    if list(msg.name) != list(ALL_JOINTS) or len(msg.position) != len(ALL_JOINTS) \
-            or len(msg.velocity) != len(ALL_JOINTS):
+def measured_state(msg, joints: Sequence[str] = ALL_JOINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Positions [rad] and velocities [rad/s] of every joint of the robot (``joints``, the
+    paper's by default) from a joint state (``name``, ``position``, ``velocity``);
+    InvalidInputError says why it is unusable."""
+    if list(msg.name) != list(joints) or len(msg.position) != len(joints) \
+            or len(msg.velocity) != len(joints):
         raise InvalidInputError('/joint_states does not carry every joint of the table')
     q, v = np.array(msg.position), np.array(msg.velocity)
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):

@@ -24,7 +24,7 @@
 """
 from __future__ import annotations
 
-from lower_body_msgs_py.joints import check_joint
+from lower_body_msgs_py.joints import check_known_joint
 
 JOINT_STATES = '/joint_states'
 #: /joint_states at the task rate (every ``task_state_period_steps``-th step), for the master.
@@ -66,20 +66,20 @@ MASTER_TURN = '/lower_body/master/turn'
 
 def setpoint(joint: str) -> str:
     """Set-point topic of one joint (master -> slave)."""
-    return f'{NAMESPACE}/{check_joint(joint)}/setpoint'
+    return f'{NAMESPACE}/{check_known_joint(joint)}/setpoint'
 
 
 def effort_command(joint: str) -> str:
     """Effort command topic of one joint (slave -> sim / hardware)."""
-    return f'{NAMESPACE}/{check_joint(joint)}/effort_command'
+    return f'{NAMESPACE}/{check_known_joint(joint)}/effort_command'
 
 
 def state(joint: str) -> str:
     """Servo state report of one joint, every servo tick (slave -> recorder, tools)."""
-    return f'{NAMESPACE}/{check_joint(joint)}/state'
+    return f'{NAMESPACE}/{check_known_joint(joint)}/state'
 
 
 def heartbeat(joint: str) -> str:
     """Liveliness of one joint's slave (slave -> master, sim): no samples are published;
     the slave asserts MANUAL_BY_TOPIC liveliness on it from its control loop."""
-    return f'{NAMESPACE}/{check_joint(joint)}/heartbeat'
+    return f'{NAMESPACE}/{check_known_joint(joint)}/heartbeat'

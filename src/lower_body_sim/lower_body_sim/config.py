@@ -6,12 +6,16 @@ from dataclasses import dataclass
 from lower_body_control.servo import BRAKE_DAMPING_NM_S_RAD, BRAKE_STIFFNESS_NM_RAD
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import ALL_JOINTS, leg_joints
+from lower_body_msgs_py.joints import PAPER, ROBOTS, Robot, robot_named
 from lower_body_msgs_py.rates import SIM_DT_S
 from lower_body_runtime import params, qos
 from lower_body_runtime.senders import expected_writer
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
+
+#: The ``robot`` parameter's description (every node declares it).
+ROBOT_HELP = ('The robot description: paper (five joints a leg, the default) or ankle_roll '
+              '(an ankle roll joint after each ankle pitch, twelve joints).')
 
 
 @dataclass(frozen=True)
@@ -21,7 +25,7 @@ class SimSettings:
     driven: tuple[str, ...]
     clock_mode: str
     dt_s: float
-    initial_positions_rad: tuple[float, ...]   # in the order of ALL_JOINTS
+    initial_positions_rad: tuple[float, ...]   # in the order of robot.all_joints
     gui: bool
     rotor_model: bool
     quantise_encoders: bool
@@ -48,23 +52,27 @@ class SimSettings:
     base: str = 'fixed'
     ground_friction: float = 0.8
     ground_settle_s: float = 0.2
+    robot: Robot = PAPER
 
 
 def declare_and_load(node: Node) -> SimSettings:
     """Declare every sim parameter and build the validated settings."""
     src = f'parameters of node {node.get_fully_qualified_name()}'
-    driven = params.string_list(node, 'joints', list(leg_joints('right')),
+    robot = robot_named(params.choice(node, 'robot', PAPER.name, tuple(ROBOTS), ROBOT_HELP))
+    all_joints = robot.all_joints
+    driven = params.string_list(node, 'joints', list(robot.leg_joints('right')),
                                 'Joints driven by slaves; the others are held still.')
-    unknown = [j for j in driven if j not in ALL_JOINTS]
+    unknown = [j for j in driven if j not in all_joints]
     if unknown or not driven:
-        raise ConfigError(src, 'joints', f'a non-empty subset of {list(ALL_JOINTS)}', driven)
+        raise ConfigError(src, 'joints', f'a non-empty subset of {list(all_joints)}', driven)
     clock_mode = params.choice(node, 'clock_mode', 'lockstep', ('lockstep', 'realtime'),
                                'lockstep: step when all slaves answered; realtime: wall clock.')
     dt = params.number(node, 'dt_s', SIM_DT_S, 'Physics step [s].', strictly_positive=True)
-    initial = params.number_list(node, 'initial_positions', [0.0] * len(ALL_JOINTS),
-                                 f'Initial joint positions [rad] in the order {ALL_JOINTS}.')
-    if len(initial) != len(ALL_JOINTS):
-        raise ConfigError(src, 'initial_positions', f'{len(ALL_JOINTS)} numbers', initial)
+    initial = params.number_list(node, 'initial_positions', [0.0] * len(all_joints),
+                                 'Initial joint positions [rad] in the order of the robot\'s '
+                                 'joints (right leg, then left, each pelvis to foot).')
+    if len(initial) != len(all_joints):
+        raise ConfigError(src, 'initial_positions', f'{len(all_joints)} numbers', initial)
     gui = params.flag(node, 'gui', False, 'Open a pybullet window.')
     rotor = params.flag(node, 'rotor_model', True,
                         'Model the reflected rotor inertia η²I_a and damping (Eq. 14).')
@@ -173,4 +181,4 @@ def declare_and_load(node: Node) -> SimSettings:
         wait_for_nodes=tuple(wait_for_nodes), probe_output=probe_output,
         slave_name_format=slave_format, links=links,
         structural_damping_ratio=zeta_s, flexible_substeps=substeps, base=base,
-        ground_friction=friction, ground_settle_s=settle)
+        ground_friction=friction, ground_settle_s=settle, robot=robot)

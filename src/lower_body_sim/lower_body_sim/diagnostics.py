@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lower_body_msgs_py.conversions import time_msg
-from lower_body_msgs_py.joints import ALL_JOINTS
 
 
 def realtime_window(steps: int, missed: int, window_from: tuple[int, int]) -> dict[str, object]:
@@ -27,7 +26,7 @@ def sim_values(sim, realtime: dict[str, object]) -> dict[str, object]:
             'rejected_commands': sim.rejected,
             'ignored_answers': sim.barrier.ignored, 'resent_steps': sim.resend.resent,
             'waiting_for': ','.join(sim.barrier.missing),
-            'braked_joints': ','.join(j for j, b in zip(ALL_JOINTS, sim.braked) if b),
+            'braked_joints': ','.join(j for j, b in zip(sim.joint_names, sim.braked) if b),
             'answers_in_receive_thread': sum(r.counts['called']
                                              for r in sim.receive_thread_ticks),
             **sim.probe.values(), **sim.senders.values()}

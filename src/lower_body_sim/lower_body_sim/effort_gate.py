@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import inspect
 
-from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_sim import loop_state
 
 try:
@@ -67,7 +66,7 @@ def make_effort_gate(node, joint: str, fallback):
     if not available() or not in_c_state(node):
         return fallback
     lockstep = node.clock_mode == 'lockstep'
-    return _EffortGate(node.command_layouts[joint], ALL_JOINTS.index(joint), fallback,
+    return _EffortGate(node.command_layouts[joint], node.joint_names.index(joint), fallback,
                        node._latest, node._latest_stamp, node.probe.ring,
                        node.barrier if lockstep else None, node._advance_barrier,
                        node.resend.progressed, node.counter)

@@ -22,7 +22,6 @@ from lower_body_msgs_py import topics
 from lower_body_msgs_py.cdr import JointEntryReader, JointStateWriter
 from lower_body_msgs_py.conversions import effort_command_from_entry, time_msg
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS
 from lower_body_msgs_py.values import EffortCommand
 from lower_body_runtime import qos, scheduling
 from lower_body_runtime.executor import executor_kind, liveliness_alive_count, raw_publish
@@ -50,8 +49,6 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
-
-N = len(ALL_JOINTS)
 
 
 class SimNode(Node):
@@ -86,21 +83,23 @@ class SimNode(Node):
         self.stall_message = ''  # and what it said
         self.dt_ns = round(c.dt_s * 1e9)
         self.physics, self.sensor = make_body(c)
+        self.joint_names = joints = c.robot.all_joints
+        n = len(joints)
         self.driven = tuple(c.driven)
         # The loop's state, which the C gate and the C step work on too (loop_state.py):
         # typed objects (the barrier, the step counter, the probe's ring, the physics'
         # cache, the commands' layouts) and arrays that they hold as buffers for their
         # life. So this node never rebinds applied, braked, _brake_at, _true_q, _true_v,
         # _latest or _latest_stamp: it writes them in place (test_nominal_step.py checks).
-        self.barrier = make_step_barrier(self.driven, ALL_JOINTS)
+        self.barrier = make_step_barrier(self.driven, joints)
         self.counter = make_step_counter(self.dt_ns)
         self.probe = StepProbe(len(self.driven), self.dt_ns)
-        self.applied, self.braked = np.zeros(N), np.zeros(N, bool)
-        self._brake_at = np.full(N, np.nan)
+        self.applied, self.braked = np.zeros(n), np.zeros(n, bool)
+        self._brake_at = np.full(n, np.nan)
         # the encoders and the brake are on the motor side of flexible links
         self._true_q, self._true_v = (self.physics.read_motor() if self.links == 'flexible'
                                       else self.physics.read())
-        self._latest, self._latest_stamp = np.zeros(N), np.full(N, -1, dtype=np.int64)
+        self._latest, self._latest_stamp = np.zeros(n), np.full(n, -1, dtype=np.int64)
         self.deadline_misses = 0  # late or missing commands, per joint and step
         self.missed_steps = 0  # real-time steps some driven joint's command was late for
         self.realtime_steps = 0
@@ -109,7 +108,7 @@ class SimNode(Node):
         self._make_outputs()
         self._command_readers = {j: JointEntryReader(j) for j in self.driven}
         self.command_layouts = {j: make_command_layout() for j in self.driven}  # the gate's
-        self._index = {j: i for i, j in enumerate(ALL_JOINTS)}
+        self._index = {j: i for i, j in enumerate(joints)}
         self.watch = LivelinessWatch(self.driven, c.lockstep_grace_s
                                      if self.clock_mode == 'lockstep' else 0.0)
         self.lost = self.watch.lost
@@ -149,6 +148,7 @@ class SimNode(Node):
 
     def _make_outputs(self) -> None:
         """The publishers; /joint_states serialized here, not by rclpy (cdr.py)."""
+        n = len(self.joint_names)
         self.pub_states = self.create_publisher(JointState, topics.JOINT_STATES, qos.CONTROL)
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
         self.pub_task_states = (self.create_publisher(JointState, topics.TASK_JOINT_STATES,
@@ -156,13 +156,13 @@ class SimNode(Node):
                                 if self.task_state_period else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos.DIAGNOSTICS)
-        self._states_cdr = JointStateWriter(ALL_JOINTS, N, N, N)
+        self._states_cdr = JointStateWriter(self.joint_names, n, n, n)
         self._publish_states = raw_publish(self.pub_states)
         self._clock = ClockMsg()
         if self.links == 'flexible':
             self.pub_link_states = self.create_publisher(JointState, topics.LINK_STATES,
                                                          qos.CONTROL)
-            self._links_cdr = JointStateWriter(ALL_JOINTS, N, N, N)
+            self._links_cdr = JointStateWriter(self.joint_names, n, n, n)
             self._publish_state = self._publish_flexible_state
         if self.base != 'fixed':
             from lower_body_sim.ground_outputs import GroundOutputs  # its messages' packages
@@ -267,14 +267,14 @@ class SimNode(Node):
     def _apply(self, joint: str, what: str | None) -> None:
         """Act on a slave declared lost or back by the liveliness watch."""
         if what == 'lost':
-            self.braked[ALL_JOINTS.index(joint)] = True
+            self.braked[self._index[joint]] = True
             self.events.append((time.time(), joint, 'lost'))
             self.get_logger().error(f'sim: slave of {joint} lost: damped brake on {joint}')
             self._publish_diagnostics()
             if self.clock_mode == 'lockstep' and self._started and self.barrier.exclude(joint):
                 self._advance_barrier()
         elif what == 'back':
-            self.braked[ALL_JOINTS.index(joint)] = False
+            self.braked[self._index[joint]] = False
             self.barrier.include(joint)
             self.events.append((time.time(), joint, 'back'))
             self.get_logger().info(f'sim: slave of {joint} is back')

@@ -34,7 +34,7 @@ Every |τ_cmd| is first clamped to the actuator's peak link torque η K_T i_max 
 own limit); :class:`StepResult` says which joints were clamped.
 
 Times in s, angles in rad, torques at the link in N·m. Arrays are in the order of
-:data:`~lower_body_msgs_py.joints.ALL_JOINTS` (``joint_names``).
+the robot's joints (``joint_names``: ``robot.all_joints``, the paper's ten by default).
 """
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 from lower_body_description.actuators import ActuatorParams
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError, LowerBodyError
-from lower_body_msgs_py.joints import ALL_JOINTS, check_joint
+from lower_body_msgs_py.joints import PAPER, Robot
 from lower_body_runtime import acceleration
 from lower_body_sim.body_cache import make_body_cache
 
@@ -110,7 +110,8 @@ class StepResult:
 class PybulletLowerBody:
     """The fixed-base lower body in its own pybullet client (see the module docstring).
 
-    ``actuators`` must hold a record for every joint of :data:`ALL_JOINTS`.
+    ``actuators`` must hold a record for every joint of ``robot`` (default the paper's ten;
+    ``urdf_path`` must be that robot's).
     ``initial_positions`` (rad, by joint name; others 0) is the state after construction.
     """
 
@@ -119,8 +120,11 @@ class PybulletLowerBody:
     def __init__(self, urdf_path: str | Path, actuators: Mapping[str, ActuatorParams], *,
                  dt_s: float = 1e-3, gravity_m_s2: float = 9.81, gui: bool = False,
                  rotor_model: bool = True,
-                 initial_positions: Mapping[str, float] | None = None) -> None:
-        missing = [j for j in ALL_JOINTS if j not in actuators]
+                 initial_positions: Mapping[str, float] | None = None,
+                 robot: Robot = PAPER) -> None:
+        self.robot = robot
+        self.joint_names: tuple[str, ...] = robot.all_joints
+        missing = [j for j in self.joint_names if j not in actuators]
         if missing:
             raise ConfigError('actuators', f'actuators.{missing[0]}', 'a record for every joint')
         if not (math.isfinite(dt_s) and dt_s > 0.0):
@@ -128,8 +132,7 @@ class PybulletLowerBody:
         self._p = _pybullet()
         self.dt_s = float(dt_s)
         self.rotor_model = bool(rotor_model)
-        self.joint_names: tuple[str, ...] = ALL_JOINTS
-        records = [actuators[j] for j in ALL_JOINTS]
+        records = [actuators[j] for j in self.joint_names]
         self.peak_torque_nm = np.array([a.peak_torque_nm for a in records])
         self._neg_peak_nm = -self.peak_torque_nm  # for step(): clamping without np.clip
         self.reflected_inertia_kg_m2 = np.array([a.reflected_inertia_kg_m2 for a in records])
@@ -138,15 +141,15 @@ class PybulletLowerBody:
         # What was read since the last step and the shaping prepared for the next: one
         # owner, which the nominal step in C fills too (body_cache.py); a new one whenever
         # the driven joints change (_driven_changed).
-        self.cache = make_body_cache(len(ALL_JOINTS), np.arange(len(ALL_JOINTS)))
+        self.cache = make_body_cache(len(self.joint_names), np.arange(len(self.joint_names)))
         self._connect(gui)
         try:
             self._load(Path(urdf_path), gravity_m_s2)
         except BaseException:
             self.close()
             raise
-        self._driven = np.ones(len(ALL_JOINTS), dtype=bool)
-        self._zeros = np.zeros(len(ALL_JOINTS))
+        self._driven = np.ones(len(self.joint_names), dtype=bool)
+        self._zeros = np.zeros(len(self.joint_names))
         self._c = _shaping if acceleration.compiled() else None
         self._driven_changed()
         if self.rotor_model:
@@ -186,14 +189,14 @@ class PybulletLowerBody:
         for link in range(-1, p.getNumJoints(self._body, physicsClientId=cid)):
             p.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0,
                              jointDamping=0.0, physicsClientId=cid)
-        self._motors_off(np.arange(len(ALL_JOINTS)))
+        self._motors_off(np.arange(len(self.joint_names)))
 
     def _load_dynamics(self, urdf: Path, gravity_m_s2: float) -> None:
         """The Pinocchio model of the same URDF, for M(q) and b(q, q̇) in the shaping."""
         from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
 
         self._pin = import_pinocchio()
-        self._model, self._data = build_pinocchio_model(urdf)
+        self._model, self._data = build_pinocchio_model(urdf, robot=self.robot)
         self._model.gravity.linear = np.array([0.0, 0.0, -float(gravity_m_s2)])
         self._data = self._model.createData()
 
@@ -206,11 +209,11 @@ class PybulletLowerBody:
             if info[2] != p.JOINT_FIXED:
                 by_name[info[1].decode()] = i
                 movable.append(i)
-        if sorted(by_name) != sorted(ALL_JOINTS):
-            raise ConfigError(source, 'joints', f'the movable joints {ALL_JOINTS}',
+        if sorted(by_name) != sorted(self.joint_names):
+            raise ConfigError(source, 'joints', f'the movable joints {self.joint_names}',
                               sorted(by_name))
         #: pybullet joint index of each of our joints.
-        self._index = [by_name[j] for j in ALL_JOINTS]
+        self._index = [by_name[j] for j in self.joint_names]
         # pybullet orders the degrees of freedom of calculateMassMatrix / -InverseDynamics
         # by joint index: _dof[i] is the position of our joint i in that order.
         self._dof = np.array([sorted(movable).index(k) for k in self._index])
@@ -232,12 +235,12 @@ class PybulletLowerBody:
             if not np.isfinite(out).all():
                 raise InvalidInputError(f'{what} contains a non-finite value')
             return out
-        out = np.zeros(len(ALL_JOINTS))
+        out = np.zeros(len(self.joint_names))
         if values is None:
             return out
         if isinstance(values, Mapping):
             for name, value in values.items():
-                out[ALL_JOINTS.index(check_joint(name))] = float(value)
+                out[self.robot.index(name)] = float(value)
         else:
             arr = np.asarray(values, dtype=float)
             if arr.shape != out.shape:
@@ -319,7 +322,7 @@ class PybulletLowerBody:
         """Index arrays of the driven joints, kept for the per-step shaping."""
         self._d_idx = np.flatnonzero(self._driven)
         self.cache.retire()  # the terms of other driven joints: whoever holds it steps in Python
-        self.cache = make_body_cache(len(ALL_JOINTS), self._d_idx)
+        self.cache = make_body_cache(len(self.joint_names), self._d_idx)
         self._passive_idx = np.flatnonzero(~self._driven)
         self._d_bullet = [self._index[i] for i in self._d_idx]
         self._armature_d = self.reflected_inertia_kg_m2[self._d_idx]
@@ -377,7 +380,7 @@ class PybulletLowerBody:
                              position_gains, velocity_gains, forces) -> None:
         """One step with pybullet's own POSITION_CONTROL motors on ``joints`` instead of our
         torque control (the peer of ``make bench``); every argument in ``joints`` order."""
-        rows = [ALL_JOINTS.index(check_joint(j)) for j in joints]
+        rows = [self.robot.index(j) for j in joints]
         self._p.setJointMotorControlArray(
             self._body, [self._index[i] for i in rows], self._p.POSITION_CONTROL,
             targetPositions=list(map(float, targets)),
@@ -396,11 +399,11 @@ class PybulletLowerBody:
         ``max_force_nm`` (default: each actuator's peak torque). Their :meth:`step` entries
         are then ignored until :meth:`release`.
         """
-        names = [check_joint(j) for j in joints]
+        names = [self.robot.check_joint(j) for j in joints]
         if not names:
             return
         q, _ = self.read()
-        rows = [ALL_JOINTS.index(j) for j in names]
+        rows = [self.joint_names.index(j) for j in names]
         targets = [float((positions or {}).get(j, q[i])) for j, i in zip(names, rows, strict=True)]
         forces = ([float(max_force_nm)] * len(rows) if max_force_nm is not None
                   else [float(self.peak_torque_nm[i]) for i in rows])
@@ -414,7 +417,7 @@ class PybulletLowerBody:
 
     def release(self, joints: Iterable[str]) -> None:
         """Hand ``joints`` back to torque control (their position motors off)."""
-        rows = np.array([ALL_JOINTS.index(check_joint(j)) for j in joints], dtype=int)
+        rows = np.array([self.robot.index(j) for j in joints], dtype=int)
         if rows.size:
             self._motors_off(rows)
             self._driven[rows] = True
@@ -423,7 +426,7 @@ class PybulletLowerBody:
     @property
     def passive(self) -> tuple[str, ...]:
         """Joints currently held by position motors."""
-        return tuple(j for j, on in zip(ALL_JOINTS, self._driven, strict=True) if not on)
+        return tuple(j for j, on in zip(self.joint_names, self._driven, strict=True) if not on)
 
     # --- lifetime -------------------------------------------------------------------------
 
@@ -507,19 +510,20 @@ class FlexibleLowerBody(PybulletLowerBody):
     def __init__(self, urdf_path: str | Path, actuators: Mapping[str, ActuatorParams], *,
                  dt_s: float = 1e-3, gravity_m_s2: float = 9.81, gui: bool = False,
                  structural_damping_ratio: float = 0.02, substeps: int = 2,
-                 initial_positions: Mapping[str, float] | None = None) -> None:
+                 initial_positions: Mapping[str, float] | None = None,
+                 robot: Robot = PAPER) -> None:
         if not (math.isfinite(structural_damping_ratio) and structural_damping_ratio >= 0.0):
             raise ConfigError('FlexibleLowerBody', 'structural_damping_ratio',
                               'a finite non-negative damping ratio', structural_damping_ratio)
         if int(substeps) != substeps or substeps < 1:
             raise ConfigError('FlexibleLowerBody', 'substeps', 'a positive integer', substeps)
-        missing = [j for j in ALL_JOINTS if j not in actuators]
+        missing = [j for j in robot.all_joints if j not in actuators]
         if missing:
             raise ConfigError('actuators', f'actuators.{missing[0]}', 'a record for every joint')
         self.structural_damping_ratio = float(structural_damping_ratio)
         self.substeps = int(substeps)
         self.flex_joints = tuple(FlexibleJoint.from_record(actuators[j], structural_damping_ratio)
-                            for j in ALL_JOINTS)
+                            for j in robot.all_joints)
         self.stiffness_nm_rad = np.array([f.stiffness_nm_rad for f in self.flex_joints])
         self.structural_damping_nm_s_rad = np.array(
             [f.structural_damping_nm_s_rad for f in self.flex_joints])
@@ -527,11 +531,11 @@ class FlexibleLowerBody(PybulletLowerBody):
         self.motor_inertia_kg_m2 = np.array([f.motor_inertia_kg_m2 for f in flex])
         self.motor_damping_nm_s_rad = np.array([f.motor_damping_nm_s_rad for f in flex])
         self.link_damping_nm_s_rad = np.array([f.link_damping_nm_s_rad for f in flex])
-        n = len(ALL_JOINTS)
+        n = len(robot.all_joints)
         self._theta_m, self._omega_m = np.zeros(n), np.zeros(n)
         self._locked = np.zeros(n, dtype=bool)
         super().__init__(urdf_path, actuators, dt_s=dt_s, gravity_m_s2=gravity_m_s2, gui=gui,
-                         rotor_model=False, initial_positions=initial_positions)
+                         rotor_model=False, initial_positions=initial_positions, robot=robot)
         self._p.setTimeStep(self.dt_s / self.substeps, physicsClientId=self._client)
 
     # --- state ----------------------------------------------------------------------------
@@ -541,7 +545,7 @@ class FlexibleLowerBody(PybulletLowerBody):
         at q (default: the current one), from pybullet's inverse dynamics."""
         if q is None:
             q = self.read()[0]
-        n = len(ALL_JOINTS)
+        n = len(self.joint_names)
         qb = np.empty(n)
         qb[self._dof] = q
         tau = self._p.calculateInverseDynamics(self._body, qb.tolist(), [0.0] * n, [0.0] * n,
@@ -572,7 +576,7 @@ class FlexibleLowerBody(PybulletLowerBody):
         as its angles, so that θ_m − q = (τ_s − c (θ̇_m − q̇)) / k follows from what it
         publishes."""
         q, v = self.read()
-        out = np.zeros(len(ALL_JOINTS))
+        out = np.zeros(len(self.joint_names))
         d = self._d_idx
         out[d] = (self.stiffness_nm_rad[d] * (self._theta_m[d] - q[d])
                   + self.structural_damping_nm_s_rad[d] * (self._omega_m[d] - v[d]))
@@ -581,7 +585,7 @@ class FlexibleLowerBody(PybulletLowerBody):
     def lock_motors(self, joints: Iterable[str], locked: bool = True) -> None:
         """Hold (or free) the motor sides of ``joints`` where they are (a test's clamp)."""
         for j in joints:
-            i = ALL_JOINTS.index(check_joint(j))
+            i = self.robot.index(j)
             self._locked[i] = locked
             if locked:
                 self._omega_m[i] = 0.0
@@ -595,7 +599,7 @@ class FlexibleLowerBody(PybulletLowerBody):
         """M_ii(q) per joint (kg·m², link side, no rotor)."""
         if q is None:
             q = self.read()[0]
-        qb = np.empty(len(ALL_JOINTS))
+        qb = np.empty(len(self.joint_names))
         qb[self._dof] = q
         m = np.asarray(self._p.calculateMassMatrix(self._body, qb.tolist(),
                                                    physicsClientId=self._client))
@@ -652,12 +656,12 @@ class FlexibleLowerBody(PybulletLowerBody):
                      max_force_nm: float | None = None) -> None:
         """As :meth:`PybulletLowerBody.hold_passive`, with the stiff position gain
         :attr:`hold_position_gain`; the motor sides of the held joints follow their links."""
-        names = [check_joint(j) for j in joints]
+        names = [self.robot.check_joint(j) for j in joints]
         super().hold_passive(names, positions, max_force_nm)
         if not names:
             return
         q, _ = self.read()
-        rows = [ALL_JOINTS.index(j) for j in names]
+        rows = [self.joint_names.index(j) for j in names]
         targets = [float((positions or {}).get(j, q[i])) for j, i in zip(names, rows, strict=True)]
         forces = ([float(max_force_nm)] * len(rows) if max_force_nm is not None
                   else [float(self.peak_torque_nm[i]) for i in rows])
@@ -673,12 +677,12 @@ class FlexibleLowerBody(PybulletLowerBody):
     def release(self, joints: Iterable[str]) -> None:
         """As :meth:`PybulletLowerBody.release`; the motor sides start where the links are
         (the spring pre-loaded with gravity)."""
-        names = [check_joint(j) for j in joints]
+        names = [self.robot.check_joint(j) for j in joints]
         super().release(names)
         q, v = self.read()
         g = self.gravity_torque(q)
         for j in names:
-            i = ALL_JOINTS.index(j)
+            i = self.joint_names.index(j)
             self._theta_m[i] = q[i] + g[i] / self.stiffness_nm_rad[i]
             self._omega_m[i] = v[i]
 
@@ -795,7 +799,8 @@ class GroundLowerBody(PybulletLowerBody):
     def __init__(self, urdf_path: str | Path, actuators: Mapping[str, ActuatorParams], *,
                  base: str = 'floating', friction: float = 0.8, dt_s: float = 1e-3,
                  gravity_m_s2: float = 9.81, gui: bool = False, rotor_model: bool = True,
-                 initial_positions: Mapping[str, float] | None = None) -> None:
+                 initial_positions: Mapping[str, float] | None = None,
+                 robot: Robot = PAPER) -> None:
         from lower_body_description import base as description
 
         if base not in BASE_MODES or base == 'fixed':
@@ -816,7 +821,8 @@ class GroundLowerBody(PybulletLowerBody):
                 else self.source_urdf)
         self._description = description
         super().__init__(load, actuators, dt_s=dt_s, gravity_m_s2=gravity_m_s2, gui=gui,
-                         rotor_model=rotor_model, initial_positions=initial_positions)
+                         rotor_model=rotor_model, initial_positions=initial_positions,
+                         robot=robot)
 
     # --- set-up ---------------------------------------------------------------------------
 
@@ -853,11 +859,11 @@ class GroundLowerBody(PybulletLowerBody):
                 by_name[info[1].decode()] = i
         base_joints = self._description.PLANARIZER_JOINTS if self.base == 'planarized' else ()
         legs = sorted(n for n in by_name if n not in base_joints)
-        if legs != sorted(ALL_JOINTS) or any(j not in by_name for j in base_joints):
-            raise ConfigError(source, 'joints', f'the movable joints {ALL_JOINTS} and '
+        if legs != sorted(self.joint_names) or any(j not in by_name for j in base_joints):
+            raise ConfigError(source, 'joints', f'the movable joints {self.joint_names} and '
                               f'{base_joints}', sorted(by_name))
-        self._index = [by_name[j] for j in ALL_JOINTS]
-        movable = sorted(by_name[j] for j in ALL_JOINTS)
+        self._index = [by_name[j] for j in self.joint_names]
+        movable = sorted(by_name[j] for j in self.joint_names)
         self._dof = np.array([movable.index(k) for k in self._index])
         self._base_index = [by_name[j] for j in base_joints]
         self._pelvis_index = by_child.get(self._description.PELVIS, -1)  # -1: the base
@@ -876,9 +882,10 @@ class GroundLowerBody(PybulletLowerBody):
             for joint in (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY()):
                 root.addJoint(joint)
         self._model = pin.buildModelFromUrdf(str(self.source_urdf), root)
-        if tuple(self._model.names[2:]) != ALL_JOINTS or self._model.nv != self._nb + 10:
+        n = len(self.joint_names)
+        if tuple(self._model.names[2:]) != self.joint_names or self._model.nv != self._nb + n:
             raise ConfigError(str(self.source_urdf), 'joints',
-                              f'the revolute joints {ALL_JOINTS} in this order',
+                              f'the revolute joints {self.joint_names} in this order',
                               tuple(self._model.names))
         self._model.gravity.linear = np.array([0.0, 0.0, -float(gravity_m_s2)])
         self._data = self._model.createData()
@@ -1077,7 +1084,7 @@ class GroundLowerBody(PybulletLowerBody):
     def _driven_changed(self) -> None:
         super()._driven_changed()
         nb = self._nb
-        self._zeros_nv = np.zeros(nb + len(ALL_JOINTS))
+        self._zeros_nv = np.zeros(nb + len(self.joint_names))
         self._drive = nb + self._d_idx
         self._free = np.concatenate([np.arange(nb), self._drive])
         self._ff = np.ix_(self._free, self._free)
@@ -1105,11 +1112,11 @@ class GroundLowerBody(PybulletLowerBody):
         steps = round(float(seconds) / self.dt_s)
         if steps <= 0:
             return
-        driven = [j for j, on in zip(ALL_JOINTS, self._driven, strict=True) if on]
+        driven = [j for j, on in zip(self.joint_names, self._driven, strict=True) if on]
         q, _ = self.read()
-        held_targets = {j: float(q[i]) for i, j in enumerate(ALL_JOINTS)}
+        held_targets = {j: float(q[i]) for i, j in enumerate(self.joint_names)}
         self.hold_passive(driven, held_targets)
-        zeros = np.zeros(len(ALL_JOINTS))
+        zeros = np.zeros(len(self.joint_names))
         for _ in range(steps):
             self.step(zeros)
         self.release(driven)

@@ -12,8 +12,9 @@ then moved to the first stance foot over ``start_shift_s``; ``n_steps`` steps of
 ``step_width_m`` beside it); a closing step that lands the swing foot beside the stance
 foot; a final double support of ``final_double_support_s``.
 
-Turning: the heading turns by ``turn_rad`` spread evenly over the ``n_steps`` steps, about
-the stance foot: step k lands at p_stance + Rz(θ_k) (L, ±w), with yaw θ_k = k·turn/n_steps.
+Turning: the heading turns by ``turn_rad`` spread evenly over ``turn_steps`` steps (0: all
+``n_steps``) from step ``turn_first_step`` on, about the stance foot: step k lands at
+p_stance + Rz(θ_k) (L, ±w), with yaw θ_k = turn · clip((k − first + 1)/turn_steps, 0, 1).
 
 ZMP reference (the usual piecewise plan, e.g. Kajita et al. 2003, Fig. 6): at the stance
 foot's sole centre in single support, moving linearly from the foot that is about to lift
@@ -87,6 +88,8 @@ class FootstepParams:
     n_steps: int = 6
     turn_rad: float = 0.0
     first_swing: str = 'right'
+    turn_first_step: int = 1
+    turn_steps: int = 0
     start_hold_s: float = 1.0
     start_shift_s: float = 0.4
     final_double_support_s: float = 0.4
@@ -98,7 +101,8 @@ class FootstepParams:
         if not (finite and self.step_width_m > 0 and self.step_period_s > 0
                 and 0 < self.double_support_fraction < 1 and self.n_steps >= 1
                 and self.first_swing in SIDES and self.start_hold_s >= 0 and self.start_shift_s > 0
-                and self.final_double_support_s > 0):
+                and self.final_double_support_s > 0 and self.turn_first_step >= 1
+                and self.turn_steps >= 0):
             raise InvalidInputError(f'bad footstep parameters {self}')
 
     @property
@@ -142,6 +146,13 @@ class FootstepPlan:
         return found[-1]
 
 
+def _turned(p: FootstepParams, k: int) -> float:
+    """The fraction of the turn done by step k (1 from the last turning step on)."""
+    if not p.turn_steps:
+        return min(k, p.n_steps) / p.n_steps
+    return min(max(k - p.turn_first_step + 1, 0), p.turn_steps) / p.turn_steps
+
+
 def plan_footsteps(params: FootstepParams | None = None, start_x_m: float = 0.0,
                    start_y_m: float = 0.0, start_yaw_rad: float = 0.0) -> FootstepPlan:
     """The :class:`FootstepPlan` of ``params`` from standing with the soles' midpoint at
@@ -168,7 +179,7 @@ def plan_footsteps(params: FootstepParams | None = None, start_x_m: float = 0.0,
     for k in range(1, p.n_steps + 2):
         closing = k == p.n_steps + 1
         stance = places[on_ground[_other(swing_side)]]
-        yaw = start_yaw_rad + p.turn_rad * min(k, p.n_steps) / p.n_steps
+        yaw = start_yaw_rad + p.turn_rad * _turned(p, k)
         # the swing foot lands beside the stance foot, in the new heading's frame
         x, y = offset(stance[1], stance[2], yaw, 0.0 if closing else p.step_length_m,
                       lateral[swing_side] * p.step_width_m)

@@ -14,7 +14,9 @@ acceleration b̈ and the measured wrenches F (force and moment on each sole, abo
 in the sole frame: a LOCAL spatial force at the sole frame, so J is the sole frame's LOCAL
 Jacobian). The base's pitch and pitch rate come from the IMU; its x and z enter neither M
 nor h (a translation), and its velocity and acceleration are the walk's planned pelvis
-motion. Pinocchio: RNEA on the model with a composite PX-PZ-RY root joint.
+motion. Pinocchio: RNEA on the model with a composite PX-PZ-RY root joint. On the free base
+(``base: floating``) the same with a free-flyer root: :mod:`.floating_dynamics`;
+:func:`ground_inverse_dynamics` picks the model of a base.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from lower_body_control.walking.leg_ik import add_sole_frames
 from lower_body_description.paths import urdf_path
 from lower_body_description.robot_model import import_pinocchio
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS, LEGS
+from lower_body_msgs_py.joints import LEGS, PAPER, Robot
 
 #: Base coordinates of the planarized model: x, z, pitch.
 NB = 3
@@ -63,13 +65,36 @@ def planned_wrenches(sample, mass_kg: float, gravity_m_s2: float) -> dict[str, n
     return out
 
 
+def load_ground_model(root, robot: Robot, nb: int):
+    """Pinocchio's model of ``robot``'s URDF under the base joint ``root`` (``nb`` velocity
+    coordinates), its joints checked."""
+    pin = import_pinocchio()
+    model = pin.buildModelFromUrdf(str(urdf_path(robot.name)), root)
+    joints = robot.all_joints
+    if tuple(model.names[2:]) != joints or model.nv != nb + len(joints):
+        raise InvalidInputError(f'the ground model needs the joints {joints}')
+    return model
+
+
+def ground_inverse_dynamics(base: str, contacts: str = 'planned', robot: Robot = PAPER):
+    """The ground walk's feed-forward model of ``base``: :class:`PlanarizedInverseDynamics`
+    or :class:`.floating_dynamics.FloatingInverseDynamics`."""
+    if base == 'planarized':
+        return PlanarizedInverseDynamics(contacts, robot)
+    if base == 'floating':
+        from lower_body_control.walking.floating_dynamics import FloatingInverseDynamics
+        return FloatingInverseDynamics(contacts, robot)
+    raise InvalidInputError(f"the ground models are for base 'planarized' or 'floating', "
+                            f'got {base!r}')
+
+
 class PlanarizedInverseDynamics:
-    """``inverse_dynamics(q, v, u)`` over :data:`ALL_JOINTS` (the interface of
+    """``inverse_dynamics(q, v, u)`` over the robot's joints (the interface of
     :class:`lower_body_control.dynamics.RigidBodyDynamics`), on the planarized floating
     base with the last :meth:`measure`-d IMU pitch and foot wrenches and the base motion of
     :meth:`at_task_time`. Not thread-safe."""
 
-    def __init__(self, contacts: str = 'measured'):
+    def __init__(self, contacts: str = 'measured', robot: Robot = PAPER):
         if contacts not in CONTACTS:
             raise InvalidInputError(f'contacts must be one of {CONTACTS}, got {contacts!r}')
         self.contacts = contacts
@@ -77,9 +102,7 @@ class PlanarizedInverseDynamics:
         root = pin.JointModelComposite()
         for joint in (pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY()):
             root.addJoint(joint)
-        self.model = pin.buildModelFromUrdf(str(urdf_path()), root)
-        if tuple(self.model.names[2:]) != ALL_JOINTS or self.model.nv != NB + len(ALL_JOINTS):
-            raise InvalidInputError(f'the planarized model needs the joints {ALL_JOINTS}')
+        self.model = load_ground_model(root, robot, NB)
         self.frame = add_sole_frames(self.model)
         self.data = self.model.createData()
         self.pitch_rad = 0.0
@@ -91,6 +114,10 @@ class PlanarizedInverseDynamics:
         self.mass_kg = float(sum(i.mass for i in self.model.inertias))
         weight = self.mass_kg * -float(self.model.gravity.linear[2])
         self.wrenches = {side: np.array([0.0, 0.0, weight / 2, 0.0, 0.0, 0.0]) for side in LEGS}
+
+    def measure_reading(self, reading) -> None:
+        """:meth:`measure` of a ground reading (``lower_body_master.ground_sensors``)."""
+        self.measure(reading.pitch_rad, reading.pitch_rate_rad_s, reading.wrenches)
 
     def measure(self, pitch_rad: float, pitch_rate_rad_s: float,
                 wrenches: Mapping[str, np.ndarray]) -> None:

@@ -13,6 +13,11 @@ Solver: damped least squares (Levenberg-Marquardt, constant damping λ) on that 
 the angular rows mapped to Euler rates: ω = [ẑ, Rz x̂, Rz Rx ŷ] (ψ̇, φ̇, θ̇)); each
 iterate is clipped into the URDF's joint limits, so a target that needs a joint beyond them
 ends at the limit and is reported not reached.
+
+On the ``ankle_roll`` robot (six joints a leg, the ankle roll last) the sole's orientation
+is Rz Rx Ry(q_hip + q_knee + q_ankle) Rx(q_ankle_roll): six joints reach all six pose
+coordinates, so the task is the full pose: position (3) and the ZXY yaw, roll and pitch
+(3), the target's roll included.
 """
 from __future__ import annotations
 
@@ -26,7 +31,7 @@ from lower_body_control.walking.standing import robot_com
 from lower_body_description.base import FEET, sole
 from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS, LEGS, leg_joints
+from lower_body_msgs_py.joints import LEGS, PAPER, Robot
 
 #: Convergence: position [m] and angle [rad] error of a reached target.
 TOL_M = 1e-9
@@ -84,16 +89,19 @@ class LegIk:
     thread-safe: one instance per thread (it owns a ``pinocchio.Data`` and the CoM
     Jacobian estimate of :meth:`solve_com`)."""
 
-    def __init__(self, damping: float = 1e-3, max_iter: int = 100):
+    def __init__(self, damping: float = 1e-3, max_iter: int = 100, robot: Robot = PAPER):
         self._pin = import_pinocchio()
-        self.model, _ = build_pinocchio_model()
+        self.robot = robot
+        self.model, _ = build_pinocchio_model(robot=robot)
         self.damping, self.max_iter = float(damping), int(max_iter)
         self.frame = add_sole_frames(self.model)
         self.data = self.model.createData()
         self.lower = np.array(self.model.lowerPositionLimit)
         self.upper = np.array(self.model.upperPositionLimit)
-        self._cols = {side: np.array([ALL_JOINTS.index(j) for j in leg_joints(side)])
+        self._cols = {side: np.array([robot.index(j) for j in robot.leg_joints(side)])
                       for side in LEGS}
+        #: The Euler rates in the task: (yaw, pitch) for five joints a leg, all three for six.
+        self._angles = [0, 1, 2] if len(robot.leg) == 6 else [0, 2]
         self._com_jacobian = COM_RATE * np.eye(3)
 
     # --- forward kinematics ------------------------------------------------------------------
@@ -114,21 +122,23 @@ class LegIk:
                   q_all: np.ndarray) -> LegSolution:
         """The ``side`` leg's angles that put its sole at ``target`` (world SE3; its roll
         dropped) with the pelvis at ``pelvis`` (world SE3), from the guess ``q_all``
-        (the ten angles; the other leg's are kept)."""
+        (every joint's angle; the other leg's are kept). The target's roll counts on the
+        ``ankle_roll`` robot only."""
         if side not in LEGS:
             raise InvalidInputError(f'unknown leg {side!r}')
         pin, cols = self._pin, self._cols[side]
         goal = pelvis.actInv(target)
-        yaw_t, _, pitch_t = zxy_angles(goal.rotation)
+        target_angles = np.array(zxy_angles(goal.rotation))[self._angles]
         q = np.clip(np.array(q_all, float), self.lower, self.upper)
-        error = np.full(5, np.inf)
+        n = 3 + len(self._angles)
+        error = np.full(n, np.inf)
         for iteration in range(self.max_iter + 1):
             pin.framesForwardKinematics(self.model, self.data, q)
             now = self.data.oMf[self.frame[side]]
-            yaw, roll, pitch = zxy_angles(now.rotation)
-            error = np.concatenate([goal.translation - now.translation,
-                                    [math.remainder(yaw_t - yaw, 2 * math.pi),
-                                     math.remainder(pitch_t - pitch, 2 * math.pi)]])
+            yaw, roll, pitch = angles = zxy_angles(now.rotation)
+            turn = [math.remainder(t - a, 2 * math.pi)
+                    for t, a in zip(target_angles, np.array(angles)[self._angles], strict=True)]
+            error = np.concatenate([goal.translation - now.translation, turn])
             if np.all(np.abs(error[:3]) <= TOL_M) and np.all(np.abs(error[3:]) <= TOL_RAD):
                 break
             if iteration == self.max_iter:
@@ -136,19 +146,19 @@ class LegIk:
             jac = pin.computeFrameJacobian(self.model, self.data, q, self.frame[side],
                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, cols]
             rates = np.linalg.solve(self._euler_map(yaw, roll), jac[3:])  # (ψ̇, φ̇, θ̇) rows
-            task = np.vstack([jac[:3], rates[[0, 2]]])
-            step = task.T @ np.linalg.solve(task @ task.T + self.damping ** 2 * np.eye(5),
+            task = np.vstack([jac[:3], rates[self._angles]])
+            step = task.T @ np.linalg.solve(task @ task.T + self.damping ** 2 * np.eye(n),
                                             error)
             q[cols] = np.clip(q[cols] + step, self.lower[cols], self.upper[cols])
         reached = bool(np.all(np.abs(error[:3]) <= TOL_M) and np.all(np.abs(error[3:]) <= TOL_RAD))
-        limit = [ALL_JOINTS[c] for c in cols
+        limit = [self.robot.all_joints[c] for c in cols
                  if q[c] <= self.lower[c] + 1e-12 or q[c] >= self.upper[c] - 1e-12]
         return LegSolution(side, q[cols].copy(), reached, error, tuple(limit),
                            zxy_angles(self.sole_in_pelvis(side, q).rotation)[1], iteration)
 
     def solve(self, pelvis: Any, targets: Mapping[str, Any],
               q_all: np.ndarray) -> tuple[np.ndarray, dict[str, LegSolution]]:
-        """Both legs: (the ten angles, each leg's :class:`LegSolution`)."""
+        """Both legs: (every joint's angle, each leg's :class:`LegSolution`)."""
         q = np.array(q_all, float)
         out = {}
         for side in LEGS:

@@ -15,7 +15,7 @@ import numpy as np
 from lower_body_description.base import FEET, sole
 from lower_body_description.robot_model import build_pinocchio_model, import_pinocchio
 from lower_body_msgs_py.errors import InvalidInputError
-from lower_body_msgs_py.joints import ALL_JOINTS, LEGS
+from lower_body_msgs_py.joints import LEGS, PAPER, Robot
 
 #: The walking stance: hip pitch, knee, ankle pitch [rad] of both legs (feet flat).
 STANDING_PITCH_RAD = {'hip_pitch': -0.3, 'knee_pitch': 0.6, 'ankle_pitch': -0.3}
@@ -35,10 +35,11 @@ def robot_com(model, data, q: np.ndarray) -> np.ndarray:
     return (m_legs * legs + root.mass * np.array(root.lever)) / (m_legs + root.mass)
 
 
-def standing_posture(pitch_rad: Mapping[str, float] | None = None) -> np.ndarray:
-    """The ten joint angles [rad] (:data:`ALL_JOINTS` order) of the standing posture."""
+def standing_posture(pitch_rad: Mapping[str, float] | None = None,
+                     robot: Robot = PAPER) -> np.ndarray:
+    """The joint angles [rad] (``robot.all_joints`` order) of the standing posture."""
     pitch = dict(STANDING_PITCH_RAD if pitch_rad is None else pitch_rad)
-    return np.array([pitch.get(name.partition('_')[2], 0.0) for name in ALL_JOINTS])
+    return np.array([pitch.get(name.partition('_')[2], 0.0) for name in robot.all_joints])
 
 
 @dataclass(frozen=True)
@@ -70,14 +71,16 @@ class StandingGeometry:
         return float(self.sole_in_pelvis_m['left'][1] - self.sole_in_pelvis_m['right'][1])
 
 
-def standing_geometry(posture_rad: np.ndarray | None = None) -> StandingGeometry:
-    """The robot's :class:`StandingGeometry` at ``posture_rad`` (default
+def standing_geometry(posture_rad: np.ndarray | None = None,
+                      robot: Robot = PAPER) -> StandingGeometry:
+    """The :class:`StandingGeometry` of ``robot`` at ``posture_rad`` (default
     :func:`standing_posture`), from its URDF."""
     pin = import_pinocchio()
-    q = standing_posture() if posture_rad is None else np.asarray(posture_rad, float)
-    if q.shape != (len(ALL_JOINTS),):
-        raise InvalidInputError(f'a posture has {len(ALL_JOINTS)} angles, got {q.shape}')
-    model, data = build_pinocchio_model()
+    q = standing_posture(robot=robot) if posture_rad is None else np.asarray(posture_rad, float)
+    n = len(robot.all_joints)
+    if q.shape != (n,):
+        raise InvalidInputError(f'a posture has {n} angles, got {q.shape}')
+    model, data = build_pinocchio_model(robot=robot)
     com = robot_com(model, data, q)
     pin.framesForwardKinematics(model, data, q)
     soles = {}
