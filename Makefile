@@ -55,19 +55,22 @@ demo: $(STAMP)
 demo-paper-start: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --paper-start
 
-# The walk on the ground (docs/walking.md): the planarizer, ten slaves, ppd and ctc.
+# The walk on the ground (docs/walking.md), ppd and ctc: W1 (the planarizer, ten slaves),
+# then W2 (the ankle_roll robot free in 3-D, twelve slaves).
 demo-walk: $(STAMP)
 	$(BIN)/python -m lower_body_bringup.demo_ground_walk --out $(RUNS)
+	$(BIN)/python -m lower_body_bringup.demo_ground_walk --out $(RUNS) --config w2
 
-# The CPG gait with the pelvis bolted in the air (no ground), and its sudden turn: the
-# planarizer holds the yaw, so a turn on the ground waits for the free 3-D walk.
+# The sudden turn on the ground: W2, the heading turned by the hip yaws, the walk going on.
+demo-turn: $(STAMP)
+	$(BIN)/python -m lower_body_bringup.demo_ground_walk --out $(RUNS) --config w2-turn
+
+# The CPG gait with the pelvis bolted in the air (no ground), and its sudden turn.
 demo-walk-fixed: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --task walk
 
 demo-turn-fixed: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS) --task turn
-
-demo-turn: demo-turn-fixed
 
 # Flexible joints (docs/flexible-links.md): the resonance bound and the gear ratio, tested.
 .PHONY: demo-resonance demo-gear-ratio

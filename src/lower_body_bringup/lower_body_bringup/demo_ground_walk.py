@@ -1,5 +1,8 @@
-"""``make demo-walk``: the walk on the ground (configuration W1: the planarizer, ten slaves,
-lockstep), once in ``ppd`` and once in ``ctc``, then its report and figures.
+"""``make demo-walk``: the walk on the ground, once in ``ppd`` and once in ``ctc``, then its
+report and figures; ``--config`` picks W1 (the planarizer, ten slaves; the default), W2 (the
+``ankle_roll`` robot free in 3-D, twelve slaves) or the W2 turn
+(:mod:`lower_body_bringup.walk_configs`), all lockstep. W2's report states each target
+figure and whether it is met.
 
 All nodes run in this process (:func:`lower_body_bringup.inprocess.run_inprocess`): the
 figures are the sim's ground truth, read from its physics
@@ -15,7 +18,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from datetime import datetime
 from pathlib import Path
 
@@ -26,8 +28,7 @@ from lower_body_bringup.ground_truth import (
     measured_zmp_world,
     walk_metrics,
 )
-from lower_body_bringup.inprocess import run_inprocess
-from lower_body_bringup.stack import StackSpec
+from lower_body_bringup.walk_configs import CONFIGS, run, spec, w2_checks
 from lower_body_msgs_py.joints import LEGS
 
 #: The walk's figures start after the sim's settle onto the soles [s].
@@ -36,19 +37,11 @@ START_S = 0.1
 
 def run_mode(mode: str, args: argparse.Namespace) -> tuple[GroundTruthLog, object, float]:
     """One walk in ``mode``: its ground truth, the master, the wall time [s]."""
-    lease = {'liveliness_lease_s': 1.0}
-    master = {'walk_steps': args.steps, 'step_length_m': args.step_length,
-              'gait_period_s': args.gait_period,
-              'touchdown_phase_reset': not args.no_phase_reset, **lease,
+    master = {'step_length_m': args.step_length, 'gait_period_s': args.gait_period,
+              'touchdown_phase_reset': not args.no_phase_reset,
               **({'zmp_feedback_k_zmp': 0.0, 'zmp_feedback_k_com': 0.0}
                  if args.no_zmp_feedback else {})}
-    spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
-                     extra={'master': master, 'slave': lease, 'sim': lease})
-    logs = {}
-    t0 = time.monotonic()
-    nodes = run_inprocess(spec, args.timeout, started=lambda _c, nodes: logs.setdefault(
-        'log', GroundTruthLog.attach(nodes['lower_body_sim'])))
-    return logs['log'], nodes['master'], time.monotonic() - t0
+    return run(spec(args.config, mode, args.steps, master), args.timeout)
 
 
 def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[str]:
@@ -129,17 +122,25 @@ def _save(fig, path: Path) -> str:
     return path.name
 
 
+TITLES = {'w1': 'W1 (planarizer, ten slaves, lockstep)',
+          'w2': 'W2 (the ankle_roll robot free in 3-D, twelve slaves, lockstep)',
+          'w2-turn': 'the W2 turn (free in 3-D, twelve slaves, lockstep; 45° over six steps '
+                     'from step 5 by the hip yaws)'}
+
+
 def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
     """report.md of the walks."""
-    lines = ['# Walking on the ground: W1 (planarizer, ten slaves, lockstep)', '',
+    slaves = 'ten' if args.config == 'w1' else 'twelve'
+    lines = [f'# Walking on the ground: {TITLES[args.config]}', '',
              f'{args.steps} steps of {args.step_length} m and a closing step, gait period '
              f'{args.gait_period} s (0.4 s per step); phase reset at touchdown '
              f'{"off" if args.no_phase_reset else "on"}, CoM-ZMP feedback '
-             f'{"off" if args.no_zmp_feedback else "on"}. The sim, the master and the ten '
-             'slaves run in this process (`lower_body_bringup.inprocess`), each node as in its '
-             'own. The robot stands for the first 1.4 s (the pattern\'s start hold and shift) '
-             'before its first step, which the whole run\'s speed counts. Figures from the '
-             f'sim\'s ground truth after t = {START_S} s (no controller reads it).', '',
+             f'{"off" if args.no_zmp_feedback else "on"}. The sim, the master and the '
+             f'{slaves} slaves run in this process (`lower_body_bringup.inprocess`), each '
+             'node as in its own. The robot stands for the first 1.4 s (the pattern\'s start '
+             'hold and shift) before its first step, which the whole run\'s speed counts. '
+             f'Figures from the sim\'s ground truth after t = {START_S} s (no controller '
+             'reads it).', '',
              '| figure | ' + ' | '.join(results) + ' |', '| --- |' + ' --- |' * len(results)]
     rows = [
         ('steps (landings)', lambda m, r: f'{m.steps}'),
@@ -157,6 +158,9 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
                                  np.percentile(m.zmp_margins_x_m, [1, 5, 50]))),
         ('lowest pelvis / standing', lambda m, r: f'{m.min_height_fraction:.3f}'),
         ('max pelvis pitch [deg]', lambda m, r: f'{math.degrees(m.max_pitch_rad):.2f}'),
+        ('max pelvis roll [deg]', lambda m, r: f'{math.degrees(m.max_roll_rad):.2f}'),
+        ('final heading [deg]', lambda m, r: f'{math.degrees(r[0].yaw[-1]):.1f}'),
+        ('path length [m]', lambda m, r: f'{m.path_m:.3f}'),
         ('scuffs and bounces', lambda m, r: f'{m.scuffs}'),
         ('phase resets; final clock shift [ms]',
          lambda m, r: '-' if r[1].ground.phase_reset is None else
@@ -167,12 +171,25 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
     for name, cell in rows:
         cells = (cell(r[3], r) for r in results.values())
         lines.append(f'| {name} | ' + ' | '.join(_no_negative_zero(c) for c in cells) + ' |')
+    if args.config != 'w1':
+        lines += ['', '**The targets** (W2: through the distributed stack, lockstep).', '',
+                  '| figure | target | ' + ' | '.join(results) + ' |',
+                  '| --- | --- |' + ' --- |' * len(results)]
+        checks = {mode: w2_checks(r[3], r[0], r[1].planner.task, args.steps)
+                  for mode, r in results.items()}
+        for i, first in enumerate(next(iter(checks.values()))):
+            cells = [f'{c[i].value} ({"met" if c[i].met else "NOT met"})'
+                     for c in checks.values()]
+            lines.append(f'| {first.figure} | {first.target} | ' + ' | '.join(cells) + ' |')
+        met = all(c.met for cs in checks.values() for c in cs)
+        lines += ['', f'Every target met: {"yes" if met else "no"}.']
     lines += ['', '**What the figures mean.**', '',
               '- *ZMP margin*: the distance of the ZMP of the measured foot wrenches inside the '
               'support polygon (the loaded soles\' outline); negative is outside. "Along x" '
-              'counts the sagittal extent only. On the planarizer, which holds the pelvis\'s '
-              'roll, the walk has no lateral sway, so the stance sole bears on its inner edge '
-              'and the 2-D margin sits near 0 while the margin along x is the walk\'s.',
+              'counts the sagittal extent only. On the planarizer (W1), which holds the '
+              'pelvis\'s roll, the walk has no lateral sway, so the stance sole bears on its '
+              'inner edge and the 2-D margin sits near 0 while the margin along x is the '
+              'walk\'s.',
               '- *lowest pelvis / standing*: the lowest pelvis height over the standing '
               'height, a ratio; a fall is below 0.8 (or any link but a sole on the ground).',
               '- *scuffs and bounces*: touchdowns of a swing sole that are not landings (a '
@@ -198,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m lower_body_bringup.demo_ground_walk``."""
     p = argparse.ArgumentParser(prog='demo_ground_walk', description=__doc__.split('\n\n')[0])
     p.add_argument('--out', default='runs', help='parent folder of the run folder')
+    p.add_argument('--config', choices=CONFIGS, default='w1',
+                   help='w1: the planarizer; w2: free in 3-D (ankle_roll robot); w2-turn: '
+                        'w2 with the sudden turn')
     p.add_argument('--modes', nargs='+', choices=('ppd', 'ctc'), default=['ppd', 'ctc'])
     p.add_argument('--steps', type=int, default=20)
     p.add_argument('--step-length', type=float, default=0.1)
@@ -206,11 +226,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--no-zmp-feedback', action='store_true')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
     args = p.parse_args(argv)
-    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-ground-walk'
+    name = 'ground-walk' if args.config == 'w1' else f'ground-{args.config}'
+    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-{name}'
     folder.mkdir(parents=True, exist_ok=True)
     results = {}
     for mode in args.modes:
-        print(f'demo: {mode}: sim, master and ten slaves in this process', flush=True)
+        slaves = 'ten' if args.config == 'w1' else 'twelve'
+        print(f'demo: {args.config} {mode}: sim, master and {slaves} slaves in this process',
+              flush=True)
         log, master, wall = run_mode(mode, args)
         m = walk_metrics(log, START_S)
         results[mode] = (log, master, wall, m, plot(mode, log, m, folder))

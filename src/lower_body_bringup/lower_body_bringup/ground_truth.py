@@ -29,7 +29,8 @@ MIN_STANCE_S = 0.1
 
 @dataclass
 class GroundTruthLog:
-    """Per sim step: time [s], pelvis position (3) and pitch [rad], each foot's wrench in
+    """Per sim step: time [s], pelvis position (3), pitch, roll and yaw [rad] (ZYX: yaw
+    about the world's z, the heading, unwrapped), each foot's wrench in
     its sole frame (force, torque about the sole centre), sole centre and corners in the
     world, and the links other than the feet touching the ground."""
 
@@ -38,6 +39,8 @@ class GroundTruthLog:
     t_s: list = field(default_factory=list)
     pelvis: list = field(default_factory=list)
     pitch: list = field(default_factory=list)
+    roll: list = field(default_factory=list)
+    yaw: list = field(default_factory=list)
     force: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     torque: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     sole_center: dict = field(default_factory=lambda: {s: [] for s in LEGS})
@@ -67,6 +70,11 @@ class GroundTruthLog:
         self.pelvis.append(s.position.copy())
         r = s.rotation
         self.pitch.append(math.atan2(-r[2, 0], r[2, 2]))
+        self.roll.append(math.atan2(r[2, 1], r[2, 2]))
+        yaw = math.atan2(r[1, 0], r[0, 0])
+        if self.yaw:  # unwrapped: a turn may pass ±π
+            yaw = self.yaw[-1] + math.remainder(yaw - self.yaw[-1], 2 * math.pi)
+        self.yaw.append(yaw)
         for side in LEGS:
             w = physics.foot_wrench(side)
             self.force[side].append(w.force)
@@ -137,6 +145,8 @@ class WalkMetrics:
     zmp_margins_x_m: np.ndarray = field(repr=False, default=None)
 
     step_speed_m_s: float = math.nan  # the pelvis's mean speed from the first landing to the last
+    path_m: float = math.nan          # the pelvis's path length in the horizontal plane
+    max_roll_rad: float = math.nan
 
     @property
     def speed_m_s(self) -> float:
@@ -229,4 +239,19 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
         touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
         zmp_margins_m=np.array(margins), zmp_margins_x_m=np.array(margins_x),
-        step_speed_m_s=step_speed)
+        step_speed_m_s=step_speed, path_m=_path_length(pelvis[first:, :2]),
+        max_roll_rad=float(np.abs(np.array(log.roll)[first:]).max()))
+
+
+def _path_length(xy: np.ndarray) -> float:
+    """The length [m] of a horizontal path sampled every 10 steps (10 ms: the contact
+    solver's micro-chatter of a standing robot adds nothing at that spacing)."""
+    pts = xy[::10]
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+def heading_change(log: GroundTruthLog, start_s: float, end_s: float) -> float:
+    """The pelvis's change of heading [rad] from ``start_s`` to ``end_s`` (sim time)."""
+    t = np.array(log.t_s)
+    a, b = (min(int(np.searchsorted(t, x)), len(t) - 1) for x in (start_s, end_s))
+    return float(log.yaw[b] - log.yaw[a])

@@ -36,6 +36,9 @@ MAX_CATCH_UP_PERIODS = 200
 #: The ground walk's CoM-ZMP feedback gains (k_zmp, k_com) [1/s] (docs/walking.md: tried
 #: (1, 3), (2, 6), (4, 10) on the planarizer; (1, 3) gave the widest ZMP margins).
 ZMP_FEEDBACK = (1.0, 3.0)
+#: The swing sole's clearance [m] of the free 3-D walk (W2; docs/walking.md: at the W1's
+#: 0.04 m the ppd walk lost its heading and fell after 15 steps, at 0.05 m it walked).
+W2_CLEARANCE_M = 0.05
 #: A refused input of one kind is logged at most once per this period [s, wall time]; its
 #: count and last reason are on /diagnostics (lower_body_master.rejections).
 REJECTION_LOG_PERIOD_S = 1.0
@@ -220,12 +223,26 @@ def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_pe
                            "Task 'ground_walk': steps before the closing step.", minimum=1)
     length = params.number(node, 'step_length_m', GroundWalkParams.step_length_m,
                            "Task 'ground_walk': step length [m].", minimum=0.0)
-    clearance = params.number(node, 'swing_clearance_m', GroundWalkParams.clearance_m,
-                              "Task 'ground_walk': the swing sole's height at mid-flight [m].",
-                              minimum=0.0)
-    lateral = params.flag(node, 'lateral_sway', GroundWalkParams.lateral,
-                          "Task 'ground_walk': sway the CoM over the stance foot (false on "
-                          'the planarizer, which holds the pelvis laterally).')
+    free = robot is not PAPER  # W2: free in 3-D (docs/walking.md); the paper robot: W1
+    clearance = params.number(node, 'swing_clearance_m',
+                              W2_CLEARANCE_M if free else GroundWalkParams.clearance_m,
+                              "Task 'ground_walk': the swing sole's height at mid-flight [m] "
+                              f'(default {GroundWalkParams.clearance_m} on the paper robot, '
+                              f'{W2_CLEARANCE_M} on the ankle_roll one).', minimum=0.0)
+    lateral = params.flag(node, 'lateral_sway', free or GroundWalkParams.lateral,
+                          "Task 'ground_walk': sway the CoM over the stance foot (default "
+                          'false on the paper robot, for the planarizer, which holds the '
+                          'pelvis laterally; true on the ankle_roll one).')
+    turn = params.number(node, 'walk_turn_rad', GroundWalkParams.turn_rad,
+                         "Task 'ground_walk': a change of heading [rad, + to the left] "
+                         'spread over walk_turn_steps steps (the hip yaws turn the legs; '
+                         'base floating: the planarizer holds the yaw).')
+    turn_first = params.integer(node, 'walk_turn_first_step', GroundWalkParams.turn_first_step,
+                                "Task 'ground_walk': the first step of the turn (1 = the "
+                                'first step).', minimum=1)
+    turn_steps = params.integer(node, 'walk_turn_steps', GroundWalkParams.turn_steps,
+                                "Task 'ground_walk': steps the turn is spread over (0 = the "
+                                'whole walk).', minimum=0)
     if task != 'ground_walk':
         return None
     src = f'parameters of node {node.get_fully_qualified_name()}'
@@ -235,7 +252,8 @@ def _declare_ground_walk(node: Node, joints: tuple[str, ...], task: str, gait_pe
     try:
         walk = GroundWalkParams(gait_period_s=gait_period_s, n_steps=steps,
                                 step_length_m=length, clearance_m=clearance, lateral=lateral,
-                                dt_s=period_ns * 1e-9, robot=robot.name)
+                                dt_s=period_ns * 1e-9, robot=robot.name, turn_rad=turn,
+                                turn_first_step=turn_first, turn_steps=turn_steps)
         walk_table(walk)
     except InvalidInputError as err:
         raise ConfigError(src, 'walk_steps/step_length_m/swing_clearance_m/gait_period_s',
