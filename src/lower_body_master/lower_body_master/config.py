@@ -36,6 +36,10 @@ MAX_CATCH_UP_PERIODS = 200
 #: The ground walk's CoM-ZMP feedback gains (k_zmp, k_com) [1/s] (docs/walking.md: tried
 #: (1, 3), (2, 6), (4, 10) on the planarizer; (1, 3) gave the widest ZMP margins).
 ZMP_FEEDBACK = (1.0, 3.0)
+#: The same gains of the free 3-D walk in ctc (W2, robot ankle_roll; docs/walking.md: with
+#: (1, 3) its stance feet slipped up to 20 mm in the turn, with (2, 6) under 3 mm; ppd keeps
+#: (1, 3), with which it slipped less).
+ZMP_FEEDBACK_W2_CTC = (2.0, 6.0)
 #: The swing sole's clearance [m] of the free 3-D walk (W2; docs/walking.md: at the W1's
 #: 0.04 m the ppd walk lost its heading and fell after 15 steps, at 0.05 m it walked).
 W2_CLEARANCE_M = 0.05
@@ -149,10 +153,11 @@ def declare_and_load(node: Node) -> MasterSettings:
     phase_reset = params.flag(node, 'touchdown_phase_reset', True,
                               "Task 'ground_walk': re-synchronise the gait's phase (the "
                               "pattern's clock) with each touchdown the foot wrenches report.")
-    k_zmp = params.number(node, 'zmp_feedback_k_zmp', ZMP_FEEDBACK[0],
+    gains = ZMP_FEEDBACK_W2_CTC if robot is not PAPER and mode == 'ctc' else ZMP_FEEDBACK
+    k_zmp = params.number(node, 'zmp_feedback_k_zmp', gains[0],
                           "Task 'ground_walk': the CoM-ZMP feedback's ZMP gain [1/s] (both "
                           'gains 0: off).', minimum=0.0)
-    k_com = params.number(node, 'zmp_feedback_k_com', ZMP_FEEDBACK[1],
+    k_com = params.number(node, 'zmp_feedback_k_com', gains[1],
                           "Task 'ground_walk': the CoM-ZMP feedback's CoM gain [1/s], "
                           'above the ZMP gain.', minimum=0.0)
     zmp_feedback = None
