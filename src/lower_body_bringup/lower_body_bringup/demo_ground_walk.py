@@ -54,7 +54,9 @@ def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[s
     pelvis = np.array(log.pelvis)
     names = []
 
-    fig, ax = plt.subplots(figsize=(11, 3))
+    extent = np.ptp(pelvis[:, :2], axis=0) + 0.4
+    tall = extent[1] / extent[0] > 0.25  # a turn: a taller figure at the same aspect
+    fig, ax = plt.subplots(figsize=(11, min(9.0, 11 * extent[1] / extent[0] + 2) if tall else 3))
     ax.plot(pelvis[:, 0], pelvis[:, 1], 'k-', label='pelvis')
     for side, colour in zip(LEGS, ('tab:red', 'tab:blue'), strict=True):
         for k in [int(np.searchsorted(t, x)) for x in m.touchdowns_s[side]]:
@@ -66,7 +68,10 @@ def plot(mode: str, log: GroundTruthLog, m: WalkMetrics, folder: Path) -> list[s
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_title(f'{mode}: top view, {m.steps} steps, {m.distance_m:.2f} m')
-    ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.55), ncol=3, fontsize=8)  # below
+    if tall:  # a turn leaves the upper left corner empty
+        ax.legend(loc='upper left', fontsize=8)
+    else:
+        ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.55), ncol=3, fontsize=8)
     names.append(_save(fig, folder / f'{mode}_top_view.png'))
 
     zmp_x, lo, hi, tz = [], [], [], []

@@ -25,6 +25,9 @@ LOADED_N = 50.0
 MIN_FLIGHT_S = 0.2
 #: A contact this long [s] is a stance (its slip counts); shorter ones are scuffs.
 MIN_STANCE_S = 0.1
+#: The path length averages the pelvis over this window [s], the gait period (0.8 s):
+#: that takes out the lateral sway, which goes once each way per gait period.
+PATH_WINDOW_S = 0.8
 
 
 @dataclass
@@ -145,7 +148,7 @@ class WalkMetrics:
     zmp_margins_x_m: np.ndarray = field(repr=False, default=None)
 
     step_speed_m_s: float = math.nan  # the pelvis's mean speed from the first landing to the last
-    path_m: float = math.nan          # the pelvis's path length in the horizontal plane
+    path_m: float = math.nan          # the pelvis's horizontal path length, sway averaged out
     max_roll_rad: float = math.nan
 
     @property
@@ -239,15 +242,19 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
         touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
         zmp_margins_m=np.array(margins), zmp_margins_x_m=np.array(margins_x),
-        step_speed_m_s=step_speed, path_m=_path_length(pelvis[first:, :2]),
+        step_speed_m_s=step_speed,
+        path_m=_path_length(pelvis[first:, :2], round(PATH_WINDOW_S / log.dt_s)),
         max_roll_rad=float(np.abs(np.array(log.roll)[first:]).max()))
 
 
-def _path_length(xy: np.ndarray) -> float:
-    """The length [m] of a horizontal path sampled every 10 steps (10 ms: the contact
-    solver's micro-chatter of a standing robot adds nothing at that spacing)."""
-    pts = xy[::10]
-    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+def _path_length(xy: np.ndarray, window: int) -> float:
+    """The length [m] of a horizontal path averaged over ``window`` samples (a moving
+    mean: :data:`PATH_WINDOW_S`), taken every 10 samples."""
+    if len(xy) < window + 1:
+        return 0.0
+    kernel = np.ones(window) / window
+    mean = np.column_stack([np.convolve(xy[:, i], kernel, mode='valid') for i in range(2)])
+    return float(np.linalg.norm(np.diff(mean[::10], axis=0), axis=1).sum())
 
 
 def heading_change(log: GroundTruthLog, start_s: float, end_s: float) -> float:
