@@ -5,7 +5,6 @@ from dataclasses import dataclass
 
 from lower_body_control.servo import ServoConfig, servo_config
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import PAPER, ROBOTS, robot_named
 from lower_body_runtime import params, qos
 from rclpy.node import Node
 
@@ -30,10 +29,7 @@ def declare_and_load(node: Node) -> SlaveSettings:
     """Declare every slave parameter and build the validated settings."""
     joint = params.text(node, 'joint', '', 'Joint this slave servos, e.g. right_knee_pitch.',
                         required=True)
-    robot = robot_named(params.choice(
-        node, 'robot', PAPER.name, tuple(ROBOTS),
-        'The robot description: paper (five joints a leg, the default) or ankle_roll (an '
-        'ankle roll joint after each ankle pitch, twelve joints).'))
+    robot = params.robot(node)
     if joint not in robot.all_joints:
         raise ConfigError(f'parameters of node {node.get_fully_qualified_name()}', 'joint',
                           f'one of {list(robot.all_joints)}', joint)

@@ -287,7 +287,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog='lower_body_launch', description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument('--legs', choices=('right', 'left', 'both'), default='right',
-                   help='the legs whose joints get a slave each (5 or 10 slaves)')
+                   help='the legs whose joints get a slave each (5 or 10 slaves; 6 or 12 '
+                        'with --robot ankle_roll)')
     p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd',
                    help='ppd: each joint alone (the paper); ctc: with the computed-torque '
                         'feed-forward of the master')

@@ -10,7 +10,7 @@ from lower_body_control.planner import ServoModel
 from lower_body_description.limits import JointLimits, load_joint_limits
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import ConfigError, InvalidInputError
-from lower_body_msgs_py.joints import PAPER, ROBOTS, Robot, robot_named
+from lower_body_msgs_py.joints import PAPER, Robot
 from lower_body_msgs_py.rates import MAX_SETPOINT_VALIDITY_S, MIN_TASK_RATE_HZ, TASK_RATE_HZ
 from lower_body_runtime import params, qos
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
@@ -84,10 +84,7 @@ class MasterSettings:
 def declare_and_load(node: Node) -> MasterSettings:
     """Declare every master parameter and build the validated settings."""
     src = f'parameters of node {node.get_fully_qualified_name()}'
-    robot = robot_named(params.choice(
-        node, 'robot', PAPER.name, tuple(ROBOTS),
-        'The robot description: paper (five joints a leg, the default) or ankle_roll (an '
-        'ankle roll joint after each ankle pitch, twelve joints; task ground_walk or hold).'))
+    robot = params.robot(node)  # ankle_roll: tasks ground_walk, hold, none
     joints = tuple(params.string_list(node, 'joints', list(robot.leg_joints('right')),
                                       'Joints driven by slaves.'))
     bad = [j for j in joints if j not in robot.all_joints]

@@ -10,6 +10,7 @@ import math
 from typing import Any, Sequence
 
 from lower_body_msgs_py.errors import ConfigError
+from lower_body_msgs_py.joints import PAPER, ROBOTS, Robot, robot_named
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
@@ -96,3 +97,12 @@ def number_list(node: Node, name: str, default: Sequence[float], description: st
             for v in value):
         raise ConfigError(_source(node), name, 'a list of finite numbers', value)
     return [float(v) for v in value]
+
+
+def robot(node: Node) -> Robot:
+    """The ``robot`` parameter every node of a stack declares: the robot description
+    (``lower_body_msgs_py.joints.ROBOTS``; default the paper's)."""
+    name = choice(node, 'robot', PAPER.name, tuple(ROBOTS),
+                  'The robot description: paper (five joints a leg, the default) or '
+                  'ankle_roll (an ankle roll joint after each ankle pitch, twelve joints).')
+    return robot_named(name)

@@ -6,16 +6,12 @@ from dataclasses import dataclass
 from lower_body_control.servo import BRAKE_DAMPING_NM_S_RAD, BRAKE_STIFFNESS_NM_RAD
 from lower_body_msgs_py import topics
 from lower_body_msgs_py.errors import ConfigError
-from lower_body_msgs_py.joints import PAPER, ROBOTS, Robot, robot_named
+from lower_body_msgs_py.joints import PAPER, Robot
 from lower_body_msgs_py.rates import SIM_DT_S
 from lower_body_runtime import params, qos
 from lower_body_runtime.senders import expected_writer
 from lower_body_runtime.supervision import LOCKSTEP_GRACE_S
 from rclpy.node import Node
-
-#: The ``robot`` parameter's description (every node declares it).
-ROBOT_HELP = ('The robot description: paper (five joints a leg, the default) or ankle_roll '
-              '(an ankle roll joint after each ankle pitch, twelve joints).')
 
 
 @dataclass(frozen=True)
@@ -58,7 +54,7 @@ class SimSettings:
 def declare_and_load(node: Node) -> SimSettings:
     """Declare every sim parameter and build the validated settings."""
     src = f'parameters of node {node.get_fully_qualified_name()}'
-    robot = robot_named(params.choice(node, 'robot', PAPER.name, tuple(ROBOTS), ROBOT_HELP))
+    robot = params.robot(node)
     all_joints = robot.all_joints
     driven = params.string_list(node, 'joints', list(robot.leg_joints('right')),
                                 'Joints driven by slaves; the others are held still.')
