@@ -59,10 +59,11 @@ class SideCamera:
 
 
 class RobotRenderer:
-    """The URDF in a DIRECT pybullet client of its own, with a ground, posed and rendered."""
+    """The URDF (default: the paper robot's) in a DIRECT pybullet client of its own, with a
+    ground, posed and rendered; ``joints``: the names of :meth:`set_pose`'s positions."""
 
     def __init__(self, camera: SideCamera | None = None, urdf: str | Path | None = None,
-                 ground_length_m: float = 30.0):
+                 joints: tuple[str, ...] = ALL_JOINTS, ground_length_m: float = 30.0):
         import pybullet as p
         self._p = p
         self.camera = camera or SideCamera()
@@ -76,7 +77,7 @@ class RobotRenderer:
                  for k in range(p.getNumJoints(self._body, physicsClientId=cid))}
         child = {p.getJointInfo(self._body, k, physicsClientId=cid)[12].decode(): k
                  for k in range(p.getNumJoints(self._body, physicsClientId=cid))}
-        self._joints = [index[j] for j in ALL_JOINTS]
+        self._joints = [index[j] for j in joints]
         #: side -> the foot's pybullet link index (as :meth:`render`'s link map)
         self.feet = {side: child[link] for side, link in description.FEET.items()}
         self._soles = {side: description.sole(side, source) for side in description.FEET}
@@ -91,7 +92,7 @@ class RobotRenderer:
 
     def set_pose(self, position_m, orientation_xyzw, joint_positions_rad) -> None:
         """The pelvis frame's origin and orientation in the world, and the joints'
-        positions (rad, in the order of ALL_JOINTS)."""
+        positions (rad, in the order of the renderer's ``joints``)."""
         p, cid = self._p, self._client
         rot = np.array(p.getMatrixFromQuaternion(list(orientation_xyzw))).reshape(3, 3)
         com = np.asarray(position_m, float) + rot @ self._base_com  # pybullet's base frame
@@ -174,7 +175,8 @@ def walk_filmstrip(log, path: str | Path, period_s: float = 0.25, columns: int =
 
     picks = frame_indices(log.t_s, period_s)
     frames = []
-    with RobotRenderer(camera) as renderer:
+    with RobotRenderer(camera, getattr(log, 'urdf', '') or None,
+                       tuple(getattr(log, 'joint_names', ()) or ALL_JOINTS)) as renderer:
         for k in picks:
             renderer.set_pose(log.pelvis[k], log.orientation[k], log.q[k])
             frames.append(renderer.render(float(log.pelvis[k][0]))[0])

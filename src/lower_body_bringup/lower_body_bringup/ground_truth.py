@@ -25,12 +25,16 @@ LOADED_N = 50.0
 MIN_FLIGHT_S = 0.2
 #: A contact this long [s] is a stance (its slip counts); shorter ones are scuffs.
 MIN_STANCE_S = 0.1
+#: The path length averages the pelvis over this window [s], the gait period (0.8 s):
+#: that takes out the lateral sway, which goes once each way per gait period.
+PATH_WINDOW_S = 0.8
 
 
 @dataclass
 class GroundTruthLog:
-    """Per sim step: time [s], pelvis position (3), pitch [rad] and orientation, the joints'
-    positions [rad], each foot's wrench in
+    """Per sim step: time [s], pelvis position (3), pitch, roll and yaw [rad] (ZYX: yaw
+    about the world's z, the heading, unwrapped) and orientation, the joints' positions
+    [rad] (in ``joint_names`` order), each foot's wrench in
     its sole frame (force, torque about the sole centre), sole centre and corners in the
     world, the links other than the feet touching the ground, the sim's push on the pelvis
     over the step (N, world) and, with ``com=True``, the whole robot's centre-of-mass
@@ -41,8 +45,10 @@ class GroundTruthLog:
     t_s: list = field(default_factory=list)
     pelvis: list = field(default_factory=list)
     pitch: list = field(default_factory=list)
+    roll: list = field(default_factory=list)
+    yaw: list = field(default_factory=list)
     orientation: list = field(default_factory=list)  # the pelvis's quaternion (x, y, z, w)
-    q: list = field(default_factory=list)  # joint positions [rad], ALL_JOINTS order
+    q: list = field(default_factory=list)  # joint positions [rad], ``joint_names`` order
     force: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     torque: dict = field(default_factory=lambda: {s: [] for s in LEGS})
     sole_center: dict = field(default_factory=lambda: {s: [] for s in LEGS})
@@ -52,13 +58,16 @@ class GroundTruthLog:
     push: list = field(default_factory=list)
     com_velocity: list = field(default_factory=list)
     mass_kg: float = math.nan
+    joint_names: tuple = ()  # the robot's joints (the order of ``q``)
+    urdf: str = ''  # the robot's URDF (the filmstrip renders it)
 
     @classmethod
     def attach(cls, sim_node, com: bool = False) -> GroundTruthLog:
         """Record every step of ``sim_node``'s ground physics from now on (``com``: the
         centre-of-mass velocity too, from every link's)."""
         physics = sim_node.physics
-        log = cls(physics.dt_s, physics.standing_height_m, mass_kg=physics.total_mass_kg())
+        log = cls(physics.dt_s, physics.standing_height_m, mass_kg=physics.total_mass_kg(),
+                  joint_names=tuple(physics.joint_names), urdf=str(physics.source_urdf))
         step = physics.step
         feet = set(physics._foot_index.values())
         links = list(range(physics._p.getNumJoints(physics._body,
@@ -80,6 +89,11 @@ class GroundTruthLog:
         self.pelvis.append(s.position.copy())
         r = s.rotation
         self.pitch.append(math.atan2(-r[2, 0], r[2, 2]))
+        self.roll.append(math.atan2(r[2, 1], r[2, 2]))
+        yaw = math.atan2(r[1, 0], r[0, 0])
+        if self.yaw:  # unwrapped: a turn may pass ±π
+            yaw = self.yaw[-1] + math.remainder(yaw - self.yaw[-1], 2 * math.pi)
+        self.yaw.append(yaw)
         self.orientation.append(np.array(s.orientation, dtype=float))
         self.q.append(np.array(physics.read()[0], dtype=float))
         for side in LEGS:
@@ -170,6 +184,8 @@ class WalkMetrics:
     zmp_margins_x_m: np.ndarray = field(repr=False, default=None)
 
     step_speed_m_s: float = math.nan  # the pelvis's mean speed from the first landing to the last
+    path_m: float = math.nan          # the pelvis's horizontal path length, sway averaged out
+    max_roll_rad: float = math.nan
 
     @property
     def speed_m_s(self) -> float:
@@ -262,4 +278,23 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
         zmp_margin_m=margin, zmp_margin_x_m=margin_x, zmp_margin_single_m=single,
         touchdowns_s=touchdowns, scuffs=scuffs, zmp_t_s=np.array(zmp_t),
         zmp_margins_m=np.array(margins), zmp_margins_x_m=np.array(margins_x),
-        step_speed_m_s=step_speed)
+        step_speed_m_s=step_speed,
+        path_m=_path_length(pelvis[first:, :2], round(PATH_WINDOW_S / log.dt_s)),
+        max_roll_rad=float(np.abs(np.array(log.roll)[first:]).max()))
+
+
+def _path_length(xy: np.ndarray, window: int) -> float:
+    """The length [m] of a horizontal path averaged over ``window`` samples (a moving
+    mean: :data:`PATH_WINDOW_S`), taken every 10 samples."""
+    if len(xy) < window + 1:
+        return 0.0
+    kernel = np.ones(window) / window
+    mean = np.column_stack([np.convolve(xy[:, i], kernel, mode='valid') for i in range(2)])
+    return float(np.linalg.norm(np.diff(mean[::10], axis=0), axis=1).sum())
+
+
+def heading_change(log: GroundTruthLog, start_s: float, end_s: float) -> float:
+    """The pelvis's change of heading [rad] from ``start_s`` to ``end_s`` (sim time)."""
+    t = np.array(log.t_s)
+    a, b = (min(int(np.searchsorted(t, x)), len(t) - 1) for x in (start_s, end_s))
+    return float(log.yaw[b] - log.yaw[a])

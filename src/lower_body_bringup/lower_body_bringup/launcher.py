@@ -287,7 +287,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog='lower_body_launch', description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument('--legs', choices=('right', 'left', 'both'), default='right',
-                   help='the legs whose joints get a slave each (5 or 10 slaves)')
+                   help='the legs whose joints get a slave each (5 or 10 slaves; 6 or 12 '
+                        'with --robot ankle_roll)')
     p.add_argument('--mode', choices=('ppd', 'ctc'), default='ppd',
                    help='ppd: each joint alone (the paper); ctc: with the computed-torque '
                         'feed-forward of the master')
@@ -299,6 +300,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--base', choices=('fixed', 'planarized', 'floating'), default='fixed',
                    help="the sim's base: fixed (in the air), planarized (on the ground, "
                         'the pelvis on a planarizer: x, z, pitch), floating (free)')
+    p.add_argument('--robot', choices=('paper', 'ankle_roll'), default='paper',
+                   help='the robot description: paper (five joints a leg) or ankle_roll '
+                        '(an ankle roll after each ankle pitch: six a leg, 12 slaves)')
     p.add_argument('--paper-start', action='store_true',
                    help='joints start at 0 while the trajectory starts elsewhere (the paper)')
     p.add_argument('--duration', type=float, default=5.0,
@@ -377,7 +381,7 @@ def spec_from_args(a: argparse.Namespace) -> StackSpec:
                      paper_start=a.paper_start, record=a.record, duration_s=a.duration,
                      exit_when_done=not a.keep_running, tf=a.tf, foxglove=a.foxglove,
                      foxglove_port=a.foxglove_port, realtime_priority=a.rt_priority,
-                     base=a.base, link_compensation=a.link_compensation)
+                     base=a.base, link_compensation=a.link_compensation, robot=a.robot)
 
 
 def main(argv: list[str] | None = None) -> int:
