@@ -20,7 +20,7 @@ QUIET_PIP := 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install test demo demo-paper-start demo-walk demo-push demo-walk-fixed demo-turn demo-turn-fixed \
+.PHONY: install test demo demo-paper-start demo-walk demo-push demo-push-free demo-walk-fixed demo-turn demo-turn-fixed \
 	analysis bench bench-quick lint live \
 	docker-build docker-up clean
 
@@ -44,10 +44,12 @@ install: $(STAMP)
 
 # Each test file runs whole on one of as many worker processes as cores (at most 4): the
 # stacks under test spend much of their time waiting (lockstep, discovery), which another
-# worker's tests fill.
+# worker's tests fill. The files with real-time tests run together on one worker, first,
+# while another runs the pure tests that may run beside them (conftest.py).
 # Each worker has a ROS domain of its own (conftest.py). One file: .venv/bin/python -m pytest F.
 test: $(STAMP)
-	$(BIN)/python -m pytest --numprocesses=auto --maxprocesses=4 --dist=loadfile
+	$(BIN)/python -m pytest --numprocesses=auto --maxprocesses=4 --dist=loadgroup \
+		--no-loadscope-reorder
 
 demo: $(STAMP)
 	$(BIN)/lower_body_demo --out $(RUNS)
@@ -64,6 +66,10 @@ demo-walk: $(STAMP)
 # Pushes on the pelvis mid-walk (docs/walking.md): the largest survived, ppd and ctc.
 demo-push: $(STAMP)
 	$(BIN)/python -m lower_body_bringup.demo_push --out $(RUNS)
+
+# The same on the free 3-D walk (W2): forward and lateral pushes, each swept to its limit.
+demo-push-free: $(STAMP)
+	$(BIN)/python -m lower_body_bringup.demo_push --out $(RUNS) --config w2
 
 # The sudden turn on the ground: W2, the heading turned by the hip yaws, the walk going on.
 demo-turn: $(STAMP)

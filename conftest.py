@@ -78,12 +78,55 @@ def _realtime(item) -> bool:
     return item is not None and item.get_closest_marker('realtime') is not None
 
 
+#: Test files that run beside real-time tests, without the machine lock: one process each,
+#: no stack, no participant on another worker's domain; to a real-time stack they are one
+#: busy core, which the real-time tests are made to bear (a CPU hog beside the suite). The
+#: packages whose code may not import rclpy (the maths, the robot, the contract), and the
+#: pure checks and fuzzers. Listed heaviest first: they are scheduled beside the real-time
+#: files (pytest_collection_modifyitems).
+BESIDE_REALTIME = ('test/test_fuzz.py', 'test/test_wire_fuzz.py', 'test/test_input_bounds.py',
+                   'src/lower_body_control/test/', 'src/lower_body_description/test/',
+                   'src/lower_body_msgs_py/test/', 'test/test_architecture.py',
+                   'test/test_description_fidelity.py', 'test/test_docs.py', 'test/test_lint.py')
+_ROOT = Path(__file__).resolve().parent
+
+
+def _beside_realtime(path) -> int | None:
+    """The rank of ``path`` in :data:`BESIDE_REALTIME`, or None if it takes the lock."""
+    rel = Path(path).resolve().relative_to(_ROOT).as_posix()
+    return next((i for i, p in enumerate(BESIDE_REALTIME) if rel.startswith(p)), None)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``--dist=loadgroup --no-loadscope-reorder``, as ``make test``
+    runs it): each file is one work unit (an ``xdist_group`` of its own), but the files with
+    real-time tests make one unit together, dealt first, and the files that run beside them
+    come next, heaviest first: while one worker runs the real-time tests, holding the
+    machine, the other runs those files instead of waiting for it. The rest keeps its
+    order."""
+    if _MACHINE is None:
+        return
+    files: dict = {}
+    for item in items:
+        files.setdefault(item.path, []).append(item)
+    realtime = [f for f, its in files.items() if any(_realtime(i) for i in its)]
+    beside = sorted((f for f in files if f not in realtime and _beside_realtime(f) is not None),
+                    key=lambda f: (_beside_realtime(f), str(f)))
+    rest = [f for f in files if f not in realtime and f not in beside]
+    for f in files:
+        group = 'realtime' if f in realtime else Path(f).resolve().relative_to(_ROOT).as_posix()
+        for item in files[f]:
+            item.add_marker(pytest.mark.xdist_group(group))
+    items[:] = [i for f in realtime + beside + rest for i in files[f]]
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     """Setup, call and teardown of every test under the machine lock (a module's fixtures
     are set up in its first test's setup and torn down in its last one's teardown); an
-    exclusive hold lasts while the next test is real-time too."""
-    if _MACHINE is None:
+    exclusive hold lasts while the next test is real-time too. The files of
+    :data:`BESIDE_REALTIME` take no lock."""
+    if _MACHINE is None or _beside_realtime(item.path) is not None:
         yield
         return
     _MACHINE.take(_realtime(item))

@@ -1,4 +1,8 @@
-"""``make demo-push``: how hard a push on the pelvis the walk on the planarizer survives.
+"""``make demo-push``: how hard a push on the pelvis the walk on the ground survives.
+
+``--config w1`` (the default) is the walk on the planarizer; ``--config w2`` the free 3-D
+walk of the ankle-roll robot (``make demo-push-free``), where a lateral push is balance's
+to take, so it is swept like the forward one.
 
 The 20-step ground walk (as ``make demo-walk``: ten slaves, lockstep, all nodes in this
 process), pushed once mid-walk at the pelvis's centre of mass by the sim (its ``push_*``
@@ -11,7 +15,7 @@ planarizer's constraint holds the pelvis (y, roll and yaw are not coordinates of
 planarized robot), so the lateral pushes are taken by the boom: they are applied and the
 walk is shown to go on, not a measure of balance.
 
-Writes ``<out>/<timestamp>-push/`` with ``report.md`` (the sweep table) and, per mode,
+Writes ``<out>/<timestamp>-push-<config>/`` with ``report.md`` (the sweep table) and, per mode,
 ``<mode>_push_velocity.png`` (the pelvis's forward velocity under each forward push) and
 ``<mode>_push_filmstrip.png`` (the walk under the largest forward push survived, side views
 every 0.25 s).
@@ -29,7 +33,7 @@ import numpy as np
 from lower_body_bringup.filmstrip import walk_filmstrip
 from lower_body_bringup.ground_truth import GroundTruthLog, WalkMetrics, walk_metrics
 from lower_body_bringup.inprocess import run_inprocess
-from lower_body_bringup.stack import StackSpec
+from lower_body_bringup.walk_configs import spec as walk_spec
 
 #: The walk's figures start after the sim's settle onto the soles [s].
 START_S = 0.1
@@ -57,12 +61,9 @@ class PushRun:
 
 def pushed_walk(mode: str, force_n: float, direction_deg: float, args) -> tuple:
     """(log, master, wall time [s]) of the walk in ``mode`` with one push."""
-    lease = {'liveliness_lease_s': 1.0}
-    sim = {**lease, 'push_start_s': [args.push_at], 'push_duration_s': [args.duration],
+    sim = {'push_start_s': [args.push_at], 'push_duration_s': [args.duration],
            'push_force_n': [float(force_n)], 'push_direction_deg': [float(direction_deg)]}
-    spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
-                     extra={'master': {'walk_steps': args.steps, **lease}, 'slave': lease,
-                            'sim': sim})
+    spec = walk_spec(args.config, mode, args.steps, sim=sim)
     logs = {}
     t0 = time.monotonic()
     nodes = run_inprocess(spec, args.timeout, started=lambda _c, nodes: logs.setdefault(
@@ -89,11 +90,11 @@ def run_one(mode: str, direction: str, force_n: float, args) -> PushRun:
     return run
 
 
-def sweep_forward(mode: str, args) -> list[PushRun]:
+def sweep(mode: str, direction: str, args) -> list[PushRun]:
     """Growing forces until one is not survived, then bisection of the limit."""
     runs, force = [], args.force_step
     while force <= args.max_force:
-        runs.append(run_one(mode, 'forward', force, args))
+        runs.append(run_one(mode, direction, force, args))
         if not runs[-1].survived:
             break
         force += args.force_step
@@ -102,7 +103,7 @@ def sweep_forward(mode: str, args) -> list[PushRun]:
     lo, hi = (max(ok) if ok else 0.0), (min(bad) if bad else None)
     for _ in range(args.bisect if hi is not None else 0):
         mid = 0.5 * (lo + hi)
-        runs.append(run_one(mode, 'forward', mid, args))
+        runs.append(run_one(mode, direction, mid, args))
         lo, hi = (mid, hi) if runs[-1].survived else (lo, mid)
     return sorted(runs, key=lambda r: r.force_n)
 
@@ -146,8 +147,11 @@ def plot_velocity(mode: str, runs: list[PushRun], folder: Path, args) -> str:
 
 def report(results: dict, figures: dict, folder: Path, args) -> str:
     """report.md: the sweep per mode and direction, the largest push survived."""
-    lines = ['# Pushes on the walk on the planarizer', '',
-             f'The {args.steps}-step ground walk (`make demo-walk`\'s, ten slaves, lockstep), '
+    planarized = args.config == 'w1'
+    walk = ('the walk on the planarizer (`make demo-walk`\'s W1, ten slaves' if planarized
+            else 'the free 3-D walk (`make demo-walk`\'s W2, the ankle-roll robot, twelve slaves')
+    lines = [f'# Pushes on {walk.split(" (")[0]}', '',
+             f'The {args.steps}-step ground walk: {walk}, lockstep), '
              f'pushed once at t = {args.push_at} s of sim time (a single support, mid-walk) '
              f'for {args.duration} s at the pelvis\'s centre of mass, in the world frame. '
              'Survived: the pelvis never below 80 % of its standing height, no link but the '
@@ -159,7 +163,8 @@ def report(results: dict, figures: dict, folder: Path, args) -> str:
         for direction, runs in by_dir.items():
             best = largest_survived(runs)
             failed = [r.impulse_n_s for r in runs if not r.survived]
-            note = ' (taken by the planarizer)' if direction == 'lateral' else ''
+            note = ' (taken by the planarizer)' if direction == 'lateral' and planarized \
+                else ''
             largest = f'{best.impulse_n_s:.2f}{note}' if best else 'none'
             smallest = f'{min(failed):.2f}' if failed else '-'
             lines.append(f'| {mode} | {direction} | {largest} | {smallest} |')
@@ -176,10 +181,11 @@ def report(results: dict, figures: dict, folder: Path, args) -> str:
                     f'{"yes" if r.survived else "no: " + r.why} | {m.steps} | '
                     f'{m.distance_m:.3f} | {m.min_height_fraction:.3f} | '
                     f'{np.degrees(m.max_pitch_rad):.1f} | {r.wall_s:.0f} |')
-    lines += ['', 'Lateral pushes: on the planarizer y, roll and yaw are not coordinates of '
-              'the robot, so the boom takes a lateral push whole and the walk goes on; the '
-              'lateral figure that measures balance needs the free 3-D walk (`base: '
-              'floating`, where the same push parameters apply).', '']
+    if planarized:
+        lines += ['', 'Lateral pushes: on the planarizer y, roll and yaw are not coordinates '
+                  'of the robot, so the boom takes a lateral push whole and the walk goes on; '
+                  'the lateral figure that measures balance is the free 3-D walk\'s '
+                  '(`make demo-push-free`).', '']
     for mode, names in figures.items():
         lines += [f'## {mode}', ''] + [f'![{n}]({n})' for n in names] + ['']
     text = '\n'.join(lines)
@@ -191,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m lower_body_bringup.demo_push``."""
     p = argparse.ArgumentParser(prog='demo_push', description=__doc__.split('\n\n')[0])
     p.add_argument('--out', default='runs', help='parent folder of the run folder')
+    p.add_argument('--config', choices=('w1', 'w2'), default='w1',
+                   help='w1: the planarizer (ten slaves); w2: free 3-D (the ankle-roll robot)')
     p.add_argument('--modes', nargs='+', choices=('ppd', 'ctc'), default=['ppd', 'ctc'])
     p.add_argument('--steps', type=int, default=20)
     p.add_argument('--push-at', type=float, default=5.1, help='push start [s, sim time]')
@@ -199,15 +207,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--max-force', type=float, default=600.0, help='forward sweep end [N]')
     p.add_argument('--bisect', type=int, default=2, help='bisections of the forward limit')
     p.add_argument('--lateral', type=float, nargs='*', default=[100.0, 400.0],
-                   help='lateral forces [N]')
+                   help='lateral forces [N] on the planarizer (w2 sweeps them as forward)')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
     args = p.parse_args(argv)
-    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-push'
+    folder = Path(args.out) / f'{datetime.now():%Y-%m-%dT%H-%M-%S}-push-{args.config}'
     folder.mkdir(parents=True, exist_ok=True)
     results, figures = {}, {}
     for mode in args.modes:
-        forward = sweep_forward(mode, args)
-        lateral = [run_one(mode, 'lateral', f, args) for f in args.lateral]
+        forward = sweep(mode, 'forward', args)
+        lateral = (sweep(mode, 'lateral', args) if args.config == 'w2' else
+                   [run_one(mode, 'lateral', f, args) for f in args.lateral])
         results[mode] = {'forward': forward, 'lateral': lateral}
         figures[mode] = [plot_velocity(mode, forward, folder, args)]
         best = largest_survived(forward)
