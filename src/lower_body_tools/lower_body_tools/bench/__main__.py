@@ -161,10 +161,13 @@ def bench_contacts(steps: int, repeat: int) -> dict[str, dict]:
 
 
 def bench_ground_ab(repeat: int, window_s: float, mode: str) -> dict[str, dict]:
-    """Lockstep with contacts: the ground walk on the planarizer against the fixed base's
-    paper experiment, both legs (ten slaves), distributed, alternating runs."""
+    """Lockstep with contacts: the ground walk on the planarizer (W1, ten slaves) and the
+    free 3-D walk (W2, the ankle-roll robot's twelve slaves) against the fixed base's paper
+    experiment (ten), distributed, alternating runs; the ratio is W1's to the fixed base."""
     return bench_ab(f'ground walk ({mode})', {
         'fixed base, paper task': {},
+        'free 3-D, ground walk (W2, N12)': {'task': 'ground_walk', 'base': 'floating',
+                                            'robot': 'ankle_roll'},
         'planarized, ground walk': {'task': 'ground_walk', 'base': 'planarized'}},
         repeat, window_s, mode, legs='both')
 
@@ -403,8 +406,8 @@ def tables(res: dict) -> str:
                            f"| {name} | {_ms(ab[name]['steps_per_s'])} | – |")
             out.append(f"\ntask rate / every step = {ab['ratio']:.2f}")
         if 'ground_ab' in res:
-            out += ['', '### Walking on the ground: lockstep with contacts (N10, distributed, '
-                    'alternating runs)', '',
+            out += ['', '### Walking on the ground: lockstep with contacts (N10, W2 N12, '
+                    'distributed, alternating runs)', '',
                     '| mode | run | steps/s | RTF @1 kHz | sim CPU % | CPU per step [ms], '
                     'all nodes |', '|---|---|---|---|---|---|']
             for mode, ab in res['ground_ab'].items():

@@ -67,7 +67,7 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
               start_timeout_s: float = 90.0, extra: dict | None = None,
               env: dict[str, str] | None = None, flood_hz: int = 0,
               flood_joint: str = 'right_knee_pitch', task: str = 'paper',
-              base: str = 'fixed') -> StackRun:
+              base: str = 'fixed', robot: str = 'paper') -> StackRun:
     """Start sim + master + slaves through the launcher, measure ``window_s``, stop.
 
     ``env``: environment variables for the nodes (e.g. ``LOWER_BODY_EXECUTOR``);
@@ -84,7 +84,8 @@ def run_stack(legs: str = 'right', mode: str = 'ppd', clock_mode: str = 'lockste
         if task == 'ground_walk':
             overrides.setdefault('master', {}).setdefault('walk_steps', GROUND_WALK_STEPS)
         spec = StackSpec(legs=legs, mode=mode, clock_mode=clock_mode, task=task,
-                         duration_s=600.0, exit_when_done=False, base=base, extra=overrides)
+                         duration_s=600.0, exit_when_done=False, base=base, robot=robot,
+                         extra=overrides)
         watch = _StartWatch()
         launcher = Launcher(spec, log=watch)
         saved = {k: os.environ.get(k) for k in (env or {})}
