@@ -92,12 +92,13 @@ def run_one(mode: str, direction: str, force_n: float, args) -> PushRun:
 
 def sweep(mode: str, direction: str, args) -> list[PushRun]:
     """Growing forces until one is not survived, then bisection of the limit."""
-    runs, force = [], args.force_step
+    step = args.lateral_step if direction == 'lateral' and args.lateral_step else args.force_step
+    runs, force = [], step
     while force <= args.max_force:
         runs.append(run_one(mode, direction, force, args))
         if not runs[-1].survived:
             break
-        force += args.force_step
+        force += step
     ok = [r.force_n for r in runs if r.survived]
     bad = [r.force_n for r in runs if not r.survived]
     lo, hi = (max(ok) if ok else 0.0), (min(bad) if bad else None)
@@ -205,7 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--duration', type=float, default=0.1, help='push duration [s]')
     p.add_argument('--force-step', type=float, default=50.0, help='forward sweep step [N]')
     p.add_argument('--max-force', type=float, default=600.0, help='forward sweep end [N]')
-    p.add_argument('--bisect', type=int, default=2, help='bisections of the forward limit')
+    p.add_argument('--lateral-step', type=float, default=10.0,
+                   help='w2: lateral sweep step [N]')
+    p.add_argument('--directions', nargs='+', choices=tuple(DIRECTIONS),
+                   default=list(DIRECTIONS), help='the pushes swept')
+    p.add_argument('--bisect', type=int, default=2, help='bisections of each limit')
     p.add_argument('--lateral', type=float, nargs='*', default=[100.0, 400.0],
                    help='lateral forces [N] on the planarizer (w2 sweeps them as forward)')
     p.add_argument('--timeout', type=float, default=600.0, help='wall-time limit per run [s]')
@@ -214,8 +219,9 @@ def main(argv: list[str] | None = None) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     results, figures = {}, {}
     for mode in args.modes:
-        forward = sweep(mode, 'forward', args)
-        lateral = (sweep(mode, 'lateral', args) if args.config == 'w2' else
+        forward = sweep(mode, 'forward', args) if 'forward' in args.directions else []
+        lateral = ([] if 'lateral' not in args.directions else sweep(mode, 'lateral', args)
+                   if args.config == 'w2' else
                    [run_one(mode, 'lateral', f, args) for f in args.lateral])
         results[mode] = {'forward': forward, 'lateral': lateral}
         figures[mode] = [plot_velocity(mode, forward, folder, args)]

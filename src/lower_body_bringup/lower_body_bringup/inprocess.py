@@ -2,6 +2,7 @@
 one process). Same nodes, same parameters as the launcher (:mod:`.stack`)."""
 from __future__ import annotations
 
+import gc
 import time
 
 import rclpy
@@ -54,6 +55,9 @@ def run_inprocess(spec: StackSpec, timeout_s: float = 600.0, started=None,
     (:class:`~lower_body_runtime.duplicates.DuplicateGuard`); if one finds its name taken,
     the run ends before it spins and :class:`NameTakenError` says which.
     """
+    # An earlier run's nodes and context, left in reference cycles, would keep their DDS
+    # participant, and with it their names, in the graph this run's nodes look at.
+    gc.collect()
     use_stack_dds_profile()
     start_ns = time.time_ns()
     context = rclpy.Context()
