@@ -196,7 +196,8 @@ def report(results: dict, folder: Path, args: argparse.Namespace) -> str:
         cells = (cell(r[3], r) for r in results.values())
         lines.append(f'| {name} | ' + ' | '.join(_no_negative_zero(c) for c in cells) + ' |')
     if args.config != 'w1':
-        lines += ['', '**The targets** (W2: through the distributed stack, lockstep).', '',
+        lines += ['', '**The targets** (W2: the stack\'s nodes, one per joint, in this process, '
+                  'lockstep; the same run bit for bit as through the launcher\'s processes).', '',
                   '| figure | target | ' + ' | '.join(results) + ' |',
                   '| --- | --- |' + ' --- |' * len(results)]
         checks = {mode: w2_checks(r[3], r[0], r[1].planner.task, args.steps)

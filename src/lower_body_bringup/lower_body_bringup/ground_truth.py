@@ -60,6 +60,7 @@ class GroundTruthLog:
     mass_kg: float = math.nan
     joint_names: tuple = ()  # the robot's joints (the order of ``q``)
     urdf: str = ''  # the robot's URDF (the filmstrip renders it)
+    link_names: dict = field(default_factory=dict)  # pybullet link index -> URDF link name
 
     @classmethod
     def attach(cls, sim_node, com: bool = False) -> GroundTruthLog:
@@ -72,6 +73,9 @@ class GroundTruthLog:
         feet = set(physics._foot_index.values())
         links = list(range(physics._p.getNumJoints(physics._body,
                                                    physicsClientId=physics._client)))
+        p, body, cid = physics._p, physics._body, physics._client
+        log.link_names = {-1: p.getBodyInfo(body, physicsClientId=cid)[0].decode(), **{
+            i: p.getJointInfo(body, i, physicsClientId=cid)[12].decode() for i in links}}
 
         def recording_step(torque):
             result = step(torque)
@@ -225,7 +229,8 @@ def walk_metrics(log: GroundTruthLog, start_s: float = 0.0) -> WalkMetrics:
     others = [(tc, link) for tc, link in log.other_contacts if tc >= start_s]
     if others:
         reason += ('; ' if reason else '') + \
-            f'link {others[0][1]} touched the ground at {others[0][0]:.3f} s'
+            f'{log.link_names.get(others[0][1], f"link {others[0][1]}")} touched the ground ' \
+            f'at {others[0][0]:.3f} s'
     touchdowns, slips, scuffs = {}, [], 0
     for side in LEGS:
         det = TouchdownDetector()
