@@ -14,13 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from lower_body_bringup.ground_truth import GroundTruthLog, walk_metrics
-from lower_body_bringup.inprocess import run_inprocess
-from lower_body_bringup.stack import StackSpec
+from lower_body_bringup.walk_configs import run, spec
 
 STEPS = 20
-#: Generous wall-clock leases: a loaded machine must not read as lost slaves (lockstep
-#: results do not depend on load; slave loss has its own tests).
-LEASE = {'liveliness_lease_s': 1.0}
 #: The walk's figures are taken after the sim's first 0.1 s (the settle onto the soles).
 START_S = 0.1
 RERUN_STEPS = 3000
@@ -28,14 +24,9 @@ RERUN_STEPS = 3000
 
 def _walk(mode: str, max_steps: int = 0) -> tuple[GroundTruthLog, object]:
     """The ground truth of one walk, and the master (destroyed; its counters readable)."""
-    sim = {**LEASE, **({'max_steps': max_steps} if max_steps else {})}
-    spec = StackSpec(legs='both', mode=mode, task='ground_walk', base='planarized',
-                     extra={'master': {'walk_steps': STEPS, **LEASE}, 'slave': LEASE,
-                            'sim': sim})
-    logs = {}
-    nodes = run_inprocess(spec, 300.0, started=lambda _context, nodes: logs.setdefault(
-        'log', GroundTruthLog.attach(nodes['lower_body_sim'])))
-    return logs['log'], nodes['master']
+    stack = spec('w1', mode, STEPS, sim={'max_steps': max_steps} if max_steps else None)
+    log, master, _wall = run(stack, 300.0)
+    return log, master
 
 
 @pytest.fixture(scope='module')

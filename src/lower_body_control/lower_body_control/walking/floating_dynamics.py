@@ -17,6 +17,7 @@ from lower_body_control.walking.ground_dynamics import (
     CONTACTS,
     load_ground_model,
     planned_wrenches,
+    rnea_with_contacts,
 )
 from lower_body_control.walking.leg_ik import add_sole_frames
 from lower_body_description.robot_model import import_pinocchio
@@ -87,11 +88,6 @@ class FloatingInverseDynamics:
         qf = np.concatenate([np.zeros(3), self.orientation, np.asarray(q, float)])
         vf = np.concatenate([v_body, omega, np.asarray(v, float)])
         af = np.concatenate([a_body, np.zeros(3), np.asarray(a, float)])
-        tau = np.array(pin.rnea(model, data, qf, vf, af))
         wrenches = self.planned if self.contacts == 'planned' and self.planned is not None \
             else self.wrenches
-        for side in LEGS:
-            jac = pin.computeFrameJacobian(model, data, qf, self.frame[side],
-                                           pin.ReferenceFrame.LOCAL)
-            tau -= jac.T @ wrenches[side]
-        return tau[NB:]
+        return rnea_with_contacts(pin, model, data, qf, vf, af, self.frame, wrenches)[NB:]

@@ -65,6 +65,18 @@ def planned_wrenches(sample, mass_kg: float, gravity_m_s2: float) -> dict[str, n
     return out
 
 
+def rnea_with_contacts(pin, model, data, q, v, a, frames: Mapping[str, int],
+                       wrenches: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The generalised forces [base, joints] for accelerations ``a`` at (``q``, ``v``) with
+    each sole's wrench (in its own frame, ``frames[side]``) acting on the robot:
+    τ = RNEA(q, v, a) − Σ J_soleᵀ F_sole."""
+    tau = np.array(pin.rnea(model, data, q, v, a))
+    for side in LEGS:
+        jac = pin.computeFrameJacobian(model, data, q, frames[side], pin.ReferenceFrame.LOCAL)
+        tau -= jac.T @ wrenches[side]
+    return tau
+
+
 def load_ground_model(root, robot: Robot, nb: int):
     """Pinocchio's model of ``robot``'s URDF under the base joint ``root`` (``nb`` velocity
     coordinates), its joints checked."""
@@ -149,11 +161,6 @@ class PlanarizedInverseDynamics:
         vf = np.concatenate([[*self.base_velocity, self.pitch_rate_rad_s],
                              np.asarray(v, float)])
         af = np.concatenate([[*self.base_acceleration, 0.0], np.asarray(a, float)])
-        tau = np.array(pin.rnea(model, data, qf, vf, af))
         wrenches = self.planned if self.contacts == 'planned' and self.planned is not None \
             else self.wrenches
-        for side in LEGS:
-            jac = pin.computeFrameJacobian(model, data, qf, self.frame[side],
-                                           pin.ReferenceFrame.LOCAL)
-            tau -= jac.T @ wrenches[side]
-        return tau[NB:]
+        return rnea_with_contacts(pin, model, data, qf, vf, af, self.frame, wrenches)[NB:]
